@@ -1,0 +1,90 @@
+cmake_minimum_required(VERSION 3.22)
+project(m2d VERSION 0.1.0 LANGUAGES C CXX)
+
+# Music to dance: a hand-written SIMD + OpenMP inference engine, audio front end, phrase cutter,
+# predictor training and choreography tools. See README.md and ../shared/SPEC.md.
+
+option(M2D_WITH_ONEDNN   "convolutions through oneDNN, selectable at run time" OFF)
+option(M2D_WITH_OPENMP   "OpenMP threading" ON)
+option(M2D_ENABLE_AVX512 "build AVX-512 variants (picked at run time)" ON)
+option(M2D_NATIVE        "-march=native: fastest here, crashes elsewhere" OFF)
+option(M2D_BUILD_TESTS   "doctest suite" ON)
+option(M2D_SANITIZE      "AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)   # the static modules also go into libm2d.so
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+if(M2D_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(M2D_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+get_filename_component(M2D_SHARED_DEFAULT "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
+set(M2D_SHARED_DIR "${M2D_SHARED_DEFAULT}" CACHE PATH "the shared corpus, dance data and seed (tests read fixtures from it)")
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(M2dModule)
+
+# ---- dependencies: all Debian packages, nothing downloaded (scripts/install-deps.sh) ----
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+pkg_check_modules(SOXR REQUIRED IMPORTED_TARGET soxr)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+if(M2D_WITH_OPENMP)
+  find_package(OpenMP REQUIRED)
+endif()
+if(M2D_WITH_ONEDNN)
+  find_package(dnnl REQUIRED)
+endif()
+
+# ---- ISA probes: an old compiler drops the variant, not the build ----
+include(CheckCXXSourceCompiles)
+set(CMAKE_REQUIRED_FLAGS "-mavx2 -mfma -mf16c")
+check_cxx_source_compiles("#include <immintrin.h>
+  int main() { __m256 a = _mm256_set1_ps(1.f); a = _mm256_fmadd_ps(a, a, a); return (int)_mm256_cvtss_f32(a); }" M2D_HAS_AVX2)
+set(CMAKE_REQUIRED_FLAGS "-mavx512f -mavx512bw -mavx512dq -mavx512vl -mfma")
+check_cxx_source_compiles("#include <immintrin.h>
+  int main() { __m512 a = _mm512_set1_ps(1.f); return (int)_mm512_cvtss_f32(a); }" M2D_HAS_AVX512_COMPILER)
+unset(CMAKE_REQUIRED_FLAGS)
+if(M2D_ENABLE_AVX512 AND M2D_HAS_AVX512_COMPILER)
+  set(M2D_HAS_AVX512 ON)
+else()
+  set(M2D_HAS_AVX512 OFF)
+endif()
+
+# ---- modules: one static library per folder, dependencies pointing one way ----
+# common <- kernels <- nets <- train ; audio, phrase never see nets; dance sees nets (K, M).
+add_subdirectory(common)
+add_subdirectory(kernels)
+add_subdirectory(nets)
+add_subdirectory(audio)
+add_subdirectory(phrase)
+add_subdirectory(dance)
+add_subdirectory(train)
+
+# The whole engine as one link target for tools, tests and embedders.
+add_library(m2d INTERFACE)
+target_link_libraries(m2d INTERFACE m2d_common m2d_kernels m2d_nets m2d_audio m2d_phrase m2d_dance m2d_train)
+
+add_subdirectory(tools)
+add_subdirectory(bench)
+
+if(M2D_BUILD_TESTS)
+  find_package(doctest REQUIRED)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,65 @@
+# m2d_module(<name> [DEPS targets...]): a static library m2d_<name> from every .cpp under the
+# folder of the calling CMakeLists.txt (recursively). Per-file ISA flags by file name:
+#   *_avx2.cpp   -mavx2 -mfma -mf16c            (skipped when the compiler can't)
+#   *_avx512.cpp -mavx512f/bw/dq/vl -mfma       (skipped when the compiler can't or M2D_ENABLE_AVX512=OFF)
+#   *_ref.cpp    -ffp-contract=off              (reference kernels: no FMA contraction)
+# A module compiled without a variant sees M2D_HAS_AVX2 / M2D_HAS_AVX512 as 0 and must not call it.
+function(m2d_module name)
+  cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+  set(kept "")
+  foreach(src IN LISTS srcs)
+    if(src MATCHES "_avx512\\.cpp$")
+      if(NOT M2D_HAS_AVX512)
+        continue()
+      endif()
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "-mavx512f;-mavx512bw;-mavx512dq;-mavx512vl;-mfma;-mf16c")
+    elseif(src MATCHES "_avx2\\.cpp$")
+      if(NOT M2D_HAS_AVX2)
+        continue()
+      endif()
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma;-mf16c")
+    elseif(src MATCHES "_ref\\.cpp$")
+      set_source_files_properties(${src} PROPERTIES COMPILE_OPTIONS "-ffp-contract=off")
+    endif()
+    list(APPEND kept ${src})
+  endforeach()
+  if(NOT kept)
+    # A folder with no sources yet still provides its (empty) target.
+    set(stub ${CMAKE_CURRENT_BINARY_DIR}/m2d_${name}_empty.cpp)
+    file(WRITE ${stub} "// generated: module ${name} has no sources yet\n")
+    set(kept ${stub})
+  endif()
+  add_library(m2d_${name} STATIC ${kept})
+  target_include_directories(m2d_${name} PUBLIC ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(m2d_${name} PUBLIC
+    M2D_HAS_AVX2=$<BOOL:${M2D_HAS_AVX2}> M2D_HAS_AVX512=$<BOOL:${M2D_HAS_AVX512}>)
+  if(ARG_DEPS)
+    target_link_libraries(m2d_${name} PUBLIC ${ARG_DEPS})
+  endif()
+  if(M2D_WITH_OPENMP)
+    target_link_libraries(m2d_${name} PUBLIC OpenMP::OpenMP_CXX)
+  endif()
+endfunction()
+
+# m2d_test(<name> SOURCES files... [LABELS fast|slow...] [TIMEOUT s]): one doctest executable,
+# registered with ctest. Tests find the repo, the shared corpus and the tools through macros.
+function(m2d_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LABELS;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
+  target_link_libraries(${name} PRIVATE m2d doctest::doctest ${ARG_DEPS})
+  target_compile_definitions(${name} PRIVATE
+    M2D_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    M2D_SHARED_DIR="${M2D_SHARED_DIR}"
+    M2D_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
+    M2D_PYTHON="/usr/bin/python3")
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+  if(NOT ARG_LABELS)
+    set(ARG_LABELS fast)
+  endif()
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
+  set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
+endfunction()

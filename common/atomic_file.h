@@ -1,0 +1,41 @@
+// Output files that are either complete or absent. Write to "<path>.tmp.<pid>.<n>" in the same
+// folder, flush, fsync, then rename over <path>; a failure (full disk, killed process, an
+// exception) leaves the old file, or nothing, never half of a new one.
+#pragma once
+
+#include <cstddef>
+#include <cstdio>
+#include <string>
+
+namespace m2d {
+
+class AtomicFile {
+ public:
+  // Opens a temporary file beside `path`. Throws Error(io_error) naming `path` when the folder
+  // is missing or not writable.
+  explicit AtomicFile(const std::string& path);
+  ~AtomicFile();  // removes the temporary file unless commit() succeeded
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  void write(const void* data, size_t bytes);  // throws Error(io_error) on a short write
+  void write(const std::string& text) { write(text.data(), text.size()); }
+  // Flushes, fsyncs and renames onto the final path. Throws Error(io_error) on failure.
+  void commit();
+
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_, tmp_path_;
+  std::FILE* file_ = nullptr;
+  bool committed_ = false;
+};
+
+// Convenience: the whole content at once.
+void write_file_atomic(const std::string& path, const void* data, size_t bytes);
+void write_file_atomic(const std::string& path, const std::string& text);
+
+// Reads a whole file; throws Error(io_error) naming it when it can't.
+std::string read_file(const std::string& path);
+
+}  // namespace m2d

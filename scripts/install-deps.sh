@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Installs (with apt) everything m2d's build, tests and demo need. Idempotent and quiet: when
+# every package is already there it only runs dpkg-query and returns in well under a second.
+set -euo pipefail
+
+PACKAGES=(
+  cmake make g++ clang pkg-config            # build (clang: libFuzzer targets)
+  libomp-dev                                  # OpenMP runtime for clang builds
+  libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
+  libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev
+  python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+[ ${#missing[@]} -eq 0 ] && exit 0
+
+echo "install-deps: installing ${missing[*]}" >&2
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
