@@ -76,9 +76,18 @@ add_subdirectory(phrase)
 add_subdirectory(dance)
 add_subdirectory(train)
 
-# The whole engine as one link target for tools, tests and embedders.
+# The whole engine: every module's objects in one static library (tools and tests link it) and
+# one shared library (embedders). Object libraries linked directly contribute their objects;
+# consumers of m2d_static only inherit their usage requirements.
+get_property(M2D_MODULE_TARGETS GLOBAL PROPERTY M2D_MODULES)
+add_library(m2d_static STATIC ${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp)
+target_link_libraries(m2d_static PUBLIC ${M2D_MODULE_TARGETS})
+set_target_properties(m2d_static PROPERTIES OUTPUT_NAME m2d)
+add_library(m2d_shared SHARED ${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp)
+target_link_libraries(m2d_shared PRIVATE ${M2D_MODULE_TARGETS})
+set_target_properties(m2d_shared PROPERTIES OUTPUT_NAME m2d VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
 add_library(m2d INTERFACE)
-target_link_libraries(m2d INTERFACE m2d_common m2d_kernels m2d_nets m2d_audio m2d_phrase m2d_dance m2d_train)
+target_link_libraries(m2d INTERFACE m2d_static)
 
 add_subdirectory(tools)
 add_subdirectory(bench)

@@ -1,5 +1,6 @@
-# m2d_module(<name> [DEPS targets...]): a static library m2d_<name> from every .cpp under the
-# folder of the calling CMakeLists.txt (recursively). Per-file ISA flags by file name:
+# m2d_module(<name> [DEPS targets...]): an OBJECT library m2d_<name> from every .cpp under the
+# folder of the calling CMakeLists.txt (recursively). The objects of every module are compiled
+# once and go into both libm2d.a and libm2d.so (top-level CMakeLists.txt). Per-file ISA flags by file name:
 #   *_avx2.cpp   -mavx2 -mfma -mf16c            (skipped when the compiler can't)
 #   *_avx512.cpp -mavx512f/bw/dq/vl -mfma       (skipped when the compiler can't or M2D_ENABLE_AVX512=OFF)
 #   *_ref.cpp    -ffp-contract=off              (reference kernels: no FMA contraction)
@@ -30,7 +31,8 @@ function(m2d_module name)
     file(WRITE ${stub} "// generated: module ${name} has no sources yet\n")
     set(kept ${stub})
   endif()
-  add_library(m2d_${name} STATIC ${kept})
+  add_library(m2d_${name} OBJECT ${kept})
+  set_property(GLOBAL APPEND PROPERTY M2D_MODULES m2d_${name})
   target_include_directories(m2d_${name} PUBLIC ${PROJECT_SOURCE_DIR})
   target_compile_definitions(m2d_${name} PUBLIC
     M2D_HAS_AVX2=$<BOOL:${M2D_HAS_AVX2}> M2D_HAS_AVX512=$<BOOL:${M2D_HAS_AVX512}>)
