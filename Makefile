@@ -2,8 +2,15 @@
 BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
+ASAN_BUILD ?= build-asan
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 20
+# The sanitizer stage (docs/notes/issue-10.md): the first report fails the test, as an abort, so
+# that it can't be mistaken for a tool's documented exit code 1.
+SANITIZER_ENV = ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:detect_stack_use_after_return=1 \
+                UBSAN_OPTIONS=halt_on_error=1:abort_on_error=1:print_stacktrace=1
 
-.PHONY: all deps configure check demo clean
+.PHONY: all deps configure check check-asan check-fuzz demo clean
 all: configure
 	cmake --build $(BUILD) -j $(JOBS)
 
@@ -15,9 +22,23 @@ configure: deps
 
 check: all
 	cd $(BUILD) && ctest --output-on-failure -j 2
+	$(MAKE) check-asan
+	$(MAKE) check-fuzz
+
+# The whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer.
+check-asan: deps
+	@[ -f $(ASAN_BUILD)/CMakeCache.txt ] || cmake -S . -B $(ASAN_BUILD) -DM2D_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo $(CMAKE_FLAGS)
+	cmake --build $(ASAN_BUILD) -j $(JOBS)
+	cd $(ASAN_BUILD) && $(SANITIZER_ENV) ctest --output-on-failure -j 2
+
+# A short run of every libFuzzer target (clang) on its seed corpus.
+check-fuzz: deps
+	@[ -f $(FUZZ_BUILD)/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DM2D_BUILD_FUZZERS=ON -DM2D_BUILD_TESTS=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo $(CMAKE_FLAGS)
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target m2d_fuzzers
+	scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
 
 demo: all
 	scripts/demo.sh $(BUILD)
 
 clean:
-	rm -rf $(BUILD)
+	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)

@@ -139,9 +139,13 @@ NpyArray npy_parse(const std::string& name, const uint8_t* data, size_t bytes) {
     pos = next + 1;
   }
 
+  // NpyArray::size() multiplies the dimensions in int64: a shape whose product overflows must
+  // not get that far, even when a zero dimension or a 128-bit wrap would make the byte count fit.
+  int64_t count = 1;
+  for (int64_t d : arr.shape)
+    if (__builtin_mul_overflow(count, d, &count)) fail(name, "shape " + shape + " has more elements than fit in 64 bits");
   const size_t elem = dtype_bytes(arr.dtype);
-  unsigned __int128 want = elem;
-  for (int64_t d : arr.shape) want *= static_cast<uint64_t>(d);
+  const unsigned __int128 want = static_cast<unsigned __int128>(elem) * static_cast<uint64_t>(count);
   const size_t have = bytes - offset - header_len;
   if (want != have)
     fail(name, "shape " + shape + " of " + descr + " needs " +
