@@ -109,3 +109,22 @@ if(M2D_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# ---- install: libm2d.so / libm2d.a, the C API headers, CMake package config, pkg-config ----
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
+install(TARGETS m2d_shared m2d_static
+        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(FILES include/m2d.h DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(EXISTS ${PROJECT_SOURCE_DIR}/include/m2d.hpp)
+  install(FILES include/m2d.hpp DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endif()
+configure_file(cmake/m2dConfig.cmake.in ${CMAKE_BINARY_DIR}/m2dConfig.cmake @ONLY)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/m2dConfigVersion.cmake COMPATIBILITY SameMajorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/m2dConfig.cmake ${CMAKE_BINARY_DIR}/m2dConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/m2d)
+configure_file(cmake/m2d.pc.in ${CMAKE_BINARY_DIR}/m2d.pc @ONLY)
+install(FILES ${CMAKE_BINARY_DIR}/m2d.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+install(DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/ DESTINATION ${CMAKE_INSTALL_BINDIR}
+        USE_SOURCE_PERMISSIONS FILES_MATCHING PATTERN "m2d-*")
