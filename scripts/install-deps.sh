@@ -9,6 +9,7 @@ PACKAGES=(
   libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
   libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev
   python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
+  python3-jsonschema chromium                # dance tests: choreography schema, the HTML viewer in headless Chromium
 )
 
 missing=()

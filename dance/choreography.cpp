@@ -1,0 +1,143 @@
+#include "dance/choreography.h"
+
+#include <cmath>
+#include <nlohmann/json.hpp>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+
+namespace m2d {
+namespace {
+
+using ojson = nlohmann::ordered_json;
+constexpr const char* kFormat = "m2d-choreography";
+constexpr int kVersion = 1;
+
+// Microsecond resolution is far below a video frame; rounding keeps files diff-friendly.
+double round_time(double t) { return std::round(t * 1e6) / 1e6; }
+double round_prob(double p) { return std::round(p * 1e7) / 1e7; }
+
+[[noreturn]] void bad(const std::string& name, const std::string& what) { throw Error(Status::bad_file, name + ": " + what); }
+
+const ojson& need(const ojson& o, const char* key, const std::string& where) {
+  if (!o.is_object() || !o.contains(key)) bad(where, std::string("missing field '") + key + "'");
+  return o[key];
+}
+double num(const ojson& o, const char* key, const std::string& where) {
+  const ojson& v = need(o, key, where);
+  if (!v.is_number()) bad(where, std::string("field '") + key + "' must be a number");
+  return v.get<double>();
+}
+std::string str(const ojson& o, const char* key, const std::string& where) {
+  const ojson& v = need(o, key, where);
+  if (!v.is_string()) bad(where, std::string("field '") + key + "' must be a string");
+  return v.get<std::string>();
+}
+std::vector<double> times(const ojson& o, const char* key, const std::string& where) {
+  const ojson& v = need(o, key, where);
+  if (!v.is_array()) bad(where, std::string("field '") + key + "' must be an array of seconds");
+  std::vector<double> out;
+  for (const ojson& t : v) {
+    if (!t.is_number()) bad(where, std::string("field '") + key + "' must hold numbers");
+    out.push_back(t.get<double>());
+    if (out.size() > 1 && out.back() < out[out.size() - 2]) bad(where, std::string("field '") + key + "' must be non-decreasing");
+  }
+  return out;
+}
+
+}  // namespace
+
+std::string choreography_to_json(const Choreography& c) {
+  ojson j;
+  j["format"] = kFormat;
+  j["version"] = kVersion;
+  j["source"] = c.source;
+  j["song"] = c.song;
+  j["model_id"] = c.model_id;
+  j["model"] = c.model_path;
+  j["library"] = c.library;
+  j["sample_rate"] = c.sample_rate;
+  j["duration"] = round_time(c.duration);
+  j["tempo"] = round_time(c.tempo);
+  ojson beats = ojson::array();
+  for (double b : c.beats) beats.push_back(round_time(b));
+  j["beats"] = beats;
+  j["decoding"] = {{"method", c.decoding}, {"lambda", c.lambda}, {"forbid_repeats", c.forbid_repeats}};
+  ojson phrases = ojson::array();
+  for (const ChoreographyPhrase& p : c.phrases) {
+    ojson q;
+    q["start"] = round_time(p.start);
+    q["end"] = round_time(p.end);
+    ojson pb = ojson::array();
+    for (double b : p.beats) pb.push_back(round_time(b));
+    q["beats"] = pb;
+    q["dance_index"] = p.dance_index;
+    q["dance_id"] = p.dance_id;
+    q["dance_name"] = p.dance_name;
+    q["dance_beats"] = p.dance_beats;
+    q["probability"] = round_prob(p.probability);
+    ojson alts = ojson::array();
+    for (const ChoreographyAlternative& a : p.alternatives)
+      alts.push_back({{"dance_id", a.dance_id}, {"dance_name", a.dance_name}, {"probability", round_prob(a.probability)}});
+    q["alternatives"] = alts;
+    phrases.push_back(q);
+  }
+  j["phrases"] = phrases;
+  return j.dump(1) + "\n";
+}
+
+Choreography choreography_from_json(const std::string& text, const std::string& name) {
+  ojson j;
+  try {
+    j = ojson::parse(text);
+  } catch (const ojson::exception& e) {
+    bad(name, std::string("not valid JSON: ") + e.what());
+  }
+  if (!j.is_object() || !j.contains("format") || j["format"] != kFormat) bad(name, "not an m2d choreography (field 'format')");
+  if (num(j, "version", name) != kVersion) bad(name, "choreography version " + j["version"].dump() + " is not 1");
+  Choreography c;
+  c.source = str(j, "source", name);
+  c.song = str(j, "song", name);
+  c.model_id = str(j, "model_id", name);
+  if (j.contains("model") && j["model"].is_string()) c.model_path = j["model"].get<std::string>();
+  c.library = str(j, "library", name);
+  c.sample_rate = static_cast<int>(num(j, "sample_rate", name));
+  c.duration = num(j, "duration", name);
+  c.tempo = num(j, "tempo", name);
+  c.beats = times(j, "beats", name);
+  if (j.contains("decoding") && j["decoding"].is_object()) {
+    const ojson& d = j["decoding"];
+    if (d.contains("method") && d["method"].is_string()) c.decoding = d["method"].get<std::string>();
+    if (d.contains("lambda") && d["lambda"].is_number()) c.lambda = d["lambda"].get<float>();
+    if (d.contains("forbid_repeats") && d["forbid_repeats"].is_boolean()) c.forbid_repeats = d["forbid_repeats"].get<bool>();
+  }
+  const ojson& phrases = need(j, "phrases", name);
+  if (!phrases.is_array()) bad(name, "field 'phrases' must be an array");
+  for (size_t i = 0; i < phrases.size(); ++i) {
+    const std::string where = name + ": phrases[" + std::to_string(i) + "]";
+    const ojson& q = phrases[i];
+    ChoreographyPhrase p;
+    p.start = num(q, "start", where);
+    p.end = num(q, "end", where);
+    if (!(p.end > p.start)) bad(where, "end must be after start");
+    if (!c.phrases.empty() && p.start < c.phrases.back().end - 1e-6) bad(where, "starts before the previous phrase ends");
+    p.beats = times(q, "beats", where);
+    if (p.beats.empty()) bad(where, "a phrase needs at least one beat");
+    p.dance_index = static_cast<int>(num(q, "dance_index", where));
+    p.dance_id = str(q, "dance_id", where);
+    p.dance_name = str(q, "dance_name", where);
+    p.dance_beats = static_cast<int>(num(q, "dance_beats", where));
+    p.probability = static_cast<float>(num(q, "probability", where));
+    const ojson& alts = need(q, "alternatives", where);
+    if (!alts.is_array()) bad(where, "field 'alternatives' must be an array");
+    for (const ojson& a : alts)
+      p.alternatives.push_back({str(a, "dance_id", where), str(a, "dance_name", where),
+                                static_cast<float>(num(a, "probability", where))});
+    c.phrases.push_back(std::move(p));
+  }
+  return c;
+}
+
+Choreography read_choreography(const std::string& path) { return choreography_from_json(read_file(path), path); }
+
+}  // namespace m2d

@@ -1,0 +1,52 @@
+// The choreography: what m2d-infer writes per song (SPEC §5), one JSON file. The schema is
+// docs/choreography.schema.json and the field reference docs/choreography.md. Times in seconds
+// from the start of the song.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "dance/decode.h"
+
+namespace m2d {
+
+struct ChoreographyAlternative {
+  std::string dance_id;
+  std::string dance_name;
+  float probability = 0;
+};
+
+struct ChoreographyPhrase {
+  double start = 0, end = 0;      // s; end = start of the next phrase (or the song's last beat span)
+  std::vector<double> beats;      // the music beats inside [start, end), first == start
+  int dance_index = 0;            // index into the library / the model's K
+  std::string dance_id, dance_name;
+  int dance_beats = 0;            // the dance phrase's own length in beats
+  float probability = 0;          // the model's probability of the chosen dance
+  std::vector<ChoreographyAlternative> alternatives;  // top-k, descending
+};
+
+struct Choreography {
+  std::string source;        // the audio file as given on the command line
+  std::string song;          // its stem: the output is <song>.json
+  std::string model_id;      // m2d.model.id of the model
+  std::string model_path;
+  std::string library;       // the dance library folder
+  int sample_rate = 0;       // Hz of the analysis (the model's front end)
+  double duration = 0;       // s
+  double tempo = 0;          // beats per minute
+  std::vector<double> beats; // every music beat of the song
+  std::string decoding = "viterbi";
+  float lambda = 1;
+  bool forbid_repeats = false;
+  std::vector<ChoreographyPhrase> phrases;
+};
+
+// Serialises with a fixed key order, 6 significant decimals for times.
+std::string choreography_to_json(const Choreography& c);
+// Parses and validates (required fields, phrase times ordered, alternatives well-formed).
+// `name` is used in messages. Throws Error(bad_file).
+Choreography choreography_from_json(const std::string& text, const std::string& name);
+Choreography read_choreography(const std::string& path);
+
+}  // namespace m2d

@@ -1,0 +1,72 @@
+// The dance-phrase library: a folder with library.json and one clip per dance phrase (joint
+// positions as NPY). The format is specified in docs/dance_library.md. A DanceLibrary is
+// immutable after load() and safe to share between threads.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "nets/model_config.h"
+
+namespace m2d {
+
+// The 13 COCO-compatible body joints every library clip uses, in this order.
+constexpr int kCoco13Joints = 13;
+const std::vector<std::string>& coco13_joint_names();
+// Parent of each joint in the positions-only hierarchy; -1 = child of the virtual root
+// "pelvis" (the midpoint of the hips), which is not one of the 13.
+const std::vector<int>& coco13_parents();
+// Bones drawn by the stick figure and the SVG, as (joint, joint) pairs; -1 = pelvis.
+const std::vector<std::pair<int, int>>& coco13_bones();
+
+struct DanceClip {
+  int frames = 0;
+  int joints = 0;
+  std::vector<float> positions;  // [frames, joints, 3], x lateral, y up, z towards the audience
+  const float* frame(int f) const { return positions.data() + static_cast<size_t>(f) * joints * 3; }
+};
+
+struct DancePhrase {
+  std::string id;      // unique within the library; the model's dance_ids refer to it
+  std::string name;    // for people
+  std::string style;   // e.g. "salsa", "indian", "modern"
+  int beats = 0;       // length in dance beats, >= 1
+  std::string clip;    // file name relative to the library folder
+  float frame_rate = 0;  // fps of the clip, > 0
+  std::string skeleton;  // must equal the library's skeleton name
+  // beats + 1 times in seconds from the clip's first frame: the phrase's beats and the end
+  // boundary (the beat that starts whatever follows). Strictly increasing, inside the clip.
+  std::vector<double> beat_times;
+  std::string source;   // where the motion came from (take, frames), free text
+  std::string license;  // the license the clip's data is under, free text
+  DanceClip data;       // the loaded clip
+  double duration() const { return data.frames / static_cast<double>(frame_rate); }
+};
+
+class DanceLibrary {
+ public:
+  // Reads <dir>/library.json and every clip, validating all of it: format and version, required
+  // fields and their ranges, duplicate ids, missing or malformed clips, beat times outside the
+  // clip. Throws Error(io_error | bad_file) naming the library, the phrase and the rule.
+  static DanceLibrary load(const std::string& dir);
+
+  // Throws Error(bad_argument) when the model's K (or its dance_ids, when it has them) does not
+  // match this library, with both counts and the first differing id.
+  void check_model(const ModelConfig& config, const std::string& model_name) const;
+
+  const std::string& dir() const { return dir_; }
+  const std::string& name() const { return name_; }
+  const std::string& skeleton() const { return skeleton_; }
+  const std::vector<std::string>& joint_names() const { return joint_names_; }
+  const std::vector<DancePhrase>& phrases() const { return phrases_; }
+  int size() const { return static_cast<int>(phrases_.size()); }
+  const DancePhrase& phrase(int i) const { return phrases_.at(static_cast<size_t>(i)); }
+  int find(const std::string& id) const;  // index, or -1
+
+ private:
+  std::string dir_, name_, skeleton_;
+  std::vector<std::string> joint_names_;
+  std::vector<DancePhrase> phrases_;
+};
+
+}  // namespace m2d

@@ -1,0 +1,58 @@
+// Motion assembly: the chosen dance clips time-warped onto their music phrases' beats and
+// joined with a short crossfade; output as joint positions (NPY), a positions-only BVH, and
+// the orthographic 2D projection the dance-beat detector and the viewer use.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "dance/choreography.h"
+#include "dance/library.h"
+
+namespace m2d {
+
+struct AssemblyOptions {
+  float fps = 30;               // output frame rate, (0, 240]
+  float blend_seconds = 0.2f;   // crossfade length at every clip joint, >= 0
+  // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
+  // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.
+  bool time_warp = true;
+  void validate() const;  // throws Error(bad_argument)
+};
+
+struct Motion {
+  float fps = 30;
+  int frames = 0, joints = 0;
+  std::vector<float> positions;  // [frames, joints, 3]: x lateral, y up, z towards the audience
+};
+
+// Phrase timing plus the dance chosen for it: enough to assemble, whatever chose it.
+struct PhraseChoice {
+  std::vector<double> beats;  // music beats of the phrase (first = start)
+  double end = 0;             // s, the boundary after the last beat
+  int dance = 0;              // library index
+};
+
+std::vector<PhraseChoice> phrase_choices(const Choreography& c);
+
+// Covers [0, duration): before the first phrase the first pose is held, after the last the
+// last. A phrase longer than its dance phrase repeats the dance; a shorter one cuts it.
+// Throws Error(bad_argument) on an out-of-range dance index or an empty phrase.
+Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration, const DanceLibrary& library,
+                       const AssemblyOptions& options);
+
+// [frames, joints, 2]: orthographic frontal view, x lateral, y up (the library faces the
+// audience along +z, so depth is dropped).
+std::vector<float> project_2d(const Motion& motion);
+
+void write_motion_npy(const std::string& path, const Motion& motion);      // [frames, joints, 3] f32
+void write_motion_2d_npy(const std::string& path, const Motion& motion);   // [frames, joints, 2] f32
+// Positions-only BVH (docs/dance_library.md, "BVH output"): root "pelvis" and the 13 joints,
+// every joint with Xposition Yposition Zposition channels holding its translation from its
+// parent, no rotations; units 1/100 body height.
+std::string motion_to_bvh(const Motion& motion, const std::vector<std::string>& joint_names, const std::vector<int>& parents);
+void write_motion_bvh(const std::string& path, const Motion& motion, const DanceLibrary& library);
+// Reads a [frames, joints, 2 or 3] NPY; 3D input is projected. Throws Error(bad_file).
+std::vector<float> read_motion_2d(const std::string& path, int* frames, int* joints);
+
+}  // namespace m2d

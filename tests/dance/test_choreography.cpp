@@ -1,0 +1,75 @@
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "dance/choreography.h"
+#include "test_helpers.h"
+
+using namespace m2d;
+
+namespace {
+
+Choreography sample() {
+  Choreography c;
+  c.source = "songs/a b.flac";
+  c.song = "a b";
+  c.model_id = "demo";
+  c.model_path = "models/demo.m2dw";
+  c.library = "models/demo_library";
+  c.sample_rate = 22050;
+  c.duration = 10.5;
+  c.tempo = 120.2;
+  for (int i = 0; i < 16; ++i) c.beats.push_back(0.5 + 0.5 * i);
+  for (int p = 0; p < 2; ++p) {
+    ChoreographyPhrase q;
+    q.beats.assign(c.beats.begin() + 8 * p, c.beats.begin() + 8 * p + 8);
+    q.start = q.beats.front();
+    q.end = p == 0 ? c.beats[8] : c.beats.back() + 0.5;
+    q.dance_index = p;
+    q.dance_id = "d" + std::to_string(p);
+    q.dance_name = "dance \"" + std::to_string(p) + "\"";
+    q.dance_beats = 8;
+    q.probability = 0.6f;
+    q.alternatives = {{q.dance_id, q.dance_name, 0.6f}, {"d9", "other", 0.3f}};
+    c.phrases.push_back(q);
+  }
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("choreography: JSON round trip") {
+  const Choreography c = sample();
+  const std::string text = choreography_to_json(c);
+  const Choreography d = choreography_from_json(text, "x.json");
+  CHECK(d.song == c.song);
+  CHECK(d.tempo == doctest::Approx(120.2));
+  CHECK(d.beats.size() == 16);
+  REQUIRE(d.phrases.size() == 2);
+  CHECK(d.phrases[1].dance_name == "dance \"1\"");
+  CHECK(d.phrases[1].alternatives[1].probability == doctest::Approx(0.3));
+  CHECK(d.phrases[0].end == doctest::Approx(4.5));
+  CHECK(choreography_to_json(d) == text);
+}
+
+TEST_CASE("choreography: malformed files are errors") {
+  std::string text = choreography_to_json(sample());
+  CHECK_THROWS_WITH(choreography_from_json("{", "x.json"), doctest::Contains("x.json: not valid JSON"));
+  CHECK_THROWS_WITH(choreography_from_json("{\"format\":\"other\"}", "x.json"), doctest::Contains("not an m2d choreography"));
+  std::string broken = text;
+  broken.replace(broken.find("\"dance_id\""), 10, "\"dance_xx\"");
+  CHECK_THROWS_WITH(choreography_from_json(broken, "x.json"), doctest::Contains("phrases[0]: missing field 'dance_id'"));
+}
+
+TEST_CASE("choreography: output is valid against docs/choreography.schema.json") {
+  const std::string dir = m2d_test::temp_dir("schema");
+  write_file_atomic(dir + "/good.json", choreography_to_json(sample()));
+  Choreography bad = sample();
+  bad.phrases[1].probability = 1.5f;
+  write_file_atomic(dir + "/bad.json", choreography_to_json(bad));
+  const std::string tool = std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR + "/tools/dance/validate_choreography.py ";
+  CHECK(std::system((tool + dir + "/good.json").c_str()) == 0);
+  CHECK(std::system((tool + dir + "/bad.json 2>/dev/null").c_str()) != 0);
+}
