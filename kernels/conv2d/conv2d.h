@@ -27,6 +27,8 @@ struct Conv2dArgs {
   Activation act;
 };
 
+using Conv2dFn = void (*)(const Conv2dShape&, const Conv2dArgs&);
+
 // The yardstick: plain loops, double accumulation-free fp32, obviously correct. Threads: none.
 void conv2d_f32_nchw_ref(const Conv2dShape& s, const Conv2dArgs& a);
 

@@ -1,0 +1,39 @@
+// E (SPEC §2): ResNet-50 "v1.5" trunk, conv_6 (1x1, bias), the width mean and the step mean.
+// Built from the architecture's sizes; BN folded at load. Immutable after construction.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "kernels/maxpool2d/maxpool2d.h"
+#include "nets/layers.h"
+#include "nets/model_config.h"
+
+namespace m2d {
+
+class Encoder {
+ public:
+  Encoder(const ArchConfig& arch, const TensorReader& read);
+
+  int embed_dim() const { return conv6_.shape.c_out; }
+  int steps() const { return conv6_.shape.out_h(); }  // f_t's time steps: input_frames / 32
+  // Scratch floats per sample; run() takes n times this (any n).
+  int64_t workspace_floats() const { return 5 * act_floats_; }
+  // x [n][1][input_frames][input_bands] -> ft [n][E][steps], u [n][E].
+  // ws: n * workspace_floats() floats, 64-byte aligned. Threads: none.
+  void run(int n, const float* x, float* ft, float* u, float* ws) const;
+
+ private:
+  struct Bottleneck {
+    Conv2dLayer conv1, conv2, conv3;  // conv3 adds the shortcut, then ReLU
+    bool has_downsample = false;
+    Conv2dLayer downsample;
+  };
+  Conv2dLayer stem_;        // conv1 7x7/2 + bn1 + ReLU
+  Maxpool2dShape pool_{};   // 3x3/2 pad 1; pool_.n set per call
+  std::vector<Bottleneck> blocks_;
+  Conv2dLayer conv6_;
+  int64_t act_floats_ = 0;  // the largest activation of the trunk, per sample, rounded to 16
+};
+
+}  // namespace m2d

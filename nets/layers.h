@@ -1,0 +1,95 @@
+// The graph's layers: a kernel family's shape (batch left open), the folded fp32 weights and the
+// kernel chosen at plan time. Every layer calls its kernel through run(), the one place where a
+// faster, packed variant can later replace the reference (swap `fn` and repack `weights` at plan
+// time) without touching the graph's structure. Layers are immutable after the plan is built.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "kernels/conv1d/conv1d.h"
+#include "kernels/conv2d/conv2d.h"
+#include "kernels/conv_transpose1d/conv_transpose1d.h"
+#include "kernels/conv_transpose2d/conv_transpose2d.h"
+#include "kernels/linear/linear.h"
+#include "nets/bn_fold.h"
+
+namespace m2d {
+
+// Reads a tensor by its canonical name (docs/tensor_names.md) as fp32, checking that its shape is
+// `shape`; throws Error(bad_file) naming the source and the tensor otherwise.
+using TensorReader = std::function<std::vector<float>(const std::string& name, const std::vector<int64_t>& shape)>;
+
+BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& prefix, int channels);
+
+struct Conv2dLayer {
+  std::string name;     // the weight's tensor prefix, e.g. "encoder.stages.2.1.conv2"
+  Conv2dShape shape{};  // shape.n is set per call
+  std::vector<float> weights;  // layout of `fn`'s variant; the reference: [c_out][c_in][kh][kw]
+  std::vector<float> bias;     // [c_out], BN folded in; empty for none
+  Activation act = Activation::none;
+  Conv2dFn fn = nullptr;
+  // src [n][c_in][h][w], residual [n][c_out][oh][ow] or null, dst [n][c_out][oh][ow].
+  void run(int n, const float* src, const float* residual, float* dst) const;
+  int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_h() * shape.out_w(); }  // per sample
+};
+
+struct ConvTranspose2dLayer {
+  std::string name;
+  ConvTranspose2dShape shape{};
+  std::vector<float> weights;  // reference: [c_in][c_out][k][k]
+  std::vector<float> bias;     // [c_out] or empty
+  Activation act = Activation::none;
+  ConvTranspose2dFn fn = nullptr;
+  void run(int n, const float* src, float* dst) const;
+  int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_h() * shape.out_w(); }
+};
+
+struct ConvTranspose1dLayer {
+  std::string name;
+  ConvTranspose1dShape shape{};
+  std::vector<float> weights;  // reference: [c_in][c_out][k]
+  std::vector<float> bias;
+  Activation act = Activation::none;
+  ConvTranspose1dFn fn = nullptr;
+  void run(int n, const float* src, float* dst) const;
+  int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_w(); }
+};
+
+struct Conv1dLayer {
+  std::string name;
+  Conv1dShape shape{};
+  std::vector<float> weights;  // reference: [c_out][c_in][k]
+  std::vector<float> bias;
+  Activation act = Activation::none;
+  Conv1dFn fn = nullptr;
+  void run(int n, const float* src, float* dst) const;
+  int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_w(); }
+};
+
+struct LinearLayer {
+  std::string name;
+  LinearShape shape{};
+  std::vector<float> weights;  // reference: [out][in]
+  std::vector<float> bias;
+  Activation act = Activation::none;
+  LinearFn fn = nullptr;
+  void run(int n, const float* src, const float* residual, float* dst) const;
+};
+
+// Loaders: read "<name>.weight" (and "<name>.bias" when has_bias), fold the BatchNorm at
+// `bn_prefix` when it is not empty, and pick the kernel. `shape` carries the geometry.
+Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const Conv2dShape& shape,
+                        bool has_bias, const std::string& bn_prefix, Activation act);
+ConvTranspose2dLayer load_conv_transpose2d(const TensorReader& read, const std::string& name,
+                                           const ConvTranspose2dShape& shape, bool has_bias,
+                                           const std::string& bn_prefix, Activation act);
+ConvTranspose1dLayer load_conv_transpose1d(const TensorReader& read, const std::string& name,
+                                           const ConvTranspose1dShape& shape, Activation act);
+Conv1dLayer load_conv1d(const TensorReader& read, const std::string& name, const Conv1dShape& shape, Activation act);
+LinearLayer load_linear(const TensorReader& read, const std::string& name, const LinearShape& shape,
+                        const std::string& bn_prefix, Activation act);
+
+}  // namespace m2d

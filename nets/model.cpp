@@ -1,0 +1,138 @@
+#include "nets/model.h"
+
+#include <algorithm>
+#include <string>
+
+#include "common/error.h"
+
+namespace m2d {
+
+namespace {
+
+constexpr size_t kAlign = 64;  // bytes: the widest vector register, and a cache line
+
+void check(bool ok, const std::string& what) {
+  if (!ok) throw Error(Status::bad_argument, "model architecture: " + what);
+}
+
+const ArchConfig& validated(const ArchConfig& arch) {
+  validate_arch(arch);
+  return arch;
+}
+
+}  // namespace
+
+void validate_arch(const ArchConfig& a) {
+  check(a.base_width >= 1, "base_width = " + std::to_string(a.base_width) + " is not >= 1");
+  for (size_t s = 0; s < a.blocks.size(); ++s)
+    check(a.blocks[s] >= 1, "blocks[" + std::to_string(s) + "] = " + std::to_string(a.blocks[s]) + " is not >= 1");
+  check(a.expansion >= 1, "expansion = " + std::to_string(a.expansion) + " is not >= 1");
+  // D1 halves the embedding three times, D2/D3 four times: embed_dim must split into 16.
+  check(a.embed_dim >= 16 && a.embed_dim % 16 == 0,
+        "embed_dim = " + std::to_string(a.embed_dim) + " is not a positive multiple of 16");
+  check(a.predictor_hidden >= 1, "predictor_hidden = " + std::to_string(a.predictor_hidden) + " is not >= 1");
+  check(a.se_width >= 1, "se_width = " + std::to_string(a.se_width) + " is not >= 1");
+  check(a.resatt_blocks >= 0, "resatt_blocks = " + std::to_string(a.resatt_blocks) + " is negative");
+  check(a.num_classes >= 1, "num_classes = " + std::to_string(a.num_classes) + " is not >= 1");
+  // Five stride-2 steps (stem, pool, stages 2-4) leave input/32; D2/D3 and D1 rebuild 128.
+  check(a.input_frames == 128, "input_frames = " + std::to_string(a.input_frames) + ", version 1 takes 128");
+  check(a.input_bands >= 32 && a.input_bands % 32 == 0,
+        "input_bands = " + std::to_string(a.input_bands) + " is not a positive multiple of 32");
+}
+
+void Workspace::reserve(size_t bytes) {
+  if (bytes <= bytes_) return;
+  storage_.assign((bytes + kAlign) / sizeof(float) + 1, 0.f);
+  const uintptr_t p = reinterpret_cast<uintptr_t>(storage_.data());
+  aligned_ = reinterpret_cast<float*>((p + kAlign - 1) / kAlign * kAlign);
+  bytes_ = bytes;
+}
+
+Model::Model(const ArchConfig& arch, const TensorReader& read) : Model(nullptr, arch, read) {}
+
+Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorReader& read)
+    : file_(std::move(file)),
+      arch_(validated(arch)),
+      encoder_(arch_, read),
+      predictor_(arch_, read) {
+  if (arch_.has_decoder_mel) mel_.emplace(arch_, read);
+  if (arch_.has_decoder_melody) melody_.emplace(arch_, encoder_.steps(), "decoder_melody", Activation::none, read);
+  if (arch_.has_decoder_rhythm) rhythm_.emplace(arch_, encoder_.steps(), "decoder_rhythm", Activation::sigmoid, read);
+  sample_floats_ = std::max(encoder_.workspace_floats(), predictor_.workspace_floats());
+  if (mel_) sample_floats_ = std::max(sample_floats_, mel_->workspace_floats());
+  if (melody_) sample_floats_ = std::max(sample_floats_, melody_->workspace_floats());
+  if (rhythm_) sample_floats_ = std::max(sample_floats_, rhythm_->workspace_floats());
+}
+
+size_t Model::workspace_bytes(int n) const { return size_t(std::max(n, 0)) * size_t(sample_floats_) * sizeof(float); }
+
+namespace {
+
+void shape_tensor(Tensor& t, bool on, std::vector<int64_t> shape) {
+  if (!on) {
+    t.data.clear();
+    t.shape.clear();
+    return;
+  }
+  int64_t count = 1;
+  for (int64_t d : shape) count *= d;
+  t.data.resize(size_t(count));
+  t.shape = std::move(shape);
+}
+
+float* at(Tensor& t, int64_t first) {
+  if (t.shape.empty()) return nullptr;
+  int64_t per = 1;
+  for (size_t i = 1; i < t.shape.size(); ++i) per *= t.shape[i];
+  return t.data.data() + first * per;
+}
+
+}  // namespace
+
+void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt) const {
+  Workspace ws(workspace_bytes(n));
+  run(x, n, out, opt, ws);
+}
+
+void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Workspace& ws) const {
+  if (n < 1) throw Error(Status::bad_argument, "model run: batch n = " + std::to_string(n) + " is not >= 1");
+  if (!x) throw Error(Status::bad_argument, "model run: input is null");
+  if (opt.threads < 1)
+    throw Error(Status::bad_argument, "model run: threads = " + std::to_string(opt.threads) + " is not >= 1");
+  if (ws.bytes() < workspace_bytes(n))
+    throw Error(Status::bad_argument, "model run: workspace has " + std::to_string(ws.bytes()) +
+                                          " bytes, a batch of " + std::to_string(n) + " needs " +
+                                          std::to_string(workspace_bytes(n)) + " (Model::workspace_bytes)");
+  const int64_t e = embed_dim(), steps = encoder_.steps();
+  shape_tensor(out.logits, opt.logits, {n, num_classes()});
+  shape_tensor(out.u, true, {n, e});
+  shape_tensor(out.ft, true, {n, e, steps});
+  shape_tensor(out.mel, opt.mel && mel_, {n, 1, mel_ ? mel_->out_h() : 0, mel_ ? mel_->out_w() : 0});
+  shape_tensor(out.melody, opt.melody && melody_, {n, 1, melody_ ? melody_->out_w() : 0});
+  shape_tensor(out.rhythm, opt.rhythm && rhythm_, {n, 1, rhythm_ ? rhythm_->out_w() : 0});
+
+  // Each chunk of phrases runs the whole graph on its own slice of the workspace. Every kernel
+  // computes a phrase the same way whatever the batch, so the split never changes a result.
+  const int chunks = std::min(opt.threads, n);
+  const int64_t input_floats = int64_t(arch_.input_frames) * arch_.input_bands;
+  float* base = ws.data();
+#if defined(_OPENMP)
+#pragma omp parallel for num_threads(chunks) schedule(static)
+#endif
+  for (int c = 0; c < chunks; ++c) {
+    const int64_t first = int64_t(n) * c / chunks, last = int64_t(n) * (c + 1) / chunks;
+    run_chunk(x + first * input_floats, int(last - first), out, opt, first, base + first * sample_floats_);
+  }
+}
+
+void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt, int64_t first, float* ws) const {
+  float* ft = at(out.ft, first);
+  float* u = at(out.u, first);
+  encoder_.run(n, x, ft, u, ws);
+  if (float* dst = at(out.mel, first)) mel_->run(n, u, dst, ws);
+  if (float* dst = at(out.melody, first)) melody_->run(n, ft, dst, ws);
+  if (float* dst = at(out.rhythm, first)) rhythm_->run(n, ft, dst, ws);
+  if (float* dst = at(out.logits, first)) predictor_.run(n, u, dst, ws);
+}
+
+}  // namespace m2d

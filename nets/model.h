@@ -1,0 +1,107 @@
+// The whole reference graph: E, then D1, D2, D3 (where present and asked for) and P, on a batch of
+// n phrases. A Model is immutable after construction (BN folded, kernels chosen) and safe to share
+// between threads; each caller brings its own Workspace, sized by workspace_bytes(n).
+//
+//   auto file = WeightFile::open("model.m2dw");
+//   Model model(file);
+//   Workspace ws(model.workspace_bytes(n));
+//   Outputs out;
+//   model.run(x, n, out, RunOptions{}, ws);   // x: [n][1][128][128]
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "nets/decoders.h"
+#include "nets/encoder.h"
+#include "nets/layers.h"
+#include "nets/model_config.h"
+#include "nets/predictor.h"
+
+namespace m2d {
+
+class WeightFile;
+
+struct Tensor {
+  std::vector<float> data;     // C order
+  std::vector<int64_t> shape;  // empty when not computed
+};
+
+struct Outputs {
+  Tensor logits;  // [n][K]
+  Tensor u;       // [n][E]
+  Tensor ft;      // [n][E][steps]
+  Tensor mel;     // [n][1][128][128]   D1; empty when absent or not asked for
+  Tensor melody;  // [n][1][128]        D2
+  Tensor rhythm;  // [n][1][128]        D3 (sigmoid)
+};
+
+struct RunOptions {
+  int threads = 1;       // OpenMP threads, >= 1; the batch is split between them, so results
+                         // are the same for every thread count
+  bool logits = true;    // run P
+  bool mel = true;       // run D1 when the model has it
+  bool melody = true;    // run D2 when the model has it
+  bool rhythm = true;    // run D3 when the model has it
+};
+
+// Scratch memory for one run at a time: 64-byte aligned floats. Not thread-safe; one per caller.
+class Workspace {
+ public:
+  Workspace() = default;
+  explicit Workspace(size_t bytes) { reserve(bytes); }
+  void reserve(size_t bytes);  // grows only
+  size_t bytes() const { return bytes_; }
+  float* data() { return aligned_; }
+
+ private:
+  std::vector<float> storage_;
+  float* aligned_ = nullptr;
+  size_t bytes_ = 0;
+};
+
+class Model {
+ public:
+  // Reads every tensor from the file (validated by WeightFile::open), folds BN.
+  explicit Model(std::shared_ptr<const WeightFile> file);
+  // From any tensor source (tests, converters); the reader names its source in messages.
+  Model(const ArchConfig& arch, const TensorReader& read);
+
+  const ArchConfig& arch() const { return arch_; }
+  int num_classes() const { return predictor_.num_classes(); }
+  int embed_dim() const { return encoder_.embed_dim(); }
+  int steps() const { return encoder_.steps(); }
+  bool has_mel() const { return mel_.has_value(); }
+  bool has_melody() const { return melody_.has_value(); }
+  bool has_rhythm() const { return rhythm_.has_value(); }
+  const WeightFile* file() const { return file_.get(); }  // null when built from a reader
+
+  // Scratch a run of n phrases needs (any options, any thread count).
+  size_t workspace_bytes(int n) const;
+  // x: [n][1][input_frames][input_bands] fp32. Fills `out` (resizing its tensors; a tensor not
+  // computed is cleared). Throws Error(bad_argument) for n < 1, threads < 1, a null x or a
+  // workspace smaller than workspace_bytes(n).
+  void run(const float* x, int n, Outputs& out, const RunOptions& options, Workspace& ws) const;
+  // Same, with a workspace of its own for this call.
+  void run(const float* x, int n, Outputs& out, const RunOptions& options = {}) const;
+
+ private:
+  Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorReader& read);
+  void run_chunk(const float* x, int n, Outputs& out, const RunOptions& options, int64_t first, float* ws) const;
+
+  std::shared_ptr<const WeightFile> file_;
+  ArchConfig arch_;
+  Encoder encoder_;
+  std::optional<MelDecoder> mel_;
+  std::optional<SeqDecoder> melody_, rhythm_;
+  Predictor predictor_;
+  int64_t sample_floats_ = 0;  // workspace per phrase
+};
+
+// Throws Error(bad_argument) naming the field when an architecture can't be built (SPEC §2 sizes).
+void validate_arch(const ArchConfig& arch);
+
+}  // namespace m2d

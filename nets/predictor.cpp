@@ -1,0 +1,45 @@
+#include "nets/predictor.h"
+
+#include <algorithm>
+#include <string>
+
+#include "kernels/eltwise/eltwise.h"
+
+namespace m2d {
+
+Predictor::Predictor(const ArchConfig& arch, const TensorReader& read) {
+  const int e = arch.embed_dim, hid = arch.predictor_hidden, se = arch.se_width;
+  input_ = load_linear(read, "predictor.input", LinearShape{0, e, e}, "", Activation::none);
+  for (int r = 0; r < arch.resatt_blocks; ++r) {
+    const std::string p = "predictor.blocks." + std::to_string(r) + ".";
+    ResAtt blk;
+    blk.fc1 = load_linear(read, p + "fc1", LinearShape{0, e, hid}, p + "bn1", Activation::relu);
+    blk.fc2 = load_linear(read, p + "fc2", LinearShape{0, hid, e}, p + "bn2", Activation::relu);
+    blk.se_down = load_linear(read, p + "se_down", LinearShape{0, e, se}, "", Activation::relu);
+    blk.se_up = load_linear(read, p + "se_up", LinearShape{0, se, e}, "", Activation::sigmoid);
+    blocks_.push_back(std::move(blk));
+  }
+  output_ = load_linear(read, "predictor.output", LinearShape{0, e, arch.num_classes}, "", Activation::none);
+  shortcut_ = arch.resatt_shortcut;
+  width_ = (std::max({e, hid, se}) + 15) / 16 * 16;
+}
+
+void Predictor::run(int n, const float* u, float* logits, float* ws) const {
+  const int64_t slot = n * width_;
+  float* x = ws;              // [n][E], the residual stream
+  float* hidden = ws + slot;  // [n][H]
+  float* h = ws + 2 * slot;   // [n][E]
+  float* gate = ws + 3 * slot;
+  float* squeezed = hidden;   // [n][S]: hidden is free once h is computed
+  input_.run(n, u, nullptr, x);
+  for (const ResAtt& blk : blocks_) {
+    blk.fc1.run(n, x, nullptr, hidden);
+    blk.fc2.run(n, hidden, nullptr, h);
+    blk.se_down.run(n, h, nullptr, squeezed);
+    blk.se_up.run(n, squeezed, nullptr, gate);
+    gate_f32_ref(int64_t(n) * input_.shape.out, shortcut_ ? x : nullptr, h, gate, x);
+  }
+  output_.run(n, x, nullptr, logits);
+}
+
+}  // namespace m2d

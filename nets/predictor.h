@@ -1,0 +1,32 @@
+// P (SPEC §2): Linear E->E, resatt_blocks x Res-Att, Linear E->K (logits). BN folded at load.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "nets/layers.h"
+#include "nets/model_config.h"
+
+namespace m2d {
+
+class Predictor {
+ public:
+  Predictor(const ArchConfig& arch, const TensorReader& read);
+  int num_classes() const { return output_.shape.out; }
+  int64_t workspace_floats() const { return 4 * width_; }  // per sample
+  // u [n][E] -> logits [n][K]; ws: n * workspace_floats(). Threads: none.
+  void run(int n, const float* u, float* logits, float* ws) const;
+
+ private:
+  struct ResAtt {
+    LinearLayer fc1, fc2;         // + bn1 / bn2 folded, ReLU each
+    LinearLayer se_down, se_up;   // ReLU, sigmoid
+  };
+  LinearLayer input_;
+  std::vector<ResAtt> blocks_;
+  LinearLayer output_;
+  bool shortcut_ = true;
+  int64_t width_ = 0;  // the widest vector of a block, rounded to 16
+};
+
+}  // namespace m2d
