@@ -1,0 +1,138 @@
+#include "audio/analysis.h"
+
+#include <cmath>
+#include <string>
+
+#include "common/error.h"
+
+namespace m2d {
+namespace {
+
+constexpr size_t kDecodeChunk = 65536;
+
+MelConfig mel_config(const AnalysisConfig& c) {
+  MelConfig m = c.mel;
+  m.sample_rate = c.sample_rate;
+  return m;
+}
+
+}  // namespace
+
+void validate(const AnalysisConfig& c) {
+  if (c.sample_rate < kMinSampleRate || c.sample_rate > kMaxSampleRate)
+    throw Error(Status::bad_argument, "analysis: sample_rate = " + std::to_string(c.sample_rate) + " Hz is not within [" +
+                                          std::to_string(kMinSampleRate) + ", " + std::to_string(kMaxSampleRate) + "]");
+  if (c.threads < 1) throw Error(Status::bad_argument, "analysis: threads = " + std::to_string(c.threads) + " is not >= 1");
+  MelSpectrogram check_mel(mel_config(c));  // throws on a bad mel config
+  (void)check_mel;
+  if (c.onset.lag < 1) throw Error(Status::bad_argument, "onset: lag = " + std::to_string(c.onset.lag) + " is not >= 1");
+  if (!(c.beat.tightness > 0)) throw Error(Status::bad_argument, "beat: tightness = " + std::to_string(c.beat.tightness) + " is not > 0");
+  if (!(c.beat.tempo.start_bpm > 0)) throw Error(Status::bad_argument, "tempo: start_bpm = " + std::to_string(c.beat.tempo.start_bpm) + " is not > 0");
+  if (!(c.beat.tempo.std_bpm > 0)) throw Error(Status::bad_argument, "tempo: std_bpm = " + std::to_string(c.beat.tempo.std_bpm) + " is not > 0");
+  if (!(c.beat.tempo.ac_size > 0)) throw Error(Status::bad_argument, "tempo: ac_size = " + std::to_string(c.beat.tempo.ac_size) + " is not > 0");
+  if (!(c.db.amin > 0)) throw Error(Status::bad_argument, "power_to_db: amin = " + std::to_string(c.db.amin) + " is not > 0");
+}
+
+std::vector<float> load_audio(const std::string& path, const AnalysisConfig& c, AudioInfo* native) {
+  AudioDecoder dec(path);
+  const AudioInfo info = dec.info();
+  if (native) *native = info;
+  std::vector<float> y;
+  std::vector<float> chunk(kDecodeChunk);
+  const bool resample = info.sample_rate != c.sample_rate;
+  const double ratio = static_cast<double>(c.sample_rate) / info.sample_rate;
+  if (info.frames > 0) y.reserve(static_cast<size_t>(std::ceil(info.frames * ratio)) + 16);
+  if (!resample) {
+    for (;;) {
+      const size_t got = dec.read(chunk.data(), chunk.size());
+      if (!got) break;
+      y.insert(y.end(), chunk.data(), chunk.data() + got);
+    }
+  } else {
+    ResamplerConfig rc;
+    rc.sample_rate_in = info.sample_rate;
+    rc.sample_rate_out = c.sample_rate;
+    rc.kind = c.resampler;
+    rc.threads = c.threads;
+    Resampler rs(rc);
+    for (;;) {
+      const size_t got = dec.read(chunk.data(), chunk.size());
+      if (!got) break;
+      rs.push(chunk.data(), got, y);
+    }
+    rs.finish(y);
+  }
+  const int64_t n_in = dec.frames_read();
+  if (n_in == 0) throw Error(Status::bad_file, path + ": contains no audio frames");
+  if (resample) {
+    if (y.empty())
+      throw Error(Status::bad_file, path + ": " + std::to_string(n_in) + " frames at " + std::to_string(info.sample_rate) +
+                                        " Hz are too few to resample to " + std::to_string(c.sample_rate) + " Hz");
+    // librosa.resample then util.fix_length(y, ceil(n * ratio)) (ratio in float64, as librosa).
+    const size_t want = static_cast<size_t>(std::ceil(static_cast<double>(n_in) * ratio));
+    y.resize(want, 0.f);
+  }
+  return y;
+}
+
+AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
+  validate(c);
+  AnalysisResult r;
+  r.sample_rate = c.sample_rate;
+  r.n_samples = static_cast<int64_t>(y.size());
+  r.duration = static_cast<double>(y.size()) / c.sample_rate;
+  r.hop_length = c.mel.hop_length;
+  if (y.empty()) throw Error(Status::bad_argument, "analysis: no samples");
+  for (size_t i = 0; i < y.size(); ++i)
+    if (!std::isfinite(y[i])) throw Error(Status::bad_argument, "analysis: sample " + std::to_string(i) + " is not finite");
+  const MelSpectrogram mel(mel_config(c));
+  r.mel = mel.compute(y.data(), static_cast<int64_t>(y.size()), c.threads);
+  r.mel_db = power_to_db(r.mel, c.db);
+  OnsetConfig oc = c.onset;
+  oc.n_fft = c.mel.n_fft;
+  oc.hop_length = c.mel.hop_length;
+  r.onset = onset_strength(r.mel, oc);
+  BeatConfig bc = c.beat;
+  bc.tempo.sample_rate = c.sample_rate;
+  bc.tempo.hop_length = c.mel.hop_length;
+  bc.tempo.threads = c.threads;
+  r.beats = beat_track(r.onset, bc);
+  if (c.keep_samples) r.samples = std::move(y);
+  r.resampler = "none";
+  return r;
+}
+
+AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& c) {
+  validate(c);
+  AudioInfo native;
+  std::vector<float> y = load_audio(path, c, &native);
+  AnalysisResult r = analyze_samples(std::move(y), c);
+  r.source = path;
+  r.native = native;
+  r.resampled = native.sample_rate != c.sample_rate;
+  r.resampler = r.resampled ? resampler_name(c.resampler) : "none";
+  return r;
+}
+
+nlohmann::json analysis_json(const AnalysisResult& r) {
+  nlohmann::json j;
+  j["source"] = r.source;
+  j["sample_rate"] = r.sample_rate;
+  j["duration"] = r.duration;
+  j["n_samples"] = r.n_samples;
+  j["hop_length"] = r.hop_length;
+  j["n_frames"] = r.mel.cols;
+  j["tempo"] = r.beats.bpm;
+  j["beats"] = r.beats.times;
+  j["beat_frames"] = r.beats.frames;
+  j["native"] = {{"sample_rate", r.native.sample_rate},
+                 {"channels", r.native.channels},
+                 {"frames", r.native.frames},
+                 {"format", r.native.format}};
+  j["resampled"] = r.resampled;
+  j["resampler"] = r.resampler;
+  j["downmix"] = r.native.channels > 1 ? "mean of channels" : "none";
+  return j;
+}
+
+}  // namespace m2d

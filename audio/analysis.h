@@ -1,0 +1,72 @@
+// The front end in one call: decode -> mono -> resample to the analysis rate -> mel power
+// spectrogram -> power_to_db(ref=max) -> onset strength -> tempo and beats. Every step matches
+// the librosa 0.9.2 calls in ../shared/corpus/README.md with the default config (SPEC §3).
+//
+// Memory: decoding and resampling are streamed (chunks of kDecodeChunk frames), so a song costs
+// its mono samples at the analysis rate, the mel spectrogram and the resampler's filter table
+// (a few MB), not the decoded file. Thread-safe: analyses may run concurrently on different
+// configs/results; `threads` OpenMP threads are used inside one call.
+//
+// Other front-end stages (melody, structure, phrases) extend AnalysisResult by composing it
+// (see analysis_json for the JSON that m2d-analyze writes).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "audio/beat.h"
+#include "audio/db.h"
+#include "audio/decode.h"
+#include "audio/mel.h"
+#include "audio/onset.h"
+#include "audio/resample.h"
+
+namespace m2d {
+
+struct AnalysisConfig {
+  int sample_rate = 22050;                 // Hz, the analysis rate; files at another rate are resampled
+  ResamplerKind resampler = ResamplerKind::kaiser_best;
+  MelConfig mel;                           // its sample_rate is overridden by sample_rate
+  DbConfig db;                             // for mel_db (ref = max)
+  OnsetConfig onset;                       // its n_fft/hop_length are overridden by mel's
+  BeatConfig beat;                         // its sample_rate/hop_length are overridden by mel's
+  int threads = 2;                         // >= 1
+  bool keep_samples = true;                // keep y (the resampled mono signal) in the result
+};
+
+struct AnalysisResult {
+  std::string source;                      // the path analysed
+  AudioInfo native;                        // what the file is
+  bool resampled = false;
+  std::string resampler;                   // "kaiser_best" / "soxr" / "none"
+  int sample_rate = 0;                     // of y, mel, onset (Hz)
+  int64_t n_samples = 0;                   // length of y
+  double duration = 0;                     // seconds: n_samples / sample_rate
+  int hop_length = 0;
+  std::vector<float> samples;              // y (empty unless keep_samples)
+  Matrix mel;                              // [n_mels, T] power
+  Matrix mel_db;                           // [n_mels, T] power_to_db(mel, ref=max)
+  std::vector<float> onset;                // [T]
+  BeatResult beats;                        // bpm, frames, times, intermediates
+};
+
+// Validates every part of the config; throws Error(bad_argument) naming the field.
+void validate(const AnalysisConfig& config);
+
+// Decodes and resamples `path` to config.sample_rate mono, as librosa.load(path, sr, mono=True).
+// Throws Error(io_error / bad_file) naming the file: unreadable, not audio, no frames, a
+// non-finite sample (with its index), a signal too short to resample.
+std::vector<float> load_audio(const std::string& path, const AnalysisConfig& config, AudioInfo* native = nullptr);
+
+// The whole front end on a file, or on samples already at config.sample_rate.
+AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& config = {});
+AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& config = {});
+
+// {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
+//  "hop_length", "native": {...}, "resampled", "resampler"}.
+nlohmann::json analysis_json(const AnalysisResult& result);
+
+}  // namespace m2d

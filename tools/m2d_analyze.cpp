@@ -1,0 +1,77 @@
+// m2d-analyze AUDIO --json OUT.json [--mel OUT.npy] [--mel-db OUT.npy] [--onset OUT.npy]
+// The librosa-compatible front end on one file (audio/analysis.h); the settings are options with
+// SPEC §3's defaults. Outputs are written atomically.
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <string>
+
+#include "audio/analysis.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "common/npy.h"
+
+namespace {
+
+struct Options {
+  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best";
+  m2d::AnalysisConfig config;
+};
+
+void add_options(CLI::App& app, Options& o) {
+  app.add_option("audio", o.audio, "audio file (WAV, FLAC, Ogg Vorbis/Opus, MP3: what libsndfile reads)")->required();
+  app.add_option("--json", o.json, "write sample_rate, duration, tempo, beats (s) here")->required();
+  app.add_option("--mel", o.mel, "write the mel power spectrogram [n_mels, frames] float32 .npy");
+  app.add_option("--mel-db", o.mel_db, "write power_to_db(mel, ref=max) [n_mels, frames] float32 .npy");
+  app.add_option("--onset", o.onset, "write the onset envelope [frames] float32 .npy");
+  app.add_option("--sr", o.config.sample_rate, "analysis sample rate, Hz")->capture_default_str();
+  app.add_option("--resampler", o.resampler, "kaiser_best (librosa/resampy parity) or soxr (faster)")->capture_default_str();
+  app.add_option("--n-fft", o.config.mel.n_fft, "FFT size, samples")->capture_default_str();
+  app.add_option("--hop-length", o.config.mel.hop_length, "hop, samples")->capture_default_str();
+  app.add_option("--n-mels", o.config.mel.n_mels, "mel bands")->capture_default_str();
+  app.add_option("--fmin", o.config.mel.fmin, "lowest mel frequency, Hz")->capture_default_str();
+  app.add_option("--fmax", o.config.mel.fmax, "highest mel frequency, Hz (0: sr/2)")->capture_default_str();
+  app.add_option("--power", o.config.mel.power, "spectrogram exponent (2: power)")->capture_default_str();
+  app.add_option("--top-db", o.config.db.top_db, "power_to_db floor below the max, dB")->capture_default_str();
+  app.add_option("--start-bpm", o.config.beat.tempo.start_bpm, "tempo prior centre, BPM")->capture_default_str();
+  app.add_option("--tightness", o.config.beat.tightness, "beat tracker tightness")->capture_default_str();
+  app.add_option("--bpm", o.config.beat.bpm, "use this tempo instead of estimating it (0: estimate)")->capture_default_str();
+  app.add_flag("!--no-trim", o.config.beat.trim, "keep weak leading/trailing beats");
+  app.add_option("--threads", o.config.threads, "threads")->capture_default_str();
+}
+
+void run(Options& o) {
+  o.config.resampler = m2d::parse_resampler(o.resampler);
+  o.config.keep_samples = false;
+  const m2d::AnalysisResult r = m2d::analyze_file(o.audio, o.config);
+  if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
+  if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
+  if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
+  m2d::write_file_atomic(o.json, m2d::analysis_json(r).dump(2) + "\n");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"m2d-analyze: librosa-compatible audio front end (mel, onset, tempo, beats)"};
+  Options o;
+  add_options(app, o);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    run(o);
+  } catch (const m2d::Error& e) {
+    std::fprintf(stderr, "m2d-analyze: %s\n", e.what());
+    return m2d::exit_code(e.status());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "m2d-analyze: out of memory\n");
+    return m2d::exit_code(m2d::Status::out_of_memory);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "m2d-analyze: %s\n", e.what());
+    return m2d::exit_code(m2d::Status::internal);
+  }
+  return 0;
+}
