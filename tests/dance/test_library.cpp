@@ -111,3 +111,21 @@ TEST_CASE("dance library: a model's K and dance ids must match") {
     CHECK(std::string(e.what()).find("has 3") != std::string::npos);
   }
 }
+
+TEST_CASE("dance library: the demo library (models/demo_library) loads and keeps its promises") {
+  const DanceLibrary lib = DanceLibrary::load(std::string(M2D_SOURCE_DIR) + "/models/demo_library");
+  CHECK(lib.size() >= 50);
+  for (const DancePhrase& p : lib.phrases()) {
+    CAPTURE(p.id);
+    CHECK(p.beats >= 4);
+    CHECK(p.beats <= 16);
+    CHECK(p.frame_rate == 30);
+    CHECK(!p.license.empty());
+    // Padding on both sides for the crossfade, and a plausible dance tempo (40-240 per minute).
+    CHECK(p.beat_times.front() > 0);
+    CHECK(p.beat_times.back() < p.duration());
+    const double period = (p.beat_times.back() - p.beat_times.front()) / p.beats;
+    CHECK(period > 0.25);
+    CHECK(period < 1.5);
+  }
+}
