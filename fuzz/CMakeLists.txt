@@ -12,3 +12,8 @@ foreach(src IN LISTS fuzz_srcs)
   set_target_properties(${stem} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
   add_dependencies(m2d_fuzzers ${stem})
 endforeach()
+
+# The generator of fuzz/corpus/weight_file/ (see its header).
+add_executable(m2d-fuzz-seeds ${CMAKE_CURRENT_SOURCE_DIR}/make_seeds.cpp)
+target_link_libraries(m2d-fuzz-seeds PRIVATE m2d)
+set_target_properties(m2d-fuzz-seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
