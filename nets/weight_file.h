@@ -3,6 +3,7 @@
 // A WeightFile is immutable after open() and safe to share between threads.
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -14,6 +15,33 @@ namespace m2d {
 
 enum class DType : uint32_t { f32 = 0, f16 = 1, bf16 = 2 };
 const char* dtype_name(DType d);
+size_t dtype_bytes(DType d);  // 4, 2, 2
+
+// Scalar conversions used by the reader and the writer: round to nearest even, NaN stays NaN,
+// fp16 overflow becomes infinity, fp16 subnormals are kept.
+uint16_t f32_to_f16(float x);
+float f16_to_f32(uint16_t h);
+uint16_t f32_to_bf16(float x);
+float bf16_to_f32(uint16_t h);
+
+// One metadata value as stored (weights_format.md, "Metadata"). Arrays hold one element type.
+enum class MetaType : uint32_t { i64 = 0, f64 = 1, boolean = 2, string = 3, array = 4 };
+const char* meta_type_name(MetaType t);
+struct MetaValue {
+  MetaType type = MetaType::i64;
+  MetaType elem_type = MetaType::i64;  // arrays only
+  std::vector<int64_t> ints;           // i64 and boolean (0/1) values, one per element
+  std::vector<double> floats;          // f64
+  std::vector<std::string> strings;    // string
+  size_t size() const;                 // element count (1 for scalars)
+  std::string to_string() const;       // for m2d-convert info: 42, 0.5, "slaney", [3, 4, 6, 3]
+};
+struct MetaEntry {
+  std::string key;
+  MetaValue value;
+};
+// The metadata entries a writer stores for `config` (every m2d.* key of weights_format.md).
+std::vector<MetaEntry> config_metadata(const ModelConfig& config);
 
 struct TensorInfo {
   std::string name;              // PyTorch state_dict name, e.g. "encoder.stages.2.1.conv2.weight"
@@ -60,6 +88,17 @@ class WeightFile {
   bool has_transition() const { return find("transition") != nullptr; }
   uint32_t version() const { return version_; }
   uint64_t file_bytes() const { return file_bytes_; }
+  // Metadata keys this build does not know (kept for forward compatibility; m2d-convert copies
+  // them into the files it writes).
+  const std::vector<MetaEntry>& extra_metadata() const { return extra_metadata_; }
+  uint64_t checksum() const { return checksum_; }  // XXH64 stored in (and verified against) the trailer
+
+  // How open() gets the bytes. map: mmap(MAP_PRIVATE, PROT_READ), pages shared with every
+  // process that maps the file; a file truncated *in place* while mapped can raise SIGBUS on a
+  // later access (replacing it by rename, as m2d's writers do, is safe). copy: read() into
+  // anonymous memory at open; the file may then change or vanish without effect.
+  enum class LoadMode { map, copy };
+  static std::shared_ptr<const WeightFile> open(const std::string& path, LoadMode mode);
 
  private:
   WeightFile() = default;
@@ -70,6 +109,8 @@ class WeightFile {
   const uint8_t* map_ = nullptr;
   uint64_t file_bytes_ = 0;
   uint64_t data_offset_ = 0;
+  uint64_t checksum_ = 0;
+  std::vector<MetaEntry> extra_metadata_;
   struct Impl;
   friend struct Impl;
 };
@@ -83,8 +124,14 @@ class WeightWriter {
   // Throws Error(bad_argument) when a tensor expected_tensors() implies is missing or misshapen.
   void write(const std::string& path) const;
   const ModelConfig& config() const { return config_; }
+  // Stores an extra metadata entry (a key outside the m2d.* names this build writes; a key
+  // this build writes itself is refused with Error(bad_argument)).
+  void add_metadata(MetaEntry entry);
+  // Adds a tensor whose bytes are already in `dtype`'s little-endian encoding.
+  void add_raw(const std::string& name, const std::vector<int64_t>& shape, DType dtype, const void* bytes);
 
  private:
+  std::vector<MetaEntry> extra_metadata_;
   struct Pending {
     std::string name;
     std::vector<int64_t> shape;

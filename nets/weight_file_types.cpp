@@ -1,0 +1,167 @@
+// dtypes, fp16/bf16 conversion, metadata values and the small formatting helpers of messages.
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+
+#include "common/error.h"
+#include "nets/weight_file.h"
+#include "nets/weight_file_format.h"
+
+namespace m2d {
+
+const char* dtype_name(DType d) {
+  switch (d) {
+    case DType::f32: return "f32";
+    case DType::f16: return "f16";
+    case DType::bf16: return "bf16";
+  }
+  return "?";
+}
+
+size_t dtype_bytes(DType d) { return d == DType::f32 ? 4 : 2; }
+
+namespace {
+uint32_t float_bits(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  return u;
+}
+float bits_float(uint32_t u) {
+  float x;
+  std::memcpy(&x, &u, 4);
+  return x;
+}
+}  // namespace
+
+uint16_t f32_to_f16(float x) {
+  const uint32_t u = float_bits(x);
+  const uint16_t sign = uint16_t((u >> 16) & 0x8000u);
+  const uint32_t abs = u & 0x7fffffffu;
+  if (abs >= 0x7f800000u) {  // inf or NaN; a NaN keeps a quiet bit so it cannot become inf
+    return uint16_t(sign | 0x7c00u | (abs > 0x7f800000u ? 0x200u | ((abs >> 13) & 0x3ffu) : 0u));
+  }
+  if (abs >= 0x477ff000u) return uint16_t(sign | 0x7c00u);  // rounds above 65504: inf
+  if (abs < 0x38800000u) {  // below 2^-14: fp16 subnormal (or zero)
+    if (abs < 0x33000000u) return sign;  // below half the smallest subnormal 2^-25: zero
+    const uint32_t exp = abs >> 23;
+    const uint32_t mant = (abs & 0x7fffffu) | 0x800000u;
+    const uint32_t shift = 126 - exp;  // value = mant * 2^(exp-150), unit 2^-24
+    uint32_t h = mant >> shift;
+    const uint32_t rem = mant & ((1u << shift) - 1), half = 1u << (shift - 1);
+    if (rem > half || (rem == half && (h & 1u))) ++h;
+    return uint16_t(sign | h);
+  }
+  // normal: rebias the exponent, round the 13 dropped mantissa bits to nearest even; a carry
+  // into the exponent is the correct result (up to inf, excluded above)
+  uint32_t h = ((abs >> 13) - ((127 - 15) << 10));
+  const uint32_t rem = abs & 0x1fffu;
+  if (rem > 0x1000u || (rem == 0x1000u && (h & 1u))) ++h;
+  return uint16_t(sign | h);
+}
+
+float f16_to_f32(uint16_t h) {
+  const uint32_t sign = uint32_t(h & 0x8000u) << 16;
+  const uint32_t exp = (h >> 10) & 0x1fu, mant = h & 0x3ffu;
+  if (exp == 0x1f) return bits_float(sign | 0x7f800000u | (mant << 13));
+  if (exp == 0) {
+    const float v = std::ldexp(float(mant), -24);
+    return sign ? -v : v;
+  }
+  return bits_float(sign | ((exp + 127 - 15) << 23) | (mant << 13));
+}
+
+uint16_t f32_to_bf16(float x) {
+  const uint32_t u = float_bits(x);
+  if ((u & 0x7fffffffu) > 0x7f800000u) return uint16_t((u >> 16) | 0x40u);  // quiet NaN
+  const uint32_t rounding = 0x7fffu + ((u >> 16) & 1u);
+  return uint16_t((u + rounding) >> 16);
+}
+
+float bf16_to_f32(uint16_t h) { return bits_float(uint32_t(h) << 16); }
+
+const char* meta_type_name(MetaType t) {
+  switch (t) {
+    case MetaType::i64: return "i64";
+    case MetaType::f64: return "f64";
+    case MetaType::boolean: return "bool";
+    case MetaType::string: return "string";
+    case MetaType::array: return "array";
+  }
+  return "?";
+}
+
+size_t MetaValue::size() const {
+  if (type != MetaType::array) return 1;
+  switch (elem_type) {
+    case MetaType::f64: return floats.size();
+    case MetaType::string: return strings.size();
+    default: return ints.size();
+  }
+}
+
+namespace {
+std::string element_string(const MetaValue& v, MetaType t, size_t i) {
+  std::ostringstream os;
+  switch (t) {
+    case MetaType::i64: os << v.ints[i]; break;
+    case MetaType::boolean: os << (v.ints[i] ? "true" : "false"); break;
+    case MetaType::f64: {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.9g", v.floats[i]);
+      os << buf;
+      break;
+    }
+    case MetaType::string: {
+      std::string q = m2dw::quoted(v.strings[i]);
+      os << '"' << q.substr(1, q.size() - 2) << '"';
+      break;
+    }
+    case MetaType::array: os << "?"; break;
+  }
+  return os.str();
+}
+}  // namespace
+
+std::string MetaValue::to_string() const {
+  if (type != MetaType::array) return element_string(*this, type, 0);
+  std::string s = "[";
+  const size_t n = size(), shown = n > 8 ? 6 : n;
+  for (size_t i = 0; i < shown; ++i) s += (i ? ", " : "") + element_string(*this, elem_type, i);
+  if (shown < n) s += ", ... (" + std::to_string(n) + " " + meta_type_name(elem_type) + ")";
+  return s + "]";
+}
+
+namespace m2dw {
+
+std::string hex(uint64_t x) {
+  char buf[24];
+  std::snprintf(buf, sizeof buf, "0x%llx", static_cast<unsigned long long>(x));
+  return buf;
+}
+
+std::string shape_string(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+std::string quoted(const std::string& s) {
+  std::string q = "'";
+  const size_t shown = s.size() > 200 ? 200 : s.size();
+  for (size_t i = 0; i < shown; ++i) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c >= 0x20 && c < 0x7f && c != '\\' && c != '\'') {
+      q += char(c);
+    } else {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\x%02x", c);
+      q += buf;
+    }
+  }
+  if (shown < s.size()) q += "...";
+  return q + "'";
+}
+
+}  // namespace m2dw
+}  // namespace m2d

@@ -1,0 +1,202 @@
+// m2d-convert: inspect, verify and rewrite .m2dw weight files (weights_format.md).
+//   m2d-convert info FILE [--tensors]     metadata, tensors, sizes, parameters per network
+//   m2d-convert verify FILE...            full validation plus a finiteness scan of every tensor
+//   m2d-convert fp16 IN OUT [--dtype bf16] [--all]   weights (rank >= 2) to fp16/bf16
+//   m2d-convert f32 IN OUT                every tensor back to fp32
+//   m2d-convert strip-decoders IN OUT     a deploy file: E and P only
+// Errors: "m2d-convert: <message>" on stderr, exit code m2d::exit_code(status).
+#include <CLI/CLI.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <string>
+
+#include "common/error.h"
+#include "nets/weight_file.h"
+
+namespace {
+
+using m2d::DType;
+using m2d::WeightFile;
+
+std::string human_bytes(uint64_t b) {
+  char buf[32];
+  if (b >= (uint64_t(1) << 20)) {
+    std::snprintf(buf, sizeof buf, "%.1f MiB", double(b) / (1 << 20));
+  } else if (b >= 1024) {
+    std::snprintf(buf, sizeof buf, "%.1f KiB", double(b) / 1024);
+  } else {
+    std::snprintf(buf, sizeof buf, "%llu B", static_cast<unsigned long long>(b));
+  }
+  return buf;
+}
+
+std::string with_commas(int64_t v) {
+  std::string s = std::to_string(v);
+  for (int i = int(s.size()) - 3; i > (s[0] == '-' ? 1 : 0); i -= 3) s.insert(size_t(i), ",");
+  return s;
+}
+
+std::string shape_text(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+void info(const std::string& path, bool list_tensors) {
+  auto f = WeightFile::open(path);
+  char sum[24];
+  std::snprintf(sum, sizeof sum, "%016llx", static_cast<unsigned long long>(f->checksum()));
+  std::cout << path << ": m2d weight file, version " << f->version() << ", " << with_commas(int64_t(f->file_bytes()))
+            << " bytes (" << human_bytes(f->file_bytes()) << "), XXH64 " << sum << "\n\nmetadata:\n";
+  std::vector<m2d::MetaEntry> meta = m2d::config_metadata(f->config());
+  for (const m2d::MetaEntry& e : meta) std::cout << "  " << e.key << " = " << e.value.to_string() << "\n";
+  for (const m2d::MetaEntry& e : f->extra_metadata()) {
+    std::cout << "  " << e.key << " = " << e.value.to_string() << "   (not read by this build)\n";
+  }
+  std::cout << "\nparameters (trainable; BN running statistics not counted):\n";
+  int64_t total = 0;
+  for (const char* net : {"encoder", "decoder_mel", "decoder_melody", "decoder_rhythm", "predictor"}) {
+    const int64_t n = m2d::parameter_count(f->config(), net);
+    if (n == 0) continue;
+    total += n;
+    std::printf("  %-15s %14s\n", net, with_commas(n).c_str());
+  }
+  std::printf("  %-15s %14s\n", "total", with_commas(total).c_str());
+  std::map<std::string, std::pair<int, uint64_t>> by_dtype;
+  for (const m2d::TensorInfo& t : f->tensors()) {
+    auto& d = by_dtype[m2d::dtype_name(t.dtype)];
+    ++d.first;
+    d.second += t.bytes;
+  }
+  std::cout << "\ntensors: " << f->tensors().size() << (f->has_transition() ? " (with the transition matrix)" : "") << "\n";
+  for (const auto& [name, d] : by_dtype) {
+    std::printf("  %-5s %5d tensors %14s bytes (%s)\n", name.c_str(), d.first, with_commas(int64_t(d.second)).c_str(),
+                human_bytes(d.second).c_str());
+  }
+  if (list_tensors) {
+    std::cout << "\n";
+    for (const m2d::TensorInfo& t : f->tensors()) {
+      char off[24];
+      std::snprintf(off, sizeof off, "0x%09llx", static_cast<unsigned long long>(t.offset));
+      std::printf("  %-48s %-4s %-22s %12s  @%s\n", t.name.c_str(), m2d::dtype_name(t.dtype), shape_text(t.shape).c_str(),
+                  with_commas(int64_t(t.bytes)).c_str(), off);
+    }
+  }
+}
+
+void verify(const std::string& path) {
+  auto f = WeightFile::open(path);
+  for (const m2d::TensorInfo& t : f->tensors()) {
+    const std::vector<float> v = f->read_f32(t.name);
+    for (size_t i = 0; i < v.size(); ++i) {
+      if (!std::isfinite(v[i])) {
+        throw m2d::Error(m2d::Status::bad_file, path + ": tensor '" + t.name + "' element " + std::to_string(i) + " is " +
+                                                    std::to_string(v[i]) + ", expected a finite number");
+      }
+    }
+  }
+  std::cout << path << ": ok (" << f->tensors().size() << " tensors, " << with_commas(int64_t(f->file_bytes()))
+            << " bytes, checksum, shapes and values checked)\n";
+}
+
+// Rewrites `in` with tensors chosen and re-encoded by `dtype_of` (nullopt: drop the tensor).
+template <class Choose>
+void rewrite(const std::string& in, const std::string& out, m2d::ModelConfig config, Choose dtype_of) {
+  auto f = WeightFile::open(in);
+  m2d::WeightWriter w(config);
+  for (const m2d::MetaEntry& e : f->extra_metadata()) w.add_metadata(e);
+  for (const m2d::TensorInfo& t : f->tensors()) {
+    int keep_as = dtype_of(t);
+    if (keep_as < 0) continue;
+    const std::vector<float> v = f->read_f32(t.name);
+    w.add(t.name, t.shape, v.data(), DType(keep_as));
+  }
+  w.write(out);
+  auto check = WeightFile::open(out);
+  std::cout << out << ": " << check->tensors().size() << " tensors, " << with_commas(int64_t(check->file_bytes()))
+            << " bytes (" << in << ": " << with_commas(int64_t(f->file_bytes())) << ")\n";
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"m2d-convert: inspect, verify and rewrite m2d weight files (.m2dw, see weights_format.md)"};
+  app.require_subcommand(1);
+  std::string in, out, dtype = "f16";
+  std::vector<std::string> files;
+  bool list_tensors = false, all = false;
+
+  CLI::App* info_cmd = app.add_subcommand("info", "metadata, tensors, sizes and parameter counts of a file");
+  info_cmd->add_option("FILE", in, "weight file")->required();
+  info_cmd->add_flag("--tensors,-t", list_tensors, "list every tensor (name, dtype, shape, bytes, data offset)");
+  CLI::App* verify_cmd = app.add_subcommand("verify", "validate files completely (structure, checksum, shapes, finite values)");
+  verify_cmd->add_option("FILE", files, "weight files")->required();
+  CLI::App* fp16_cmd = app.add_subcommand("fp16", "store the weights (tensors of rank >= 2) as fp16 or bf16");
+  fp16_cmd->add_option("IN", in)->required();
+  fp16_cmd->add_option("OUT", out)->required();
+  fp16_cmd->add_option("--dtype", dtype, "f16 (default) or bf16")->check(CLI::IsMember({"f16", "bf16"}));
+  fp16_cmd->add_flag("--all", all, "also biases and BN parameters (1-D tensors); the transition matrix stays f32");
+  CLI::App* f32_cmd = app.add_subcommand("f32", "store every tensor as fp32");
+  f32_cmd->add_option("IN", in)->required();
+  f32_cmd->add_option("OUT", out)->required();
+  CLI::App* strip_cmd = app.add_subcommand("strip-decoders", "drop D1, D2 and D3 (a deploy file needs only E and P)");
+  strip_cmd->add_option("IN", in)->required();
+  strip_cmd->add_option("OUT", out)->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
+  }
+
+  try {
+    if (*info_cmd) {
+      info(in, list_tensors);
+    } else if (*verify_cmd) {
+      int failed = 0;
+      m2d::Status last = m2d::Status::ok;
+      for (const std::string& f : files) {
+        try {
+          verify(f);
+        } catch (const m2d::Error& e) {
+          if (files.size() == 1) throw;
+          std::cerr << "m2d-convert: " << e.what() << "\n";
+          ++failed;
+          last = e.status();
+        }
+      }
+      if (failed) return failed == int(files.size()) ? m2d::exit_code(last) : 1;
+    } else if (*fp16_cmd) {
+      const DType target = dtype == "bf16" ? DType::bf16 : DType::f16;
+      auto f = WeightFile::open(in);
+      rewrite(in, out, f->config(), [&](const m2d::TensorInfo& t) {
+        const bool convert = t.name != "transition" && (all || t.shape.size() >= 2);
+        return int(convert ? target : t.dtype);
+      });
+    } else if (*f32_cmd) {
+      auto f = WeightFile::open(in);
+      rewrite(in, out, f->config(), [](const m2d::TensorInfo&) { return int(DType::f32); });
+    } else if (*strip_cmd) {
+      auto f = WeightFile::open(in);
+      m2d::ModelConfig c = f->config();
+      c.arch.has_decoder_mel = c.arch.has_decoder_melody = c.arch.has_decoder_rhythm = false;
+      rewrite(in, out, c, [](const m2d::TensorInfo& t) {
+        return t.name.rfind("decoder_", 0) == 0 ? -1 : int(t.dtype);
+      });
+    }
+  } catch (const m2d::Error& e) {
+    std::cerr << "m2d-convert: " << e.what() << "\n";
+    return m2d::exit_code(e.status());
+  } catch (const std::bad_alloc&) {
+    std::cerr << "m2d-convert: out of memory\n";
+    return m2d::exit_code(m2d::Status::out_of_memory);
+  } catch (const std::exception& e) {
+    std::cerr << "m2d-convert: " << e.what() << "\n";
+    return m2d::exit_code(m2d::Status::internal);
+  }
+  return 0;
+}
