@@ -83,7 +83,7 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
   const double version = need_number(doc, "version", index_path);
   if (version != kLibraryVersion)
     fail(Status::unsupported, index_path,
-         "version " + std::to_string(static_cast<int>(version)) + " is not the one this build reads (" +
+         "version " + doc["version"].dump() + " is not the one this build reads (" +
              std::to_string(kLibraryVersion) + "); rebuild it with tools/dance/build_library.py");
 
   DanceLibrary lib;
