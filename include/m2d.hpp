@@ -9,7 +9,9 @@
 
 #include "m2d.h"
 
+// Namespace m2d::api, so that it never collides with the engine's own m2d:: types.
 namespace m2d {
+namespace api {
 
 class api_error : public std::runtime_error {
  public:
@@ -81,4 +83,5 @@ class Context {
   std::unique_ptr<m2d_context, void (*)(m2d_context*)> c_;
 };
 
+}  // namespace api
 }  // namespace m2d

@@ -10,11 +10,9 @@
 #include <string>
 #include <vector>
 
-namespace m2d {
+#include "audio/melody.h"  // TimeSpan
 
-struct TimeSpan {
-  double start = 0, end = 0;  // seconds, start <= end
-};
+namespace m2d {
 
 enum class CapRule { cap_beat, strongest_onset };
 

@@ -8,6 +8,7 @@ PACKAGES=(
   libomp-dev                                  # OpenMP runtime for clang builds
   libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
   libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev
+  zlib1g-dev                                  # tests/audio: inflating the corpus .npz fixtures
   python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
   python3-jsonschema chromium                # dance tests: choreography schema, the HTML viewer in headless Chromium
 )

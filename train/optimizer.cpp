@@ -1,8 +1,12 @@
 #include "train/optimizer.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "common/error.h"
+#include "kernels/cpu_features.h"
+#include "train/optimizer_kernels.h"
+#include "train/optimizer_update.h"
 
 namespace m2d {
 namespace train {
@@ -35,10 +39,45 @@ void Optimizer<T>::reset() {
   t_ = 0;
 }
 
+namespace {
+
+// Chunks of a fixed size, one thread each: the split never depends on the team size.
+constexpr long kChunk = 1 << 16;
+
+template <class T>
+void adam_chunk(long b, long e, T* w, const T* g, T* m, T* v, T b1, T b2, T step, T inv, T eps, T wd) {
+  adam_update<T>(b, e, w, g, m, v, b1, b2, step, inv, eps, wd);
+}
+template <class T>
+void sgd_chunk(long b, long e, T* w, const T* g, T* buf, T mu, T lr, T wd, bool first) {
+  sgd_update<T>(b, e, w, g, buf, mu, lr, wd, first);
+}
+
+#if M2D_HAS_AVX512
+template <>
+void adam_chunk<float>(long b, long e, float* w, const float* g, float* m, float* v, float b1, float b2, float step,
+                       float inv, float eps, float wd) {
+  if (cpu_supports(Isa::avx512))
+    adam_update_f32_avx512(b, e, w, g, m, v, b1, b2, step, inv, eps, wd);
+  else
+    adam_update<float>(b, e, w, g, m, v, b1, b2, step, inv, eps, wd);
+}
+template <>
+void sgd_chunk<float>(long b, long e, float* w, const float* g, float* buf, float mu, float lr, float wd, bool first) {
+  if (cpu_supports(Isa::avx512))
+    sgd_update_f32_avx512(b, e, w, g, buf, mu, lr, wd, first);
+  else
+    sgd_update<float>(b, e, w, g, buf, mu, lr, wd, first);
+}
+#endif
+
+}  // namespace
+
 template <class T>
 void Optimizer<T>::step(T* w, const T* g, int threads) {
   ++t_;
   const long count = static_cast<long>(count_);
+  const long chunks = (count + kChunk - 1) / kChunk;
   const T wd = static_cast<T>(config_.weight_decay);
   T* m = m_.data();
   if (config_.kind == OptimizerKind::adam) {
@@ -50,23 +89,17 @@ void Optimizer<T>::step(T* w, const T* g, int threads) {
     const T inv_sqrt_bc2 = static_cast<T>(1.0 / std::sqrt(bc2));
     const T eps = static_cast<T>(config_.eps);
     T* v = v_.data();
-#pragma omp parallel for simd schedule(static) num_threads(threads) if (threads > 1 && count > 65536)
-    for (long i = 0; i < count; ++i) {
-      const T gi = g[i] + wd * w[i];
-      m[i] = b1 * m[i] + (T(1) - b1) * gi;
-      v[i] = b2 * v[i] + (T(1) - b2) * gi * gi;
-      w[i] -= step_size * m[i] / (std::sqrt(v[i]) * inv_sqrt_bc2 + eps);
-    }
+#pragma omp parallel for schedule(static) num_threads(threads) if (threads > 1 && chunks > 1)
+    for (long c = 0; c < chunks; ++c)
+      adam_chunk<T>(c * kChunk, std::min(count, (c + 1) * kChunk), w, g, m, v, b1, b2, step_size, inv_sqrt_bc2, eps,
+                    wd);
   } else {
     // torch.optim.SGD, dampening 0: buf = g on the first step, then buf = μ·buf + g; w -= lr·buf.
     const T mu = static_cast<T>(config_.momentum), lr = static_cast<T>(config_.lr);
     const bool first = t_ == 1;
-#pragma omp parallel for simd schedule(static) num_threads(threads) if (threads > 1 && count > 65536)
-    for (long i = 0; i < count; ++i) {
-      const T gi = g[i] + wd * w[i];
-      m[i] = first ? gi : mu * m[i] + gi;
-      w[i] -= lr * (mu > T(0) ? m[i] : gi);
-    }
+#pragma omp parallel for schedule(static) num_threads(threads) if (threads > 1 && chunks > 1)
+    for (long c = 0; c < chunks; ++c)
+      sgd_chunk<T>(c * kChunk, std::min(count, (c + 1) * kChunk), w, g, m, mu, lr, wd, first);
   }
 }
 
