@@ -1,0 +1,14 @@
+// m2d-bench's graph entries: graph/EP/bs{1,8,32}, graph/D1/bs8, graph/full/bs8 (ms per phrase).
+#pragma once
+
+#include <regex>
+#include <string>
+
+#include "bench/bench_util.h"
+
+namespace m2d {
+
+void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
+                       int threads, int repeat);
+
+}  // namespace m2d

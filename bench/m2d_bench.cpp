@@ -1,0 +1,147 @@
+// m2d-bench: every kernel variant on the paper graph's shapes (bench/shapes/*.txt) and the
+// graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
+//   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N]
+//             [--batch 1,8] [--model FILE] [--shapes DIR]
+// Names paste back into --filter: conv2d/E.s2.conv2/bs8/conv2d_f32_nchw_gemm_avx512, graph/EP/bs8.
+// Graph entries report ms per phrase (the batch's time / batch).
+#include <omp.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "bench/bench_graph.h"
+#include "bench/bench_util.h"
+#include "common/error.h"
+#include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/cpu_features.h"
+#include "kernels/peak/fma_peak.h"
+
+namespace m2d {
+namespace {
+
+struct Conv2dLine {
+  std::string name;
+  Conv2dShape shape;
+  int count;
+};
+
+std::vector<Conv2dLine> read_conv2d_shapes(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error(Status::io_error, path + ": cannot open (pass --shapes DIR with encoder_conv2d.txt)");
+  std::vector<Conv2dLine> lines;
+  std::string text;
+  int number = 0;
+  while (std::getline(in, text)) {
+    ++number;
+    if (text.empty() || text[0] == '#') continue;
+    std::istringstream f(text);
+    Conv2dLine l;
+    int k = 0;
+    l.shape.n = 1;
+    if (!(f >> l.name >> l.shape.c_in >> l.shape.h >> l.shape.w >> l.shape.c_out >> k >> l.shape.stride >>
+          l.shape.pad >> l.count))
+      throw Error(Status::bad_file, path + ":" + std::to_string(number) +
+                                        ": expected 'name c_in h w c_out k stride pad count'");
+    l.shape.kh = l.shape.kw = k;
+    conv2d_validate(l.shape, (path + ":" + std::to_string(number)).c_str());
+    lines.push_back(l);
+  }
+  return lines;
+}
+
+double fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
+  const int64_t iters = isa == Isa::scalar ? 2000000 : 400000;
+  double best = 0;
+  for (int rep = 0; rep < 40; ++rep) {
+    double flops = 0;
+    const double t0 = now_ms(cpu_clock);
+#pragma omp parallel num_threads(threads) reduction(+ : flops)
+    {
+      float sink = 0;
+      flops += fma_peak(isa, iters, &sink);
+      if (sink == 12345.f) std::fprintf(stderr, " ");
+    }
+    const double s = (now_ms(cpu_clock) - t0) * 1e-3;
+    best = std::max(best, flops / s * 1e-9);
+  }
+  return best;
+}
+
+}  // namespace
+}  // namespace m2d
+
+int main(int argc, char** argv) {
+  using namespace m2d;
+  CLI::App app{"m2d-bench: kernels and graph on the paper shapes"};
+  bool json = false;
+  std::string filter = ".*", isa_text, model_path, shapes_dir = M2D_BENCH_SHAPES_DIR, batches_text = "1,8";
+  int threads = 2, repeat = 15;
+  app.add_flag("--json", json, "print a JSON array instead of a table");
+  app.add_option("--filter", filter, "only entries whose name matches this regular expression");
+  app.add_option("--threads", threads, "threads per kernel call (default 2)")->check(CLI::Range(1, 256));
+  app.add_option("--isa", isa_text, "scalar | avx2 | avx512 (default: the best this CPU runs)");
+  app.add_option("--repeat", repeat, "timed runs per entry; the median is reported")->check(CLI::Range(1, 100000));
+  app.add_option("--batch", batches_text, "batch sizes for the kernel entries, comma-separated");
+  app.add_option("--model", model_path, "weight file for the graph entries (default: random paper model)");
+  app.add_option("--shapes", shapes_dir, "folder with the shape lists");
+  bool cpu_clock = false;
+  app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const Isa isa = isa_text.empty() ? best_isa() : parse_isa(isa_text.c_str());
+    if (!cpu_supports(isa))
+      throw Error(Status::unsupported, std::string("--isa ") + isa_name(isa) + ": this CPU (or M2D_MAX_ISA) stops at " +
+                                           isa_name(best_isa()));
+    std::vector<int> batches;
+    {
+      std::stringstream ss(batches_text);
+      std::string item;
+      while (std::getline(ss, item, ',')) {
+        const int b = std::atoi(item.c_str());
+        if (b < 1) throw Error(Status::bad_argument, "--batch: '" + item + "' is not a batch size >= 1");
+        batches.push_back(b);
+      }
+    }
+    const std::regex re(filter);
+    BenchReport report(json);
+    const double peak = fma_peak_gflops(isa, threads, cpu_clock);
+    report.set_peak(peak);
+    report.add({std::string("peak/fma/") + isa_name(isa), 0, 0, 0, peak, 1, "", threads, isa});
+
+    // ---- conv2d on every encoder shape, every variant of the chosen ISA ----
+    const auto lines = read_conv2d_shapes(shapes_dir + "/encoder_conv2d.txt");
+    for (int batch : batches)
+      for (const Conv2dLine& l : lines)
+        for (const Conv2dVariant& v : conv2d_variants()) {
+          if (v.isa != isa || !cpu_supports(v.isa)) continue;
+          const std::string name = "conv2d/" + l.name + "/bs" + std::to_string(batch) + "/" + v.name;
+          if (!std::regex_search(name, re)) continue;
+          Conv2dShape s = l.shape;
+          s.n = batch;
+          BenchConv2d bench(v, s, threads);
+          const Timing t = time_ms(repeat, [&] { bench.run(); }, cpu_clock);
+          report.add({name, t.median, t.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
+        }
+
+    // ---- the graph ----
+    run_graph_benches(report, re, model_path, isa, threads, repeat);
+    report.finish();
+  } catch (const Error& e) {
+    std::fprintf(stderr, "m2d-bench: %s\n", e.what());
+    return exit_code(e.status());
+  } catch (const std::regex_error& e) {
+    std::fprintf(stderr, "m2d-bench: --filter '%s' is not a regular expression: %s\n", filter.c_str(), e.what());
+    return exit_code(Status::bad_argument);
+  }
+  return 0;
+}

@@ -1,0 +1,197 @@
+// Implicit-GEMM convolution engine, AVX-512 (F, BW, DQ, VL). src/dst NCHW, weights packed
+// [ceil(c_out/8)][K][8] by gemm_pack_*; see conv2d_pack.h for the geometry.
+// Tile: 8 output channels x 32 columns = 16 zmm accumulators; per k: 2 loads of B, 8 broadcast
+// FMAs folded into the FMA's memory operand. K is walked in chunks of kGemmKc: the packed B
+// chunk (32 KiB) stays in L1 while every row block of this thread's share runs over it; the 8x32
+// partial sums live in a per-thread panel buffer between chunks, and the epilogue (bias,
+// residual, activation) runs once per panel, writing each segment with one masked store (or a
+// scatter for the strided dst of transposed-conv phases). Channel tails are zero rows of A;
+// column tails are masked lanes of B and of the store, so no tail loop exists.
+// Checked against conv2d_f32_nchw_ref and gemm_conv_f32_scalar (tests/kernels/test_conv2d.cpp).
+#include <immintrin.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "kernels/conv2d/conv2d_pack.h"
+
+namespace m2d {
+namespace {
+
+inline __mmask16 lane_mask(int lo, int hi) {  // lanes [lo, hi) of 16, hi > lo
+  return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
+}
+
+// c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
+void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
+  if (init) {
+    c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
+    c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) c##r##a = _mm512_load_ps(c + 32 * r); c##r##b = _mm512_load_ps(c + 32 * r + 16);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
+#define M2D_FMA(r)                                 \
+  {                                                \
+    const __m512 ar = _mm512_set1_ps(a[r]);        \
+    c##r##a = _mm512_fmadd_ps(ar, b0, c##r##a);    \
+    c##r##b = _mm512_fmadd_ps(ar, b1, c##r##b);    \
+  }
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a += kGemmMr;
+    b += kGemmNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c + 32 * r, c##r##a); _mm512_store_ps(c + 32 * r + 16, c##r##b);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
+// im2col of rows [k0, k1) of B for one panel into bbuf [k1-k0][32]; lanes no segment covers
+// (past the last column) and taps in the padding are zeros.
+void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
+            int64_t k0, int64_t k1, float* bbuf) {
+  const int64_t plane = int64_t(g.h) * g.w;
+  if (dense_1x1) {
+    // 1x1, stride 1, no padding, 32 columns in one image: B's rows are slices of src's planes.
+    const float* base = src + int64_t(segs[0].img) * g.c_in * plane + int64_t(segs[0].oy) * g.w + segs[0].ox0;
+    for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+      const float* row = base + k * plane;
+      _mm512_store_ps(bbuf, _mm512_loadu_ps(row));
+      _mm512_store_ps(bbuf + 16, _mm512_loadu_ps(row + 16));
+    }
+    return;
+  }
+  // Per-segment constants hoisted out of the K loop; (ic, ky, kx) advance without divisions.
+  struct Pre {
+    const float* img;  // src plane of channel 0 of this segment's image
+    int y0, x0;        // input row and column of tap (0, 0) for lane l0
+    int half, l0, l1;
+  } pre[kGemmNr];
+  for (int i = 0; i < nseg; ++i) {
+    const GemmSegment& s = segs[i];
+    const int half = s.lane0 >> 4;
+    pre[i] = {src + int64_t(s.img) * g.c_in * plane, s.oy * g.stride - g.pad_y, s.ox0 * g.stride - g.pad_x,
+              half, s.lane0 & 15, s.lane1 - 16 * half};
+  }
+  const int taps = g.kh * g.kw;
+  int ic = int(k0 / taps), ky = int(k0 % taps) / g.kw, kx = int(k0 % taps) % g.kw;
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i lane2 = _mm512_slli_epi32(lane, 1);
+  for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+    __m512 v[2] = {_mm512_setzero_ps(), _mm512_setzero_ps()};
+    const int64_t chan = int64_t(ic) * plane;
+    for (int i = 0; i < nseg; ++i) {
+      const Pre& s = pre[i];
+      const int y = s.y0 + ky;
+      if (unsigned(y) >= unsigned(g.h)) continue;
+      const float* row = s.img + chan + int64_t(y) * g.w;
+      const int x0 = s.x0 + kx;  // input column of lane l0
+      if (g.stride == 1) {
+        const int lo = std::max(s.l0, s.l0 - x0), hi = std::min(s.l1, s.l0 - x0 + g.w);
+        if (lo >= hi) continue;
+        // Lane l reads row[x0 + l - l0]; masked-off lanes are never touched.
+        v[s.half] = _mm512_mask_loadu_ps(v[s.half], lane_mask(lo, hi), row + (x0 - s.l0));
+        continue;
+      }
+      const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0 - s.l0 * g.stride),
+                                         _mm512_mullo_epi32(lane, _mm512_set1_epi32(g.stride)));
+      const __mmask16 m = lane_mask(s.l0, s.l1) & _mm512_cmpge_epi32_mask(x, _mm512_setzero_si512()) &
+                          _mm512_cmplt_epi32_mask(x, _mm512_set1_epi32(g.w));
+      if (!m) continue;
+      if (g.stride == 2) {
+        // Lane l needs position 2l of the 32 floats from row + x0 - 2 l0: two masked loads of the
+        // window the valid lanes span, then one two-source permute instead of a gather.
+        const int first = 2 * __builtin_ctz(m), last = 2 * (31 - __builtin_clz(unsigned(m)));
+        const float* base = row + (x0 - 2 * s.l0);
+        const __m512 lo = first < 16 ? _mm512_maskz_loadu_ps(lane_mask(first, std::min(16, last + 1)), base)
+                                     : _mm512_setzero_ps();
+        const __m512 hi = last >= 16 ? _mm512_maskz_loadu_ps(lane_mask(std::max(0, first - 16), last - 15), base + 16)
+                                     : _mm512_setzero_ps();
+        v[s.half] = _mm512_mask_mov_ps(v[s.half], m, _mm512_permutex2var_ps(lo, lane2, hi));
+      } else {
+        v[s.half] = _mm512_mask_i32gather_ps(v[s.half], m, x, row, 4);
+      }
+    }
+    _mm512_store_ps(bbuf, v[0]);
+    _mm512_store_ps(bbuf + 16, v[1]);
+    if (++kx == g.kw) {
+      kx = 0;
+      if (++ky == g.kh) ky = 0, ++ic;
+    }
+  }
+}
+
+inline __m512 activate(__m512 v, Activation act) {
+  if (act == Activation::relu) return _mm512_max_ps(v, _mm512_setzero_ps());
+  if (act == Activation::sigmoid) {
+    // Rare (D3's last layer runs elsewhere); exact expf per lane keeps parity with the reference.
+    alignas(64) float t[16];
+    _mm512_store_ps(t, v);
+    for (float& x : t) x = 1.f / (1.f + std::exp(-x));
+    return _mm512_load_ps(t);
+  }
+  return v;
+}
+
+void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
+              int64_t block0, int64_t block1, const float* cpanel) {
+  const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  for (int64_t b = block0; b < block1; ++b)
+    for (int r = 0; r < kGemmMr; ++r) {
+      const int oc = int(b) * kGemmMr + r;
+      if (oc >= g.c_out) return;
+      const float* crow = cpanel + ((b - block0) * kGemmMr + r) * kGemmNr;
+      const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
+      for (int i = 0; i < nseg; ++i) {
+        const GemmSegment& s = segs[i];
+        const int half = s.lane0 >> 4, l0 = s.lane0 & 15, l1 = s.lane1 - 16 * half;
+        const __mmask16 m = lane_mask(l0, l1);
+        const int64_t at = s.img * g.dst_img + oc * g.dst_ch + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row +
+                           int64_t(s.ox0) * g.x_step + g.x_off;  // dst index of lane l0
+        __m512 v = _mm512_add_ps(_mm512_load_ps(crow + 16 * half), bias);
+        if (g.x_step == 1) {
+          if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, a.residual + (at - l0)));
+          _mm512_mask_storeu_ps(a.dst + (at - l0), m, activate(v, a.act));
+        } else {
+          const __m512i idx = _mm512_mullo_epi32(_mm512_sub_epi32(lane, _mm512_set1_epi32(l0)),
+                                                 _mm512_set1_epi32(g.x_step));
+          if (a.residual) v = _mm512_add_ps(v, _mm512_mask_i32gather_ps(_mm512_setzero_ps(), m, idx, a.residual + at, 4));
+          _mm512_mask_i32scatter_ps(a.dst + at, m, idx, activate(v, a.act), 4);
+        }
+      }
+    }
+}
+
+}  // namespace
+
+void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
+  const GemmShare share = gemm_share(g, t);
+  if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
+  const int64_t k_total = g.k(), plane_out = int64_t(g.out_h) * g.out_w;
+  float* bbuf = scratch;                       // [kGemmKc][32]
+  float* cpanel = scratch + kGemmKc * kGemmNr;  // [blocks of this share * 8][32]
+  const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
+                         g.out_h == g.h && g.out_w == g.w;
+  GemmSegment segs[kGemmNr];
+  for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
+    const int64_t col0 = p * kGemmNr;
+    const int nseg = gemm_panel_segments(g, col0, segs);
+    const bool dense_1x1 = pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out &&
+                           col0 + kGemmNr <= g.cols();
+    for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
+      const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0);
+      pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
+      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b)
+        micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf,
+                   cpanel + (b - share.row_blocks.begin) * kGemmMr * kGemmNr, k0 == 0);
+    }
+    epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
+  }
+}
+
+}  // namespace m2d

@@ -1,0 +1,186 @@
+// ISA-neutral half of the implicit-GEMM convolution engine: geometry, weight packing, the work
+// split, panel segments, the scalar engine and the conv2d dispatch list. Compiled without ISA
+// flags, so everything here runs on any x86-64.
+#include "kernels/conv2d/conv2d_pack.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "common/error.h"
+
+namespace m2d {
+
+GemmConvGeom conv2d_gemm_geom(const Conv2dShape& s) {
+  GemmConvGeom g;
+  g.n = s.n; g.c_in = s.c_in; g.h = s.h; g.w = s.w;
+  g.c_out = s.c_out; g.kh = s.kh; g.kw = s.kw; g.stride = s.stride; g.pad_y = s.pad; g.pad_x = s.pad;
+  g.out_h = s.out_h(); g.out_w = s.out_w();
+  g.dst_row = g.out_w;
+  g.dst_ch = int64_t(g.out_h) * g.out_w;
+  g.dst_img = g.dst_ch * g.c_out;
+  return g;
+}
+
+size_t gemm_packed_floats(int c_out, int64_t k) {
+  return size_t((c_out + kGemmMr - 1) / kGemmMr) * kGemmMr * size_t(k);
+}
+
+size_t gemm_scratch_floats(const GemmConvGeom& g) {
+  const size_t rows = size_t((g.c_out + kGemmMr - 1) / kGemmMr) * kGemmMr;
+  return size_t(kGemmKc) * kGemmNr + rows * kGemmNr;
+}
+
+void gemm_pack_oihw(int c_out, int64_t k, const float* oihw, float* packed) {
+  const int blocks = (c_out + kGemmMr - 1) / kGemmMr;
+  for (int b = 0; b < blocks; ++b)
+    for (int64_t kk = 0; kk < k; ++kk)
+      for (int r = 0; r < kGemmMr; ++r) {
+        const int oc = b * kGemmMr + r;
+        packed[(int64_t(b) * k + kk) * kGemmMr + r] = oc < c_out ? oihw[int64_t(oc) * k + kk] : 0.f;
+      }
+}
+
+GemmShare gemm_share(const GemmConvGeom& g, const ThreadSplit& t) {
+  const int64_t panels = (g.cols() + kGemmNr - 1) / kGemmNr;
+  const int64_t blocks = (g.c_out + kGemmMr - 1) / kGemmMr;
+  GemmShare s;
+  // Columns first: each thread packs only its own B. Rows when there are too few panels to share
+  // evenly (the 4x4 layers at batch 1): both threads then pack the same B, which costs K x 32
+  // copies against c_out/2 x K x 32 multiply-adds.
+  if (t.count == 1 || panels % t.count == 0 || panels >= 4 * t.count || blocks < t.count) {
+    s.panels = split_range(panels, t);
+    s.row_blocks = {0, blocks};
+  } else {
+    s.panels = {0, panels};
+    s.row_blocks = split_range(blocks, t);
+  }
+  return s;
+}
+
+int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs) {
+  const int64_t plane = int64_t(g.out_h) * g.out_w, total = g.cols();
+  int count = 0;
+  for (int lane = 0; lane < kGemmNr && col0 + lane < total;) {
+    const int64_t col = col0 + lane;
+    const int img = int(col / plane);
+    const int64_t p = col % plane;
+    const int oy = int(p / g.out_w), ox = int(p % g.out_w);
+    const int half_end = lane < 16 ? 16 : 32;
+    int run = std::min<int64_t>({int64_t(g.out_w - ox), int64_t(half_end - lane), total - col});
+    segs[count++] = {lane, lane + run, img, oy, ox};
+    lane += run;
+  }
+  return count;
+}
+
+void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float*) {
+  const GemmShare share = gemm_share(g, t);
+  const int64_t k_total = g.k(), total = g.cols(), plane = int64_t(g.out_h) * g.out_w;
+  const int taps = g.kh * g.kw;
+  for (int64_t col = share.panels.begin * kGemmNr; col < std::min(total, share.panels.end * kGemmNr); ++col) {
+    const int img = int(col / plane);
+    const int oy = int(col % plane / g.out_w), ox = int(col % plane % g.out_w);
+    for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b)
+      for (int r = 0; r < kGemmMr; ++r) {
+        const int oc = int(b) * kGemmMr + r;
+        if (oc >= g.c_out) break;
+        float acc = 0.f;
+        for (int64_t kk = 0; kk < k_total; ++kk) {
+          const int ic = int(kk / taps), tap = int(kk % taps);
+          const int y = oy * g.stride + tap / g.kw - g.pad_y, x = ox * g.stride + tap % g.kw - g.pad_x;
+          if (y < 0 || y >= g.h || x < 0 || x >= g.w) continue;
+          acc += a.packed[(b * k_total + kk) * kGemmMr + r] *
+                 a.src[((int64_t(img) * g.c_in + ic) * g.h + y) * g.w + x];
+        }
+        const int64_t at = img * g.dst_img + oc * g.dst_ch + int64_t(oy * g.y_step + g.y_off) * g.dst_row +
+                           ox * g.x_step + g.x_off;
+        if (a.bias) acc += a.bias[oc];
+        if (a.residual) acc += a.residual[at];
+        if (a.act == Activation::relu) acc = acc > 0.f ? acc : 0.f;
+        else if (a.act == Activation::sigmoid) acc = 1.f / (1.f + std::exp(-acc));
+        a.dst[at] = acc;
+      }
+  }
+}
+
+// ---- conv2d variants --------------------------------------------------------------------------
+
+namespace {
+
+bool conv2d_applies_any(const Conv2dShape&, std::string*) { return true; }
+
+}  // namespace
+
+void conv2d_f32_nchw_ref_split(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float*) {
+  // The reference has no notion of threads: the first thread runs it whole.
+  if (t.index == 0) conv2d_f32_nchw_ref(s, a);
+}
+
+void conv2d_f32_nchw_gemm_scalar(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  gemm_conv_f32_scalar(conv2d_gemm_geom(s), {a.src, a.weights, a.bias, a.residual, a.dst, a.act}, t, scratch);
+}
+
+#if M2D_HAS_AVX512
+void conv2d_f32_nchw_gemm_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  gemm_conv_f32_avx512(conv2d_gemm_geom(s), {a.src, a.weights, a.bias, a.residual, a.dst, a.act}, t, scratch);
+}
+#endif
+#if M2D_HAS_AVX2
+void conv2d_f32_nchw_gemm_avx2(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  gemm_conv_f32_avx2(conv2d_gemm_geom(s), {a.src, a.weights, a.bias, a.residual, a.dst, a.act}, t, scratch);
+}
+#endif
+
+const std::vector<Conv2dVariant>& conv2d_variants() {
+  static const std::vector<Conv2dVariant> list = {
+#define M2D_KERNEL(name, isa, layout, applies) {#name, isa, layout, name, applies},
+#include "kernels/conv2d/conv2d.inc"
+#undef M2D_KERNEL
+  };
+  return list;
+}
+
+const Conv2dVariant* conv2d_find(const std::string& name) {
+  for (const Conv2dVariant& v : conv2d_variants())
+    if (name == v.name) return &v;
+  return nullptr;
+}
+
+void conv2d_validate(const Conv2dShape& s, const char* what) {
+  const bool ok = s.n > 0 && s.c_in > 0 && s.h > 0 && s.w > 0 && s.c_out > 0 && s.kh > 0 && s.kw > 0 &&
+                  s.stride > 0 && s.pad >= 0 && s.h + 2 * s.pad >= s.kh && s.w + 2 * s.pad >= s.kw;
+  if (!ok)
+    throw Error(Status::bad_argument,
+                std::string(what) + ": conv2d shape n=" + std::to_string(s.n) + " c_in=" + std::to_string(s.c_in) +
+                    " h=" + std::to_string(s.h) + " w=" + std::to_string(s.w) + " c_out=" + std::to_string(s.c_out) +
+                    " k=" + std::to_string(s.kh) + "x" + std::to_string(s.kw) + " stride=" + std::to_string(s.stride) +
+                    " pad=" + std::to_string(s.pad) +
+                    " is not valid (sizes and stride must be > 0, pad >= 0, the padded input at least the kernel)");
+}
+
+const Conv2dVariant& conv2d_select(const Conv2dShape& s, Isa max_isa) {
+  conv2d_validate(s, "conv2d_select");
+  for (const Conv2dVariant& v : conv2d_variants()) {
+    if (!cpu_supports(v.isa) || int(v.isa) > int(max_isa)) continue;
+    if (v.applies(s, nullptr)) return v;
+  }
+  return conv2d_variants().back();
+}
+
+size_t conv2d_packed_floats(const Conv2dVariant& v, const Conv2dShape& s) {
+  const int64_t k = int64_t(s.c_in) * s.kh * s.kw;
+  return v.layout == Conv2dLayout::gemm8 ? gemm_packed_floats(s.c_out, k) : size_t(s.c_out) * size_t(k);
+}
+
+void conv2d_pack(const Conv2dVariant& v, const Conv2dShape& s, const float* oihw, float* packed) {
+  const int64_t k = int64_t(s.c_in) * s.kh * s.kw;
+  if (v.layout == Conv2dLayout::gemm8) gemm_pack_oihw(s.c_out, k, oihw, packed);
+  else std::memcpy(packed, oihw, sizeof(float) * size_t(s.c_out) * size_t(k));
+}
+
+size_t conv2d_scratch_floats(const Conv2dVariant& v, const Conv2dShape& s) {
+  return v.layout == Conv2dLayout::gemm8 ? gemm_scratch_floats(conv2d_gemm_geom(s)) : 0;
+}
+
+}  // namespace m2d

@@ -1,0 +1,116 @@
+// Fast conv2d variants: their packed weight layout, per-thread scratch, and the dispatch list
+// (conv2d.inc). The reference (conv2d.h) stays the yardstick and the fallback.
+//
+// Every fast variant is an implicit GEMM on NCHW activations:
+//   dst[img][oc][oy][ox] = act(sum_k A[oc][k] * B[k][col] + bias[oc] + residual)
+// with k = (ic, ky, kx) and col = (img, oy, ox) running over the whole batch, so that the small
+// late layers (4x4 pixels at batch 8 = 128 columns) still fill whole tiles. A = the weights,
+// packed once at load as [ceil(c_out/8)][K][8] (zero rows past c_out); B = im2col of src, packed
+// per thread on the fly, one 32-column panel and K-chunk at a time, into scratch that stays in L1.
+// The same engine runs transposed convolutions as stride^2 phase convolutions
+// (kernels/conv_transpose/), through GemmConvGeom's signed padding and strided dst placement.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "kernels/conv2d/conv2d.h"
+#include "kernels/cpu_features.h"
+#include "kernels/thread_split.h"
+
+namespace m2d {
+
+constexpr int kGemmMr = 8;     // output channels per micro-tile: 8 broadcasts per k
+constexpr int kGemmNr = 32;    // output columns per micro-tile: 2 zmm (4 ymm)
+constexpr int kGemmKc = 256;   // K chunk: the packed B chunk is 256 x 32 x 4 B = 32 KiB, in L1
+
+// One implicit-GEMM convolution. src [n][c_in][h][w]; the GEMM's output grid is
+// [n][c_out][out_h][out_w], and element (img, oc, oy, ox) lands at
+//   dst[img * dst_img + oc * dst_ch + (oy * y_step + y_off) * dst_row + ox * x_step + x_off]
+// (residual, when given, is read at the same place). Input row of tap ky for output row oy is
+// oy * stride + ky - pad_y; pads may be negative or asymmetric (transposed-conv phases).
+struct GemmConvGeom {
+  int n = 0, c_in = 0, h = 0, w = 0;
+  int c_out = 0, kh = 0, kw = 0, stride = 1, pad_y = 0, pad_x = 0;
+  int out_h = 0, out_w = 0;
+  int64_t dst_img = 0, dst_ch = 0;
+  int dst_row = 0, y_step = 1, y_off = 0, x_step = 1, x_off = 0;
+  int64_t k() const { return int64_t(c_in) * kh * kw; }
+  int64_t cols() const { return int64_t(n) * out_h * out_w; }
+  int64_t macs() const { return int64_t(c_out) * k() * cols(); }
+};
+
+struct GemmConvArgs {
+  const float* src;       // [n][c_in][h][w]
+  const float* packed;    // [ceil(c_out/8)][K][8], from gemm_pack_*
+  const float* bias;      // [c_out] or null
+  const float* residual;  // dst-shaped or null; added before the activation
+  float* dst;
+  Activation act;
+};
+
+// The geometry of a plain conv2d (dense NCHW dst).
+GemmConvGeom conv2d_gemm_geom(const Conv2dShape& s);
+
+size_t gemm_packed_floats(int c_out, int64_t k);
+// Per-thread scratch (floats, 64-byte aligned by the caller) for any split of `g`.
+size_t gemm_scratch_floats(const GemmConvGeom& g);
+// Packs A from OIHW weights [c_out][c_in][kh][kw] (conv2d).
+void gemm_pack_oihw(int c_out, int64_t k, const float* oihw, float* packed);
+
+// Which columns and row blocks thread t computes (panels of 32 columns x blocks of 8 channels).
+struct GemmShare {
+  IndexRange panels, row_blocks;
+};
+GemmShare gemm_share(const GemmConvGeom& g, const ThreadSplit& t);
+
+// A run of columns of one panel that share (img, oy) with consecutive ox, inside one 16-lane
+// half: the unit im2col loads with one masked load (stride 1) or gather.
+struct GemmSegment {
+  int lane0, lane1;  // [lane0, lane1) within the 32-column panel, never crossing lane 16
+  int img, oy, ox0;
+};
+// Fills segs (room for 32) for the panel starting at column col0; returns how many.
+int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs);
+
+// The engines, one per ISA (only call one that cpu_supports()).
+void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
+void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
+// Plain loops over the same geometry and packed layout: the scalar member of every family that
+// runs on this engine, and the check that GemmConvGeom means what the fast engines think.
+void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
+
+// ---- conv2d dispatch --------------------------------------------------------------------------
+
+enum class Conv2dLayout { oihw, gemm8 };  // what a variant's weights look like
+using Conv2dSplitFn = void (*)(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
+using Conv2dApplies = bool (*)(const Conv2dShape&, std::string* why_not);
+
+struct Conv2dVariant {
+  const char* name;
+  Isa isa;
+  Conv2dLayout layout;
+  Conv2dSplitFn run;
+  Conv2dApplies applies;
+};
+
+#define M2D_KERNEL(name, isa, layout, applies) \
+  void name(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
+#include "kernels/conv2d/conv2d.inc"
+#undef M2D_KERNEL
+
+// Every variant, fastest first (the order of conv2d.inc).
+const std::vector<Conv2dVariant>& conv2d_variants();
+const Conv2dVariant* conv2d_find(const std::string& name);  // null when unknown
+// The first variant the CPU runs (capped at max_isa) that takes s; the reference always does.
+// Throws Error(bad_argument) when s itself is invalid (non-positive sizes, empty output).
+const Conv2dVariant& conv2d_select(const Conv2dShape& s, Isa max_isa);
+void conv2d_validate(const Conv2dShape& s, const char* what);
+
+size_t conv2d_packed_floats(const Conv2dVariant& v, const Conv2dShape& s);
+void conv2d_pack(const Conv2dVariant& v, const Conv2dShape& s, const float* oihw, float* packed);
+size_t conv2d_scratch_floats(const Conv2dVariant& v, const Conv2dShape& s);  // per thread
+
+}  // namespace m2d

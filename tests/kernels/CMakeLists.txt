@@ -1,0 +1,1 @@
+m2d_test(test_kernels SOURCES test_conv2d.cpp)

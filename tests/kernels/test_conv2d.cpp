@@ -1,0 +1,110 @@
+// Every conv2d variant against conv2d_f32_nchw_ref, at the edges of the 8x32 tile and the K
+// chunk, both strides the graph uses, padding, batch folding across images, residual and ReLU,
+// and 1- and 2-way thread splits. Variants the CPU can't run are skipped, not failed.
+#include <doctest/doctest.h>
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "common/error.h"
+#include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/cpu_features.h"
+#include "tests/kernels/kernel_test_util.h"
+
+namespace m2d {
+inline std::ostream& operator<<(std::ostream& os, const Conv2dShape& s) {
+  return os << "n=" << s.n << " c_in=" << s.c_in << " h=" << s.h << " w=" << s.w << " c_out=" << s.c_out
+            << " k=" << s.kh << "x" << s.kw << " stride=" << s.stride << " pad=" << s.pad;
+}
+}  // namespace m2d
+
+namespace {
+
+using namespace m2d;
+using namespace m2d_test;
+
+struct Case {
+  Conv2dShape shape;
+  bool residual;
+  Activation act;
+};
+
+std::vector<Case> edge_cases() {
+  std::vector<Case> cases;
+  // c_out around the 8-row block, out_w around the 16-lane half and 32-column panel.
+  for (int c_out : {1, 7, 8, 9, 17})
+    for (int w : {15, 16, 17, 33}) cases.push_back({{1, 3, 5, w, c_out, 1, 1, 1, 0}, c_out % 2 == 1, Activation::relu});
+  // 3x3 pad 1 stride 1 and 2, K past one chunk (c_in 30 -> K 270 > 256), images folded in panels.
+  for (int stride : {1, 2})
+    for (int hw : {4, 8, 9, 16}) {
+      cases.push_back({{3, 30, hw, hw, 12, 3, 3, stride, 1}, true, Activation::relu});
+      cases.push_back({{2, 5, hw, hw + 3, 16, 3, 3, stride, 1}, false, Activation::none});
+    }
+  // The stem (7x7 stride 2 pad 3, 1 channel), 1x1 stride 2 projections, no-pad 3x3, a wide 1x1.
+  cases.push_back({{2, 1, 32, 32, 16, 7, 7, 2, 3}, false, Activation::relu});
+  cases.push_back({{2, 24, 8, 8, 40, 1, 1, 2, 0}, false, Activation::none});
+  cases.push_back({{1, 6, 10, 7, 9, 3, 3, 1, 0}, true, Activation::sigmoid});
+  cases.push_back({{2, 300, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
+  cases.push_back({{1, 64, 32, 32, 64, 1, 1, 1, 0}, true, Activation::relu});
+  return cases;
+}
+
+std::vector<float> run_variant(const Conv2dVariant& v, const Case& c, int threads, const std::vector<float>& src,
+                               const std::vector<float>& oihw, const std::vector<float>& bias,
+                               const std::vector<float>& residual) {
+  const Conv2dShape& s = c.shape;
+  const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+  AlignedFloats packed = aligned_floats(conv2d_packed_floats(v, s));
+  conv2d_pack(v, s, oihw.data(), packed.get());
+  const size_t scratch_floats = conv2d_scratch_floats(v, s);
+  AlignedFloats scratch = aligned_floats(scratch_floats + 16);
+  std::vector<float> dst(out, -777.f);
+  Conv2dArgs a{src.data(), packed.get(), bias.data(), c.residual ? residual.data() : nullptr, dst.data(), c.act};
+  for_each_share(threads, [&](const ThreadSplit& t) { v.run(s, a, t, scratch.get()); });
+  return dst;
+}
+
+}  // namespace
+
+TEST_SUITE("kernels") {
+TEST_CASE("conv2d: every variant matches the reference") {
+  uint32_t seed = 1;
+  for (const Conv2dVariant& v : conv2d_variants()) {
+    if (!cpu_supports(v.isa)) {
+      MESSAGE("skipped " << v.name << " (this CPU or M2D_MAX_ISA stops at " << isa_name(best_isa()) << ")");
+      continue;
+    }
+    for (const Case& c : edge_cases()) {
+      const Conv2dShape& s = c.shape;
+      const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+      const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
+      const auto oihw = random_floats(size_t(s.c_out) * s.c_in * s.kh * s.kw, ++seed);
+      const auto bias = random_floats(s.c_out, ++seed);
+      const auto residual = random_floats(out, ++seed);
+      std::vector<float> want(out);
+      conv2d_f32_nchw_ref(s, {src.data(), oihw.data(), bias.data(), c.residual ? residual.data() : nullptr,
+                              want.data(), c.act});
+      for (int threads : {1, 2}) {
+        CAPTURE(v.name);
+        CAPTURE(s);
+        CAPTURE(c.residual);
+        CAPTURE(int(c.act));
+        CAPTURE(threads);
+        const auto got = run_variant(v, c, threads, src, oihw, bias, residual);
+        CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv2d: selection honours the ISA cap and rejects invalid shapes") {
+  const Conv2dShape s{1, 8, 16, 16, 16, 3, 3, 1, 1};
+  CHECK(conv2d_select(s, Isa::scalar).isa == Isa::scalar);
+  const Conv2dVariant& best = conv2d_select(s, Isa::avx512);
+  CHECK(int(best.isa) <= int(best_isa()));
+  CHECK(conv2d_find(best.name) == &best);
+  CHECK_THROWS_AS(conv2d_select({1, 8, 2, 2, 16, 7, 7, 1, 0}, Isa::avx512), Error);
+  CHECK_THROWS_AS(conv2d_select({0, 8, 16, 16, 16, 3, 3, 1, 1}, Isa::avx512), Error);
+}
+}
