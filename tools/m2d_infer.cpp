@@ -1,0 +1,107 @@
+// m2d-infer: run a model.
+//   m2d-infer --model FILE --input-tensor X.npy --output-dir DIR [--threads T]
+//     X: float32 (or float64) [N, 1, input_frames, input_bands]. Writes logits.npy [N,K],
+//     u.npy [N,E], ft.npy [N,E,steps], and mel.npy [N,1,128,128], melody.npy [N,1,128],
+//     rhythm.npy [N,1,128] where the model has those decoders. DIR is created if missing.
+// Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
+// on stderr, exit code m2d::exit_code(status).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <filesystem>
+#include <new>
+#include <string>
+#include <vector>
+
+#include "common/error.h"
+#include "common/npy.h"
+#include "nets/model.h"
+#include "nets/weight_file.h"
+
+namespace {
+
+struct TensorModeOptions {
+  std::string model_path, input_path, output_dir;
+  int threads = 1;
+};
+
+std::string shape_text(const std::vector<int64_t>& shape) {
+  std::string s = "[";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
+  return s + "]";
+}
+
+void write_output(const std::string& dir, const char* name, const m2d::Tensor& t) {
+  if (t.shape.empty()) return;
+  m2d::npy_write_f32((std::filesystem::path(dir) / name).string(), t.data.data(), t.shape);
+}
+
+int run_tensor_mode(const TensorModeOptions& o) {
+  const m2d::Model model(m2d::WeightFile::open(o.model_path));
+  const m2d::ArchConfig& arch = model.arch();
+  const m2d::NpyArray x = m2d::npy_read(o.input_path);
+  if (x.dtype != m2d::NpyDtype::f32 && x.dtype != m2d::NpyDtype::f64)
+    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": input tensor must be float32 (or float64)");
+  const std::vector<int64_t> want = {-1, 1, arch.input_frames, arch.input_bands};
+  if (x.shape.size() != 4 || x.shape[0] < 1 || x.shape[1] != 1 || x.shape[2] != want[2] || x.shape[3] != want[3])
+    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": shape " + shape_text(x.shape) + ", expected [N,1," +
+                                                     std::to_string(want[2]) + "," + std::to_string(want[3]) +
+                                                     "] with N >= 1 (the model's m2d.arch.input_frames/bands)");
+  if (x.shape[0] > (int64_t(1) << 20))
+    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": batch of " + std::to_string(x.shape[0]) + " is too large");
+  const int n = int(x.shape[0]);
+  const std::vector<float> src = x.to_float();
+
+  m2d::RunOptions options;
+  options.threads = o.threads;
+  m2d::Workspace ws(model.workspace_bytes(n));
+  m2d::Outputs out;
+  model.run(src.data(), n, out, options, ws);
+
+  std::error_code ec;
+  std::filesystem::create_directories(o.output_dir, ec);
+  if (ec) throw m2d::Error(m2d::Status::io_error, o.output_dir + ": cannot create the output folder: " + ec.message());
+  write_output(o.output_dir, "logits.npy", out.logits);
+  write_output(o.output_dir, "u.npy", out.u);
+  write_output(o.output_dir, "ft.npy", out.ft);
+  write_output(o.output_dir, "mel.npy", out.mel);
+  write_output(o.output_dir, "melody.npy", out.melody);
+  write_output(o.output_dir, "rhythm.npy", out.rhythm);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"m2d-infer: run an m2d model"};
+  TensorModeOptions tensor;
+  app.add_option("--model", tensor.model_path, "weight file (.m2dw)");
+  app.add_option("--input-tensor", tensor.input_path, "[N,1,128,128] float32 .npy: run the graph on it");
+  app.add_option("--output-dir", tensor.output_dir, "folder for the output .npy files");
+  app.add_option("--threads", tensor.threads, "threads (>= 1); results do not depend on it")
+      ->check(CLI::Range(1, 1024));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
+  }
+  try {
+    if (tensor.input_path.empty())
+      throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give --input-tensor X.npy --output-dir DIR");
+    if (tensor.model_path.empty())
+      throw m2d::Error(m2d::Status::bad_argument, "--input-tensor needs --model FILE");
+    if (tensor.output_dir.empty())
+      throw m2d::Error(m2d::Status::bad_argument, "--input-tensor needs --output-dir DIR");
+    return run_tensor_mode(tensor);
+  } catch (const m2d::Error& e) {
+    std::fprintf(stderr, "m2d-infer: %s\n", e.what());
+    return m2d::exit_code(e.status());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "m2d-infer: out of memory\n");
+    return m2d::exit_code(m2d::Status::out_of_memory);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "m2d-infer: internal error: %s\n", e.what());
+    return m2d::exit_code(m2d::Status::internal);
+  }
+}
