@@ -25,3 +25,7 @@ add_test(NAME infer_missing_model
          COMMAND m2d-infer --model ${CMAKE_CURRENT_BINARY_DIR}/no-such-model.m2dw --input-tensor x.npy --output-dir out)
 set_tests_properties(infer_missing_model PROPERTIES LABELS fast
                      PASS_REGULAR_EXPRESSION "^m2d-infer: [^\n]*no-such-model\\.m2dw")
+
+# The oracle's paper-configuration parameter counts are SPEC §2's check figures.
+add_test(NAME torch_oracle_parameter_counts COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/m2d_torch.py)
+set_tests_properties(torch_oracle_parameter_counts PROPERTIES LABELS fast TIMEOUT 120)
