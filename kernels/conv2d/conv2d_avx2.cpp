@@ -162,6 +162,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
     const int nseg = gemm_panel_segments(g, col0, segs);
     const bool dense_1x1 = pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out &&
                            col0 + kGemmNr <= g.cols();
+    if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
+      std::fill(cpanel, cpanel + share.row_blocks.size() * kGemmMr * kGemmNr, 0.f);
     for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0);
       pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);

@@ -104,6 +104,16 @@ void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   }
 }
 
+void gemm_conv_f32(Isa isa, const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
+#if M2D_HAS_AVX512
+  if (isa == Isa::avx512) return gemm_conv_f32_avx512(g, a, t, scratch);
+#endif
+#if M2D_HAS_AVX2
+  if (isa == Isa::avx2 || isa == Isa::avx512) return gemm_conv_f32_avx2(g, a, t, scratch);
+#endif
+  gemm_conv_f32_scalar(g, a, t, scratch);
+}
+
 // ---- conv2d variants --------------------------------------------------------------------------
 
 namespace {

@@ -81,6 +81,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
 // Plain loops over the same geometry and packed layout: the scalar member of every family that
 // runs on this engine, and the check that GemmConvGeom means what the fast engines think.
 void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
+// The engine for isa (which must be cpu_supports(); a build without it falls back to the next).
+void gemm_conv_f32(Isa isa, const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
 
 // ---- conv2d dispatch --------------------------------------------------------------------------
 

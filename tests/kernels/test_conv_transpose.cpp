@@ -1,0 +1,77 @@
+// The phase decomposition of transposed convolutions on every engine the CPU runs, against the
+// ConvTranspose2d/1d references: D1's k4 s2 p1 and k3 s1 p1 layers, kernels smaller than and
+// not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits.
+#include <doctest/doctest.h>
+
+#include <string>
+#include <vector>
+
+#include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
+#include "kernels/cpu_features.h"
+#include "tests/kernels/kernel_test_util.h"
+
+namespace {
+
+using namespace m2d;
+using namespace m2d_test;
+
+std::vector<float> run_phases(Isa isa, const DeconvGeom& d, int threads, const std::vector<float>& src,
+                              const std::vector<float>& w, const std::vector<float>& bias, Activation act) {
+  AlignedFloats packed = aligned_floats(deconv_packed_floats(d));
+  deconv_pack(d, w.data(), packed.get());
+  AlignedFloats scratch = aligned_floats(deconv_scratch_floats(d));
+  std::vector<float> dst(size_t(d.n) * d.c_out * d.out_h() * d.out_w(), -777.f);
+  for_each_share(threads, [&](const ThreadSplit& t) {
+    deconv_f32_phases(isa, d, src.data(), packed.get(), bias.data(), dst.data(), act, t, scratch.get());
+  });
+  return dst;
+}
+
+}  // namespace
+
+TEST_SUITE("kernels") {
+TEST_CASE("conv_transpose2d: phases on every engine match the reference") {
+  const std::vector<ConvTranspose2dShape> shapes = {
+      {2, 16, 4, 4, 12, 4, 2, 1},  {1, 8, 8, 8, 8, 4, 2, 1},  {3, 9, 5, 7, 17, 3, 1, 1}, {1, 4, 1, 1, 9, 4, 1, 0},
+      {2, 5, 6, 3, 3, 3, 2, 0},    {1, 6, 4, 5, 1, 4, 2, 1},  {1, 3, 3, 3, 4, 5, 3, 2}, {1, 40, 16, 16, 8, 4, 2, 1}};
+  uint32_t seed = 100;
+  for (Isa isa : {Isa::avx512, Isa::avx2, Isa::scalar}) {
+    if (!cpu_supports(isa)) {
+      MESSAGE("skipped " << isa_name(isa));
+      continue;
+    }
+    for (const ConvTranspose2dShape& s : shapes) {
+      const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
+      const auto w = random_floats(size_t(s.c_in) * s.c_out * s.k * s.k, ++seed);
+      const auto bias = random_floats(s.c_out, ++seed);
+      std::vector<float> want(size_t(s.n) * s.c_out * s.out_h() * s.out_w());
+      conv_transpose2d_f32_nchw_ref(s, {src.data(), w.data(), bias.data(), want.data(), Activation::relu});
+      for (int threads : {1, 2}) {
+        CAPTURE(isa_name(isa));
+        CAPTURE(s.c_in); CAPTURE(s.h); CAPTURE(s.w); CAPTURE(s.c_out); CAPTURE(s.k); CAPTURE(s.stride); CAPTURE(s.pad);
+        CAPTURE(threads);
+        const auto got = run_phases(isa, deconv_geom(s), threads, src, w, bias, Activation::relu);
+        CHECK(max_rel_error(got.data(), want.data(), want.size()) <= kKernelRelTolerance);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv_transpose1d: phases on every engine match the reference") {
+  const std::vector<ConvTranspose1dShape> shapes = {{2, 32, 4, 16, 2, 2, 0}, {3, 7, 9, 5, 2, 2, 0}, {1, 4, 6, 3, 3, 2, 1}};
+  uint32_t seed = 200;
+  for (Isa isa : {Isa::avx512, Isa::avx2, Isa::scalar}) {
+    if (!cpu_supports(isa)) continue;
+    for (const ConvTranspose1dShape& s : shapes) {
+      const auto src = random_floats(size_t(s.n) * s.c_in * s.w, ++seed);
+      const auto w = random_floats(size_t(s.c_in) * s.c_out * s.k, ++seed);
+      const auto bias = random_floats(s.c_out, ++seed);
+      std::vector<float> want(size_t(s.n) * s.c_out * s.out_w());
+      conv_transpose1d_f32_ncw_ref(s, {src.data(), w.data(), bias.data(), want.data(), Activation::relu});
+      CAPTURE(isa_name(isa)); CAPTURE(s.c_in); CAPTURE(s.w); CAPTURE(s.c_out); CAPTURE(s.k); CAPTURE(s.stride);
+      const auto got = run_phases(isa, deconv_geom(s), 2, src, w, bias, Activation::relu);
+      CHECK(max_rel_error(got.data(), want.data(), want.size()) <= kKernelRelTolerance);
+    }
+  }
+}
+}
