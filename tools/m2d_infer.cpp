@@ -3,6 +3,9 @@
 //     X: float32 (or float64) [N, 1, input_frames, input_bands]. Writes logits.npy [N,K],
 //     u.npy [N,E], ft.npy [N,E,steps], and mel.npy [N,1,128,128], melody.npy [N,1,128],
 //     rhythm.npy [N,1,128] where the model has those decoders. DIR is created if missing.
+//   m2d-infer [--model FILE] [--library DIR] [--out-dir DIR] [--threads N] AUDIO...
+//     the main job (dance/pipeline.h): one choreography OUT_DIR/<song>.json per song, and with
+//     --plot/--html/--motion its pictures and motion. Exit 1 when some songs failed.
 // Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -15,6 +18,7 @@
 
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/batch.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
 
@@ -80,6 +84,24 @@ int main(int argc, char** argv) {
   app.add_option("--output-dir", tensor.output_dir, "folder for the output .npy files");
   app.add_option("--threads", tensor.threads, "threads (>= 1); results do not depend on it")
       ->check(CLI::Range(1, 1024));
+  // Audio mode (dance/batch.h); --model and --threads are shared with the tensor mode.
+  m2d::PipelineOptions audio;
+  std::vector<std::string> audio_files;
+  std::string decode_method = "viterbi";
+  audio.library_dir = "models/demo_library";
+  audio.out_dir = ".";
+  app.add_option("audio", audio_files, "audio files: the main job, one choreography per song");
+  app.add_option("--library", audio.library_dir, "dance library folder")->capture_default_str();
+  app.add_option("--out-dir", audio.out_dir, "folder for <song>.json (and --motion files)")->capture_default_str();
+  app.add_option("--transition", audio.transition_path, "[K,K] .npy transition matrix M (default: the model's, else uniform)");
+  app.add_option("--decode", decode_method, "viterbi | greedy")->capture_default_str();
+  app.add_option("--lambda", audio.decode.lambda, "weight of log M in the Viterbi score")->capture_default_str();
+  app.add_option("--top-k", audio.decode.top_k, "alternatives listed per phrase")->capture_default_str();
+  app.add_flag("--no-repeat", audio.decode.forbid_repeats, "never the same dance phrase twice in a row");
+  app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
+  app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
+  app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
+  app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -87,8 +109,15 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
   }
   try {
+    if (!audio_files.empty()) {
+      if (!tensor.input_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give audio files or --input-tensor, not both");
+      audio.model_path = tensor.model_path.empty() ? "models/demo.m2dw" : tensor.model_path;
+      audio.threads = tensor.threads;
+      audio.decode.method = m2d::parse_decode_method(decode_method);
+      return m2d::run_batch(audio, audio_files, stderr).exit_code();
+    }
     if (tensor.input_path.empty())
-      throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give --input-tensor X.npy --output-dir DIR");
+      throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give audio files, or --input-tensor X.npy --output-dir DIR");
     if (tensor.model_path.empty())
       throw m2d::Error(m2d::Status::bad_argument, "--input-tensor needs --model FILE");
     if (tensor.output_dir.empty())

@@ -1,0 +1,218 @@
+#include "dance/pipeline.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "audio/analysis.h"
+#include "audio/melody.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "common/npy.h"
+#include "dance/render.h"
+#include "nets/model.h"
+#include "nets/weight_file.h"
+#include "phrase/phrase_cut.h"
+#include "phrase/phrase_tensor.h"
+#include "phrase/segment.h"
+
+namespace m2d {
+namespace {
+
+Eigen::MatrixXf to_eigen(const Matrix& m) {
+  Eigen::MatrixXf out(m.rows, m.cols);
+  for (int64_t r = 0; r < m.rows; ++r)
+    for (int64_t c = 0; c < m.cols; ++c) out(r, c) = m.at(r, c);
+  return out;
+}
+
+AnalysisConfig analysis_config(const FrontendConfig& f, int threads) {
+  AnalysisConfig a;
+  a.sample_rate = f.sample_rate;
+  a.mel.sample_rate = f.sample_rate;
+  a.mel.n_fft = f.n_fft;
+  a.mel.hop_length = f.hop_length;
+  a.mel.n_mels = f.n_mels;
+  a.mel.fmin = f.fmin;
+  a.mel.fmax = f.fmax;
+  a.mel.power = f.power;
+  a.mel.center = f.center;
+  a.mel.scale = f.mel_scale == "htk" ? MelScale::htk : MelScale::slaney;
+  a.mel.norm = f.mel_norm == "none" ? MelNorm::none : MelNorm::slaney;
+  a.db.amin = f.amin;
+  a.db.top_db = f.top_db > 0 ? f.top_db : -1.f;
+  a.db.ref_max = f.db_ref != "one";
+  a.threads = threads;
+  a.keep_samples = true;
+  return a;
+}
+
+std::vector<float> softmax(const float* logits, int k) {
+  std::vector<float> p(k);
+  const float m = *std::max_element(logits, logits + k);
+  double s = 0;
+  for (int j = 0; j < k; ++j) s += (p[j] = std::exp(logits[j] - m));
+  for (float& v : p) v = static_cast<float>(v / s);
+  return p;
+}
+
+}  // namespace
+
+std::string song_name(const std::string& audio_path) { return std::filesystem::path(audio_path).stem().string(); }
+
+std::string per_song_path(const std::string& pattern, const std::string& song, bool several) {
+  if (!several) return pattern;
+  const size_t at = pattern.find("{song}");
+  if (at != std::string::npos) return pattern.substr(0, at) + song + pattern.substr(at + 6);
+  std::filesystem::path p(pattern);
+  return (p.parent_path() / (p.stem().string() + "-" + song + p.extension().string())).string();
+}
+
+std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c) {
+  std::vector<PhraseChoice> out = phrase_choices(c);
+  double period = c.tempo > 0 ? 60.0 / c.tempo : 0.5;
+  for (PhraseChoice& p : out) p.end = std::min(p.end, p.beats.back() + period);
+  return out;
+}
+
+Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
+  if (o.threads < 1) throw Error(Status::bad_argument, "--threads must be >= 1");
+  o.decode.validate();
+  o.assembly.validate();
+  auto file = WeightFile::open(o.model_path);
+  config_ = file->config();
+  library_ = DanceLibrary::load(o.library_dir);
+  library_.check_model(config_, o.model_path);
+  const int k = config_.arch.num_classes;
+  if (!o.transition_path.empty()) {
+    NpyArray m = npy_read(o.transition_path);
+    if (m.shape != std::vector<int64_t>{k, k})
+      throw Error(Status::bad_file, o.transition_path + ": transition must be [K,K] = [" + std::to_string(k) + "," +
+                                        std::to_string(k) + "]");
+    transition_ = m.to_float();
+    validate_transition(transition_, k, o.transition_path);
+  } else if (file->has_transition()) {
+    transition_ = file->read_f32("transition");
+    validate_transition(transition_, k, o.model_path);
+  }
+  model_ = std::make_shared<const Model>(file);
+}
+
+Pipeline::~Pipeline() = default;
+
+SongResult Pipeline::run_song(const std::string& path, bool several) const {
+  const std::string song = song_name(path);
+  const AnalysisResult a = analyze_file(path, analysis_config(config_.frontend, options_.threads));
+  if (a.beats.times.size() < 2)
+    throw Error(Status::bad_file, path + ": " + std::to_string(a.beats.times.size()) +
+                                      " beats found; a choreography needs a pulse (is it silence or too short?)");
+
+  MelodyConfig mc;
+  mc.sample_rate = a.sample_rate;
+  const MelodyExtractor melody_extractor(mc);
+  const Melody melody = melody_extractor.compute(a.samples.data(), static_cast<int64_t>(a.samples.size()), options_.threads);
+
+  std::vector<int> beat_frames(a.beats.frames.begin(), a.beats.frames.end());
+  const Eigen::MatrixXf mel_power = to_eigen(a.mel);
+  const Segmentation seg = segment_song(mel_power, beat_frames, SegmentConfig{});
+  PhraseInput pin;
+  pin.beat_times = a.beats.times;
+  for (int64_t f : a.beats.frames) pin.beat_onset.push_back(f < static_cast<int64_t>(a.onset.size()) ? a.onset[f] : 0.f);
+  for (int c : seg.starts) pin.boundaries.push_back(c == 0 ? 0.0 : a.beats.times[std::min<size_t>(c - 1, a.beats.times.size() - 1)]);
+  pin.rests = melody_rests(melody);
+  pin.long_tones = melody_long_tones(melody, a.beats.times);
+  pin.duration = std::max(a.duration, a.beats.times.back());
+  const std::vector<Phrase> phrases = cut_phrases(pin, PhraseConfig{});
+
+  PhraseTensorConfig tc;
+  tc.frames = config_.arch.input_frames;
+  tc.norm_offset = config_.input.norm_offset;
+  tc.norm_scale = config_.input.norm_scale;
+  tc.sample_rate = a.sample_rate;
+  tc.hop_length = a.hop_length;
+  const Eigen::MatrixXf mel_db = to_eigen(a.mel_db);
+  const std::vector<float> x = phrase_tensors(mel_db, phrases, tc);
+
+  RunOptions ro;
+  ro.threads = options_.threads;
+  ro.mel = ro.melody = ro.rhythm = false;
+  Outputs out;
+  model_->run(x.data(), static_cast<int>(phrases.size()), out, ro);
+  const int k = config_.arch.num_classes;
+  std::vector<std::vector<float>> probs;
+  for (size_t i = 0; i < phrases.size(); ++i) probs.push_back(softmax(out.logits.data.data() + i * k, k));
+  const std::vector<DecodedPhrase> decoded = decode_sequence(probs, transition_, options_.decode);
+
+  Choreography c;
+  c.source = path;
+  c.song = song;
+  c.model_id = config_.model_id;
+  c.model_path = options_.model_path;
+  c.library = options_.library_dir;
+  c.sample_rate = a.sample_rate;
+  c.duration = a.duration;
+  c.tempo = a.beats.bpm;
+  c.beats = a.beats.times;
+  c.decoding = decode_method_name(options_.decode.method);
+  c.lambda = options_.decode.lambda;
+  c.forbid_repeats = options_.decode.forbid_repeats;
+  for (size_t i = 0; i < phrases.size(); ++i) {
+    const Phrase& ph = phrases[i];
+    if (ph.end_beat <= ph.first_beat) continue;  // cut_phrases only makes these for beat-less songs
+    ChoreographyPhrase q;
+    q.start = ph.start;
+    q.end = ph.end;
+    q.beats.assign(a.beats.times.begin() + ph.first_beat, a.beats.times.begin() + ph.end_beat);
+    const DancePhrase& d = library_.phrase(decoded[i].dance);
+    q.dance_index = decoded[i].dance;
+    q.dance_id = d.id;
+    q.dance_name = d.name;
+    q.dance_beats = d.beats;
+    q.probability = decoded[i].probability;
+    for (const Alternative& alt : decoded[i].alternatives)
+      q.alternatives.push_back({library_.phrase(alt.dance).id, library_.phrase(alt.dance).name, alt.probability});
+    c.phrases.push_back(std::move(q));
+  }
+
+  SongResult r;
+  std::error_code ec;
+  std::filesystem::create_directories(options_.out_dir, ec);
+  if (ec) throw Error(Status::io_error, options_.out_dir + ": cannot create the output folder: " + ec.message());
+  const std::string base = (std::filesystem::path(options_.out_dir) / song).string();
+  write_file_atomic(base + ".json", choreography_to_json(c));
+  r.written.push_back(base + ".json");
+  if (options_.write_motion || !options_.html_path.empty()) {
+    const Motion motion = assemble_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
+    if (options_.write_motion) {
+      write_motion_bvh(base + ".bvh", motion, library_);
+      write_motion_npy(base + ".joints.npy", motion);
+      write_motion_2d_npy(base + ".2d.npy", motion);
+      r.written.insert(r.written.end(), {base + ".bvh", base + ".joints.npy", base + ".2d.npy"});
+    }
+    if (!options_.html_path.empty()) {
+      const std::string p = per_song_path(options_.html_path, song, several);
+      ViewerInput vi;
+      vi.audio_path = path;
+      vi.embed_audio = options_.embed_audio;
+      vi.audio_href = std::filesystem::relative(std::filesystem::absolute(path),
+                                                std::filesystem::absolute(p).parent_path()).string();
+      write_file_atomic(p, render_viewer_html(c, library_, motion, vi));
+      r.written.push_back(p);
+    }
+  }
+  if (!options_.plot_path.empty()) {
+    TimelineInput ti;
+    const int hop = std::max(1, a.sample_rate / 100);
+    ti.envelope = peak_envelope(a.samples, hop);
+    ti.envelope_hop = hop / static_cast<double>(a.sample_rate);
+    ti.fragments = pin.boundaries;
+    const std::string p = per_song_path(options_.plot_path, song, several);
+    write_file_atomic(p, render_timeline_svg(c, library_, ti));
+    r.written.push_back(p);
+  }
+  r.choreography = std::move(c);
+  return r;
+}
+
+}  // namespace m2d

@@ -1,0 +1,69 @@
+// The main job of m2d-infer: audio files to choreographies. Per song: analysis (audio/: decode,
+// mel, beats; melody rests and long tones), structure and music phrases (phrase/), phrase
+// tensors, the model's probabilities (nets/), sequence decoding with M, the choreography JSON,
+// and on request the assembled motion (BVH, joints NPY, 2D NPY), the SVG timeline and the HTML
+// viewer. A Pipeline holds the model, library and M (immutable); run_song() may be called from
+// several threads at once.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dance/choreography.h"
+#include "dance/decode.h"
+#include "dance/library.h"
+#include "dance/motion.h"
+
+namespace m2d {
+
+class Model;
+
+struct PipelineOptions {
+  std::string model_path;       // .m2dw
+  std::string library_dir;      // dance library folder
+  std::string transition_path;  // optional .npy [K,K]; else the model's "transition", else uniform
+  std::string out_dir = ".";
+  int threads = 1;              // OpenMP threads inside one song, >= 1
+  DecodeOptions decode;
+  bool write_motion = false;    // <song>.bvh, <song>.joints.npy, <song>.2d.npy
+  std::string plot_path;        // SVG; "" = none. With several songs "{song}" is replaced, or "-<song>" inserted before the extension
+  std::string html_path;        // HTML viewer; same naming rule
+  bool embed_audio = true;      // the viewer carries the song (base64) or references it
+  AssemblyOptions assembly;
+};
+
+struct SongResult {
+  Choreography choreography;
+  std::vector<std::string> written;  // every file written for this song
+};
+
+class Pipeline {
+ public:
+  // Opens the model and the library, checks K and the dance ids, reads M. Throws Error.
+  explicit Pipeline(const PipelineOptions& options);
+  ~Pipeline();
+  // One song, every output written atomically. `several` tells the naming rule of plot/html
+  // paths that there is more than one song. Throws Error naming the song on any failure.
+  SongResult run_song(const std::string& audio_path, bool several) const;
+  const DanceLibrary& library() const { return library_; }
+  const std::vector<float>& transition() const { return transition_; }
+
+ private:
+  PipelineOptions options_;
+  std::shared_ptr<const Model> model_;
+  ModelConfig config_;
+  DanceLibrary library_;
+  std::vector<float> transition_;
+};
+
+// "<dir>/a.svg" for one song; for several "{song}" is replaced, or the song goes before the
+// extension ("a-<song>.svg").
+std::string per_song_path(const std::string& pattern, const std::string& song, bool several);
+std::string song_name(const std::string& audio_path);  // the file's stem
+
+// Phrase timing for assembly, end capped at one beat period after the last beat, so a long
+// silent tail doesn't slow the last beat down to a crawl.
+std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c);
+
+}  // namespace m2d
