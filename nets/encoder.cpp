@@ -4,7 +4,6 @@
 #include <string>
 
 #include "common/error.h"
-#include "kernels/mean/mean.h"
 
 namespace m2d {
 
@@ -20,8 +19,8 @@ Encoder::Encoder(const ArchConfig& arch, const TensorReader& read) {
   stem_ = load_conv2d(read, "encoder.conv1", Conv2dShape{0, 1, frames, bands, b, 7, 7, 2, 3}, false,
                       "encoder.bn1", Activation::relu);
   int64_t largest = stem_.out_floats();
-  pool_ = Maxpool2dShape{0, b, stem_.shape.out_h(), stem_.shape.out_w(), 3, 2, 1};
-  int h = pool_.out_h(), w = pool_.out_w(), c_in = b;
+  pool_.shape = Maxpool2dShape{0, b, stem_.shape.out_h(), stem_.shape.out_w(), 3, 2, 1};
+  int h = pool_.shape.out_h(), w = pool_.shape.out_w(), c_in = b;
   largest = std::max(largest, int64_t(c_in) * h * w);
   for (int s = 0; s < 4; ++s) {
     const int planes = b << s, c_out = planes * arch.expansion;
@@ -53,10 +52,12 @@ Encoder::Encoder(const ArchConfig& arch, const TensorReader& read) {
   conv6_ = load_conv2d(read, "encoder.conv6", Conv2dShape{0, c_in, h, w, arch.embed_dim, 1, 1, 1, 0}, true, "",
                        Activation::none);
   largest = std::max(largest, conv6_.out_floats());
+  width_mean_ = MeanLayer{int64_t(arch.embed_dim) * conv6_.shape.out_h(), conv6_.shape.out_w()};
+  step_mean_ = MeanLayer{arch.embed_dim, conv6_.shape.out_h()};
   act_floats_ = round16(largest);
 }
 
-void Encoder::run(int n, const float* x, float* ft, float* u, float* ws) const {
+void Encoder::run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const {
   // Five buffers of n activations each: the block input and output ping-pong, two inner
   // activations, and the projected shortcut.
   const int64_t slot = n * act_floats_;
@@ -66,26 +67,22 @@ void Encoder::run(int n, const float* x, float* ft, float* u, float* ws) const {
   float* t2 = ws + 3 * slot;
   float* shortcut = ws + 4 * slot;
 
-  stem_.run(n, x, nullptr, t1);
-  Maxpool2dShape pool = pool_;
-  pool.n = n;
-  maxpool2d_f32_nchw_ref(pool, Maxpool2dArgs{t1, cur});
+  stem_.run(n, x, nullptr, t1, ctx);
+  pool_.run(n, t1, cur, ctx);
   for (const Bottleneck& blk : blocks_) {
-    blk.conv1.run(n, cur, nullptr, t1);
-    blk.conv2.run(n, t1, nullptr, t2);
+    blk.conv1.run(n, cur, nullptr, t1, ctx);
+    blk.conv2.run(n, t1, nullptr, t2, ctx);
     const float* res = cur;
     if (blk.has_downsample) {
-      blk.downsample.run(n, cur, nullptr, shortcut);
+      blk.downsample.run(n, cur, nullptr, shortcut, ctx);
       res = shortcut;
     }
-    blk.conv3.run(n, t2, res, next);
+    blk.conv3.run(n, t2, res, next, ctx);
     std::swap(cur, next);
   }
-  conv6_.run(n, cur, nullptr, t1);
-  const Conv2dShape& s6 = conv6_.shape;
-  const int64_t rows = int64_t(n) * s6.c_out;
-  mean_f32_lastaxis_ref(MeanShape{rows * s6.out_h(), s6.out_w()}, MeanArgs{t1, ft});
-  mean_f32_lastaxis_ref(MeanShape{rows, s6.out_h()}, MeanArgs{ft, u});
+  conv6_.run(n, cur, nullptr, t1, ctx);
+  width_mean_.run(n, t1, ft, ctx);
+  step_mean_.run(n, ft, u, ctx);
 }
 
 }  // namespace m2d

@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "kernels/maxpool2d/maxpool2d.h"
+#include "nets/exec.h"
 #include "nets/layers.h"
 #include "nets/model_config.h"
 
@@ -21,7 +21,8 @@ class Encoder {
   int64_t workspace_floats() const { return 5 * act_floats_; }
   // x [n][1][input_frames][input_bands] -> ft [n][E][steps], u [n][E].
   // ws: n * workspace_floats() floats, 64-byte aligned. Threads: none.
-  void run(int n, const float* x, float* ft, float* u, float* ws) const;
+  void run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx = nullptr) const;
+  size_t scratch_floats() const;  // per thread, fast backend (nets/fast_plan.cpp)
 
  private:
   struct Bottleneck {
@@ -30,9 +31,11 @@ class Encoder {
     Conv2dLayer downsample;
   };
   Conv2dLayer stem_;        // conv1 7x7/2 + bn1 + ReLU
-  Maxpool2dShape pool_{};   // 3x3/2 pad 1; pool_.n set per call
+  Maxpool2dLayer pool_;     // 3x3/2 pad 1
   std::vector<Bottleneck> blocks_;
   Conv2dLayer conv6_;
+  MeanLayer width_mean_;    // [E][T'][F'] -> f_t [E][T']
+  MeanLayer step_mean_;     // f_t [E][T'] -> u [E]
   int64_t act_floats_ = 0;  // the largest activation of the trunk, per sample, rounded to 16
 };
 

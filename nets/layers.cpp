@@ -14,34 +14,51 @@ BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& pre
   return bn;
 }
 
-void Conv2dLayer::run(int n, const float* src, const float* residual, float* dst) const {
+void Conv2dLayer::run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, residual, dst, *ctx);
   Conv2dShape s = shape;
   s.n = n;
   fn(s, Conv2dArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), residual, dst, act});
 }
 
-void ConvTranspose2dLayer::run(int n, const float* src, float* dst) const {
+void ConvTranspose2dLayer::run(int n, const float* src, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, dst, *ctx);
   ConvTranspose2dShape s = shape;
   s.n = n;
   fn(s, ConvTranspose2dArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), dst, act});
 }
 
-void ConvTranspose1dLayer::run(int n, const float* src, float* dst) const {
+void ConvTranspose1dLayer::run(int n, const float* src, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, dst, *ctx);
   ConvTranspose1dShape s = shape;
   s.n = n;
   fn(s, ConvTranspose1dArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), dst, act});
 }
 
-void Conv1dLayer::run(int n, const float* src, float* dst) const {
+void Conv1dLayer::run(int n, const float* src, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, dst, *ctx);
   Conv1dShape s = shape;
   s.n = n;
   fn(s, Conv1dArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), dst, act});
 }
 
-void LinearLayer::run(int n, const float* src, const float* residual, float* dst) const {
+void LinearLayer::run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, residual, dst, *ctx);
   LinearShape s = shape;
   s.n = n;
   fn(s, LinearArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), residual, dst, act});
+}
+
+void Maxpool2dLayer::run(int n, const float* src, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, dst, *ctx);
+  Maxpool2dShape s = shape;
+  s.n = n;
+  fn(s, Maxpool2dArgs{src, dst});
+}
+
+void MeanLayer::run(int n, const float* src, float* dst, const ExecContext* ctx) const {
+  if (ctx) return run_fast(n, src, dst, *ctx);
+  fn(MeanShape{n * rows_per_sample, len}, MeanArgs{src, dst});
 }
 
 Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const Conv2dShape& shape,
@@ -57,6 +74,7 @@ Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const
     fold_batchnorm(name, l.weights, l.bias, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw,
                    read_batchnorm(read, bn_prefix, shape.c_out));
   l.fn = conv2d_f32_nchw_ref;
+  l.pack_fast();
   return l;
 }
 
@@ -74,6 +92,7 @@ ConvTranspose2dLayer load_conv_transpose2d(const TensorReader& read, const std::
     fold_batchnorm(name, l.weights, l.bias, shape.c_in, shape.c_out, int64_t(shape.k) * shape.k,
                    read_batchnorm(read, bn_prefix, shape.c_out));
   l.fn = conv_transpose2d_f32_nchw_ref;
+  l.pack_fast();
   return l;
 }
 
@@ -87,6 +106,7 @@ ConvTranspose1dLayer load_conv_transpose1d(const TensorReader& read, const std::
   l.weights = read(name + ".weight", {shape.c_in, shape.c_out, shape.k});
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv_transpose1d_f32_ncw_ref;
+  l.pack_fast();
   return l;
 }
 
@@ -99,6 +119,7 @@ Conv1dLayer load_conv1d(const TensorReader& read, const std::string& name, const
   l.weights = read(name + ".weight", {shape.c_out, shape.c_in, shape.k});
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv1d_f32_ncw_ref;
+  l.pack_fast();
   return l;
 }
 
@@ -114,6 +135,7 @@ LinearLayer load_linear(const TensorReader& read, const std::string& name, const
   if (!bn_prefix.empty())
     fold_batchnorm(name, l.weights, l.bias, 1, shape.out, shape.in, read_batchnorm(read, bn_prefix, shape.out));
   l.fn = linear_f32_ref;
+  l.pack_fast();
   return l;
 }
 

@@ -14,7 +14,10 @@
 #include "kernels/conv_transpose1d/conv_transpose1d.h"
 #include "kernels/conv_transpose2d/conv_transpose2d.h"
 #include "kernels/linear/linear.h"
+#include "kernels/maxpool2d/maxpool2d.h"
+#include "kernels/mean/mean.h"
 #include "nets/bn_fold.h"
+#include "nets/exec.h"
 
 namespace m2d {
 
@@ -32,7 +35,12 @@ struct Conv2dLayer {
   Activation act = Activation::none;
   Conv2dFn fn = nullptr;
   // src [n][c_in][h][w], residual [n][c_out][oh][ow] or null, dst [n][c_out][oh][ow].
-  void run(int n, const float* src, const float* residual, float* dst) const;
+  // ctx: null runs `fn` (the reference); otherwise the fast backend (nets/fast_layers.cpp).
+  void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
+  std::vector<float> packed;  // the fast backend's copy of the weights (conv2d_pack.h gemm8 layout)
+  void pack_fast();
+  void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
+  size_t scratch_floats() const;  // per thread, fast backend
   int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_h() * shape.out_w(); }  // per sample
 };
 
@@ -43,7 +51,12 @@ struct ConvTranspose2dLayer {
   std::vector<float> bias;     // [c_out] or empty
   Activation act = Activation::none;
   ConvTranspose2dFn fn = nullptr;
-  void run(int n, const float* src, float* dst) const;
+  void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
+  std::vector<float> packed;       // the fast backend's weights (conv_transpose2d_pack.h phases, or linear panels for a 1x1 input)
+  std::vector<float> packed_bias;  // bias per output feature where the fast path expands it
+  void pack_fast();
+  void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
+  size_t scratch_floats() const;
   int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_h() * shape.out_w(); }
 };
 
@@ -54,7 +67,12 @@ struct ConvTranspose1dLayer {
   std::vector<float> bias;
   Activation act = Activation::none;
   ConvTranspose1dFn fn = nullptr;
-  void run(int n, const float* src, float* dst) const;
+  void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
+  std::vector<float> packed;       // the fast backend's weights (conv_transpose2d_pack.h phases)
+  std::vector<float> packed_bias;  // bias per output feature where the fast path expands it
+  void pack_fast();
+  void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
+  size_t scratch_floats() const;
   int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_w(); }
 };
 
@@ -65,7 +83,12 @@ struct Conv1dLayer {
   std::vector<float> bias;
   Activation act = Activation::none;
   Conv1dFn fn = nullptr;
-  void run(int n, const float* src, float* dst) const;
+  void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
+  std::vector<float> packed;       // the fast backend's weights (conv2d_pack.h gemm8 layout)
+  std::vector<float> packed_bias;  // bias per output feature where the fast path expands it
+  void pack_fast();
+  void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
+  size_t scratch_floats() const;
   int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_w(); }
 };
 
@@ -76,7 +99,26 @@ struct LinearLayer {
   std::vector<float> bias;
   Activation act = Activation::none;
   LinearFn fn = nullptr;
-  void run(int n, const float* src, const float* residual, float* dst) const;
+  void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
+  std::vector<float> packed;  // the fast backend's weights (linear_pack.h column panels)
+  void pack_fast();
+  void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
+};
+
+struct Maxpool2dLayer {
+  Maxpool2dShape shape{};  // shape.n is set per call
+  Maxpool2dFn fn = maxpool2d_f32_nchw_ref;
+  void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
+  void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
+  int64_t out_floats() const { return int64_t(shape.c) * shape.out_h() * shape.out_w(); }
+};
+
+// The mean over the innermost axis of `rows_per_sample` rows of `len` per phrase.
+struct MeanLayer {
+  int64_t rows_per_sample = 0, len = 1;
+  MeanFn fn = mean_f32_lastaxis_ref;
+  void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
+  void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
 };
 
 // Loaders: read "<name>.weight" (and "<name>.bias" when has_bias), fold the BatchNorm at
