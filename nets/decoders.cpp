@@ -37,13 +37,13 @@ MelDecoder::MelDecoder(const ArchConfig& arch, const TensorReader& read) {
   act_floats_ = round16(act_floats_);
 }
 
-void MelDecoder::run(int n, const float* u, float* dst, float* ws) const {
+void MelDecoder::run(int n, const float* u, float* dst, float* ws, const ExecContext* ctx) const {
   float* ping = ws;
   float* pong = ws + n * act_floats_;
   const float* src = u;  // [n][E] is [n][E][1][1]
   for (size_t j = 0; j < layers_.size(); ++j) {
     float* out = (j + 1 == layers_.size()) ? dst : ping;
-    layers_[j].run(n, src, out);
+    layers_[j].run(n, src, out, ctx);
     src = out;
     std::swap(ping, pong);
   }
@@ -64,16 +64,16 @@ SeqDecoder::SeqDecoder(const ArchConfig& arch, int steps, const std::string& pre
   act_floats_ = round16(act_floats_);
 }
 
-void SeqDecoder::run(int n, const float* ft, float* dst, float* ws) const {
+void SeqDecoder::run(int n, const float* ft, float* dst, float* ws, const ExecContext* ctx) const {
   float* ping = ws;
   float* pong = ws + n * act_floats_;
   const float* src = ft;
   for (const ConvTranspose1dLayer& l : layers_) {
-    l.run(n, src, ping);
+    l.run(n, src, ping, ctx);
     src = ping;
     std::swap(ping, pong);
   }
-  out_.run(n, src, dst);
+  out_.run(n, src, dst, ctx);
 }
 
 }  // namespace m2d

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "nets/exec.h"
 #include "nets/layers.h"
 #include "nets/model_config.h"
 
@@ -19,7 +20,8 @@ class MelDecoder {
   int out_w() const { return layers_.back().shape.out_w(); }
   int64_t workspace_floats() const { return 2 * act_floats_; }  // per sample
   // u [n][E] -> dst [n][1][out_h][out_w]; ws: n * workspace_floats(). Threads: none.
-  void run(int n, const float* u, float* dst, float* ws) const;
+  void run(int n, const float* u, float* dst, float* ws, const ExecContext* ctx = nullptr) const;
+  size_t scratch_floats() const;  // per thread, fast backend (nets/fast_plan.cpp)
 
  private:
   std::vector<ConvTranspose2dLayer> layers_;
@@ -34,7 +36,8 @@ class SeqDecoder {
              const TensorReader& read);
   int out_w() const { return out_.shape.out_w(); }
   int64_t workspace_floats() const { return 2 * act_floats_; }
-  void run(int n, const float* ft, float* dst, float* ws) const;
+  void run(int n, const float* ft, float* dst, float* ws, const ExecContext* ctx = nullptr) const;
+  size_t scratch_floats() const;  // per thread, fast backend (nets/fast_plan.cpp)
 
  private:
   std::vector<ConvTranspose1dLayer> layers_;

@@ -62,9 +62,18 @@ Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, con
   if (mel_) sample_floats_ = std::max(sample_floats_, mel_->workspace_floats());
   if (melody_) sample_floats_ = std::max(sample_floats_, melody_->workspace_floats());
   if (rhythm_) sample_floats_ = std::max(sample_floats_, rhythm_->workspace_floats());
+  scratch_floats_ = encoder_.scratch_floats();
+  if (mel_) scratch_floats_ = std::max(scratch_floats_, mel_->scratch_floats());
+  if (melody_) scratch_floats_ = std::max(scratch_floats_, melody_->scratch_floats());
+  if (rhythm_) scratch_floats_ = std::max(scratch_floats_, rhythm_->scratch_floats());
+  scratch_floats_ = (scratch_floats_ + 15) / 16 * 16;
 }
 
 size_t Model::workspace_bytes(int n) const { return size_t(std::max(n, 0)) * size_t(sample_floats_) * sizeof(float); }
+
+size_t Model::workspace_bytes(int n, int threads) const {
+  return workspace_bytes(n) + size_t(std::max(threads, 1)) * scratch_floats_ * sizeof(float);
+}
 
 namespace {
 
@@ -99,6 +108,7 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   if (!x) throw Error(Status::bad_argument, "model run: input is null");
   if (opt.threads < 1)
     throw Error(Status::bad_argument, "model run: threads = " + std::to_string(opt.threads) + " is not >= 1");
+  if (opt.backend == Backend::fast) ws.reserve(workspace_bytes(n, opt.threads));
   if (ws.bytes() < workspace_bytes(n))
     throw Error(Status::bad_argument, "model run: workspace has " + std::to_string(ws.bytes()) +
                                           " bytes, a batch of " + std::to_string(n) + " needs " +
@@ -111,6 +121,13 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   shape_tensor(out.melody, opt.melody && melody_, {n, 1, melody_ ? melody_->out_w() : 0});
   shape_tensor(out.rhythm, opt.rhythm && rhythm_, {n, 1, rhythm_ ? rhythm_->out_w() : 0});
 
+  if (opt.backend == Backend::fast) {
+    // One chunk: every layer splits its own work between the threads (batch 1 uses them all).
+    const Isa isa = int(opt.max_isa) < int(best_isa()) ? opt.max_isa : best_isa();
+    const ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
+    run_chunk(x, n, out, opt, 0, ws.data(), &ctx);
+    return;
+  }
   // Each chunk of phrases runs the whole graph on its own slice of the workspace. Every kernel
   // computes a phrase the same way whatever the batch, so the split never changes a result.
   const int chunks = std::min(opt.threads, n);
@@ -125,14 +142,15 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   }
 }
 
-void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt, int64_t first, float* ws) const {
+void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt, int64_t first, float* ws,
+                      const ExecContext* ctx) const {
   float* ft = at(out.ft, first);
   float* u = at(out.u, first);
-  encoder_.run(n, x, ft, u, ws);
-  if (float* dst = at(out.mel, first)) mel_->run(n, u, dst, ws);
-  if (float* dst = at(out.melody, first)) melody_->run(n, ft, dst, ws);
-  if (float* dst = at(out.rhythm, first)) rhythm_->run(n, ft, dst, ws);
-  if (float* dst = at(out.logits, first)) predictor_.run(n, u, dst, ws);
+  encoder_.run(n, x, ft, u, ws, ctx);
+  if (float* dst = at(out.mel, first)) mel_->run(n, u, dst, ws, ctx);
+  if (float* dst = at(out.melody, first)) melody_->run(n, ft, dst, ws, ctx);
+  if (float* dst = at(out.rhythm, first)) rhythm_->run(n, ft, dst, ws, ctx);
+  if (float* dst = at(out.logits, first)) predictor_.run(n, u, dst, ws, ctx);
 }
 
 }  // namespace m2d

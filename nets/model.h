@@ -46,6 +46,11 @@ struct RunOptions {
   bool mel = true;       // run D1 when the model has it
   bool melody = true;    // run D2 when the model has it
   bool rhythm = true;    // run D3 when the model has it
+  // reference: the plain kernels, the batch split between threads. fast: packed weights and
+  // SIMD engines (up to max_isa, capped by the CPU and M2D_MAX_ISA), every layer split between
+  // the threads, so that batch 1 keeps them all busy (nets/exec.h).
+  Backend backend = Backend::reference;
+  Isa max_isa = Isa::avx512;
 };
 
 // Scratch memory for one run at a time: 64-byte aligned floats. Not thread-safe; one per caller.
@@ -81,6 +86,8 @@ class Model {
 
   // Scratch a run of n phrases needs (any options, any thread count).
   size_t workspace_bytes(int n) const;
+  // Same plus the fast backend's per-thread scratch; run() grows a smaller workspace to this.
+  size_t workspace_bytes(int n, int threads) const;
   // x: [n][1][input_frames][input_bands] fp32. Fills `out` (resizing its tensors; a tensor not
   // computed is cleared). Throws Error(bad_argument) for n < 1, threads < 1, a null x or a
   // workspace smaller than workspace_bytes(n).
@@ -90,7 +97,8 @@ class Model {
 
  private:
   Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorReader& read);
-  void run_chunk(const float* x, int n, Outputs& out, const RunOptions& options, int64_t first, float* ws) const;
+  void run_chunk(const float* x, int n, Outputs& out, const RunOptions& options, int64_t first, float* ws,
+                 const ExecContext* ctx = nullptr) const;
 
   std::shared_ptr<const WeightFile> file_;
   ArchConfig arch_;
@@ -99,6 +107,7 @@ class Model {
   std::optional<SeqDecoder> melody_, rhythm_;
   Predictor predictor_;
   int64_t sample_floats_ = 0;  // workspace per phrase
+  size_t scratch_floats_ = 0;  // fast backend, per thread, a multiple of 16
 };
 
 // Throws Error(bad_argument) naming the field when an architecture can't be built (SPEC §2 sizes).

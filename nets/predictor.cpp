@@ -24,22 +24,22 @@ Predictor::Predictor(const ArchConfig& arch, const TensorReader& read) {
   width_ = (std::max({e, hid, se}) + 15) / 16 * 16;
 }
 
-void Predictor::run(int n, const float* u, float* logits, float* ws) const {
+void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecContext* ctx) const {
   const int64_t slot = n * width_;
   float* x = ws;              // [n][E], the residual stream
   float* hidden = ws + slot;  // [n][H]
   float* h = ws + 2 * slot;   // [n][E]
   float* gate = ws + 3 * slot;
   float* squeezed = hidden;   // [n][S]: hidden is free once h is computed
-  input_.run(n, u, nullptr, x);
+  input_.run(n, u, nullptr, x, ctx);
   for (const ResAtt& blk : blocks_) {
-    blk.fc1.run(n, x, nullptr, hidden);
-    blk.fc2.run(n, hidden, nullptr, h);
-    blk.se_down.run(n, h, nullptr, squeezed);
-    blk.se_up.run(n, squeezed, nullptr, gate);
+    blk.fc1.run(n, x, nullptr, hidden, ctx);
+    blk.fc2.run(n, hidden, nullptr, h, ctx);
+    blk.se_down.run(n, h, nullptr, squeezed, ctx);
+    blk.se_up.run(n, squeezed, nullptr, gate, ctx);
     gate_f32_ref(int64_t(n) * input_.shape.out, shortcut_ ? x : nullptr, h, gate, x);
   }
-  output_.run(n, x, nullptr, logits);
+  output_.run(n, x, nullptr, logits, ctx);
 }
 
 }  // namespace m2d

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "nets/exec.h"
 #include "nets/layers.h"
 #include "nets/model_config.h"
 
@@ -15,7 +16,7 @@ class Predictor {
   int num_classes() const { return output_.shape.out; }
   int64_t workspace_floats() const { return 4 * width_; }  // per sample
   // u [n][E] -> logits [n][K]; ws: n * workspace_floats(). Threads: none.
-  void run(int n, const float* u, float* logits, float* ws) const;
+  void run(int n, const float* u, float* logits, float* ws, const ExecContext* ctx = nullptr) const;
 
  private:
   struct ResAtt {

@@ -1,1 +1,1 @@
-m2d_test(test_kernels SOURCES test_conv2d.cpp test_conv_transpose.cpp test_linear.cpp)
+m2d_test(test_kernels SOURCES test_conv2d.cpp test_conv_transpose.cpp test_linear.cpp test_fast_graph.cpp)
