@@ -1,4 +1,5 @@
 // m2d-analyze AUDIO --json OUT.json [--mel OUT.npy] [--mel-db OUT.npy] [--onset OUT.npy]
+//             [--phrase-tensors OUT.npy] [phrase options]
 // The librosa-compatible front end on one file (audio/analysis.h); the settings are options with
 // SPEC §3's defaults. Outputs are written atomically.
 #include <CLI/CLI.hpp>
@@ -10,12 +11,15 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "phrase/song.h"
 
 namespace {
 
 struct Options {
   std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best";
   m2d::AnalysisConfig config;
+  std::string phrase_tensors, cap_rule = "cap_beat";
+  m2d::SongConfig song;
 };
 
 void add_options(CLI::App& app, Options& o) {
@@ -38,22 +42,46 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--bpm", o.config.beat.bpm, "use this tempo instead of estimating it (0: estimate)")->capture_default_str();
   app.add_flag("!--no-trim", o.config.beat.trim, "keep weak leading/trailing beats");
   app.add_option("--threads", o.config.threads, "threads")->capture_default_str();
+  // Melody, structure and phrases (phrase/song.h); every number of SPEC §3-§4 is an option.
+  app.add_option("--phrase-tensors", o.phrase_tensors, "write the encoder inputs of all phrases [N,1,128,128] float32 .npy");
+  app.add_option("--segment-types", o.song.segment.n_types, "structure: segment types k (0: automatic, eigengap)")->capture_default_str();
+  app.add_option("--min-beats", o.song.phrase.min_beats, "phrase: at least this many beats")->capture_default_str();
+  app.add_option("--max-beats", o.song.phrase.max_beats, "phrase: cap, beats")->capture_default_str();
+  app.add_option("--cap-beat", o.song.phrase.cap_beat, "phrase: a capped phrase ends on this beat")->capture_default_str();
+  app.add_option("--cap-rule", o.cap_rule, "phrase: cap_beat or strongest_onset")->capture_default_str();
+  app.add_option("--rest-min", o.song.rest_min_seconds, "melody: shortest rest, s")->capture_default_str();
+  app.add_option("--long-tone-cents", o.song.long_tone_cents, "melody: a long tone stays within +- this")->capture_default_str();
+  app.add_option("--melody-hop", o.song.melody.hop_length, "melody: hop, samples")->capture_default_str();
+  app.add_option("--norm-offset", o.song.tensor.norm_offset, "phrase tensor: x = (dB - offset) / scale")->capture_default_str();
+  app.add_option("--norm-scale", o.song.tensor.norm_scale, "phrase tensor: x = (dB - offset) / scale")->capture_default_str();
 }
 
 void run(Options& o) {
   o.config.resampler = m2d::parse_resampler(o.resampler);
-  o.config.keep_samples = false;
+  if (o.cap_rule == "cap_beat") o.song.phrase.cap_rule = m2d::CapRule::cap_beat;
+  else if (o.cap_rule == "strongest_onset") o.song.phrase.cap_rule = m2d::CapRule::strongest_onset;
+  else throw m2d::Error(m2d::Status::bad_argument, "--cap-rule '" + o.cap_rule + "' is not cap_beat or strongest_onset");
+  m2d::validate(o.song);
+  o.config.keep_samples = true;  // the melody reads the samples
   const m2d::AnalysisResult r = m2d::analyze_file(o.audio, o.config);
+  const m2d::SongPhrases song = m2d::analyze_phrases(r, o.song, o.config.threads);
+  if (!o.phrase_tensors.empty()) {
+    const std::vector<float> x = m2d::song_phrase_tensors(r, song, o.song.tensor);
+    m2d::npy_write_f32(o.phrase_tensors, x.data(),
+                       {static_cast<int64_t>(song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
+  }
   if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
-  m2d::write_file_atomic(o.json, m2d::analysis_json(r).dump(2) + "\n");
+  nlohmann::json j = m2d::analysis_json(r);
+  j.update(m2d::phrases_json(song));
+  m2d::write_file_atomic(o.json, j.dump(2) + "\n");
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"m2d-analyze: librosa-compatible audio front end (mel, onset, tempo, beats)"};
+  CLI::App app{"m2d-analyze: librosa-compatible audio front end (mel, onset, tempo, beats), melody, structure and music phrases"};
   Options o;
   add_options(app, o);
   try {
