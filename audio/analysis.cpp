@@ -1,5 +1,6 @@
 #include "audio/analysis.h"
 
+#include <chrono>
 #include <cmath>
 #include <string>
 
@@ -9,6 +10,10 @@ namespace m2d {
 namespace {
 
 constexpr size_t kDecodeChunk = 65536;
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
 
 MelConfig mel_config(const AnalysisConfig& c) {
   MelConfig m = c.mel;
@@ -85,18 +90,38 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
   if (y.empty()) throw Error(Status::bad_argument, "analysis: no samples");
   for (size_t i = 0; i < y.size(); ++i)
     if (!std::isfinite(y[i])) throw Error(Status::bad_argument, "analysis: sample " + std::to_string(i) + " is not finite");
+  auto t0 = std::chrono::steady_clock::now();
   const MelSpectrogram mel(mel_config(c));
   r.mel = mel.compute(y.data(), static_cast<int64_t>(y.size()), c.threads);
-  r.mel_db = power_to_db(r.mel, c.db);
+  r.seconds.mel = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
   OnsetConfig oc = c.onset;
   oc.n_fft = c.mel.n_fft;
   oc.hop_length = c.mel.hop_length;
-  r.onset = onset_strength(r.mel, oc);
+  Matrix onset_db;
+  if (oc.amin == c.db.amin && oc.top_db == c.db.top_db) {  // the defaults: one log10 pass for both
+    DbViews v = power_to_db_views(r.mel, c.db);
+    r.mel_db = std::move(v.with_ref);
+    onset_db = std::move(v.ref_one);
+  } else {
+    r.mel_db = power_to_db(r.mel, c.db);
+    DbConfig odb;
+    odb.ref_max = false;
+    odb.amin = oc.amin;
+    odb.top_db = oc.top_db;
+    onset_db = power_to_db(r.mel, odb);
+  }
+  r.seconds.mel_db = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  r.onset = onset_strength_from_db(onset_db, oc);
+  r.seconds.onset = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
   BeatConfig bc = c.beat;
   bc.tempo.sample_rate = c.sample_rate;
   bc.tempo.hop_length = c.mel.hop_length;
   bc.tempo.threads = c.threads;
   r.beats = beat_track(r.onset, bc);
+  r.seconds.beats = seconds_since(t0);
   if (c.keep_samples) r.samples = std::move(y);
   r.resampler = "none";
   return r;
@@ -105,8 +130,11 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
 AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& c) {
   validate(c);
   AudioInfo native;
+  const auto t0 = std::chrono::steady_clock::now();
   std::vector<float> y = load_audio(path, c, &native);
+  const double load_seconds = seconds_since(t0);
   AnalysisResult r = analyze_samples(std::move(y), c);
+  r.seconds.load = load_seconds;
   r.source = path;
   r.native = native;
   r.resampled = native.sample_rate != c.sample_rate;
@@ -132,6 +160,8 @@ nlohmann::json analysis_json(const AnalysisResult& r) {
   j["resampled"] = r.resampled;
   j["resampler"] = r.resampler;
   j["downmix"] = r.native.channels > 1 ? "mean of channels" : "none";
+  j["seconds"] = {{"load", r.seconds.load}, {"mel", r.seconds.mel}, {"mel_db", r.seconds.mel_db},
+                  {"onset", r.seconds.onset}, {"beats", r.seconds.beats}};
   return j;
 }
 

@@ -23,10 +23,14 @@ double round_half_even(double x) {
   return r;
 }
 
+// Smallest 2^a 3^b 5^c >= n: sizes FFTW's codelets handle fastest.
 int next_fast_size(int n) {
-  int m = 1;
-  while (m < n) m *= 2;
-  return m;
+  for (int m = std::max(n, 1);; ++m) {
+    int r = m;
+    for (int f : {2, 3, 5})
+      while (r % f == 0) r /= f;
+    if (r == 1) return m;
+  }
 }
 
 // numpy median (mean of the two middle values for an even count).

@@ -17,4 +17,10 @@ struct DbConfig {          // defaults = librosa.power_to_db(S, ref=np.max)
 // Throws Error(bad_argument) for amin <= 0 or ref_value <= 0.
 Matrix power_to_db(const Matrix& power, const DbConfig& config = {});
 
+// Both views the front end needs from one pass of log10: `with_ref` as power_to_db(power,
+// config) and `ref_one` as power_to_db(power, ref=1.0, same amin and top_db), the onset
+// detector's input. Same values as two power_to_db calls.
+struct DbViews { Matrix with_ref, ref_one; };
+DbViews power_to_db_views(const Matrix& power, const DbConfig& config = {});
+
 }  // namespace m2d

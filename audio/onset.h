@@ -24,5 +24,7 @@ struct OnsetConfig {                  // defaults = librosa.onset.onset_strength
 // mel_power: [n_mels, T] mel power spectrogram. Returns [T]. Throws Error(bad_argument) on a
 // bad config.
 std::vector<float> onset_strength(const Matrix& mel_power, const OnsetConfig& config = {});
+// The same from power_to_db(mel_power, ref=1.0, amin, top_db) computed by the caller.
+std::vector<float> onset_strength_from_db(const Matrix& mel_db_ref_one, const OnsetConfig& config = {});
 
 }  // namespace m2d

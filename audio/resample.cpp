@@ -70,7 +70,9 @@ struct Resampler::Kaiser {
   double sample_ratio = 1, scale = 1, time_increment = 1;
   int num_table = 1 << kTableBits;
   int index_step = 0;
-  std::vector<double> win, delta;  // [nwin] right wing and its forward differences
+  size_t nwin = 0;                 // table length: zeros * num_table + 1
+  double i0_beta = 1;
+  std::vector<double> win, delta;  // direct path only: [nwin] right wing and its forward differences
   bool polyphase = false;
   int left = 0, right = 0;         // output t reads x[n-left+1 .. n+right], n = floor(t*q/p)
   std::vector<float> weights;      // polyphase: [p][left+right]
@@ -78,6 +80,20 @@ struct Resampler::Kaiser {
   int64_t buf_start = 0;
   int64_t t_next = 0;
   float (*dot)(const float*, const float*, size_t) = detail::dot_f32_ref;
+
+  // Table entry j: rolloff * sinc(rolloff * linspace(0, zeros, nwin)[j]) * kaiser(2 nwin - 1)[nwin - 1 + j],
+  // scaled by the ratio when downsampling. The polyphase path needs only the entries its phases
+  // touch, so the table is built whole only for the direct path.
+  double win_at(size_t j) const {
+    if (j >= nwin) return 0.0;
+    const double n = static_cast<double>(nwin - 1);
+    const double x = j + 1 == nwin ? static_cast<double>(kZeroCrossings) : static_cast<double>(j) * (kZeroCrossings / n);
+    const double r = static_cast<double>(j) / n;
+    const double taper = bessel_i0(kKaiserBeta * std::sqrt(std::max(0.0, 1.0 - r * r))) / i0_beta;
+    double w = taper * (kRolloff * sinc(kRolloff * x));
+    if (sample_ratio < 1) w = sample_ratio * w;
+    return w;
+  }
 
   int64_t n_of(int64_t t) const {
     if (polyphase) return (t / p) * q + ((t % p) * q) / p;
@@ -92,22 +108,8 @@ struct Resampler::Kaiser {
     scale = std::min(1.0, sample_ratio);
     time_increment = 1.0 / sample_ratio;
     index_step = static_cast<int>(scale * num_table);
-    // np.linspace(0, zeros, n+1) * rolloff -> sinc, times the right half of kaiser(2n+1, beta).
-    const int64_t n = static_cast<int64_t>(num_table) * kZeroCrossings;
-    const size_t nwin = static_cast<size_t>(n + 1);
-    win.resize(nwin);
-    delta.resize(nwin);
-    const double step = static_cast<double>(kZeroCrossings) / static_cast<double>(n);
-    const double i0_beta = bessel_i0(kKaiserBeta);
-    for (size_t j = 0; j < nwin; ++j) {
-      const double x = j + 1 == nwin ? static_cast<double>(kZeroCrossings) : static_cast<double>(j) * step;
-      const double r = static_cast<double>(j) / static_cast<double>(n);
-      const double taper = bessel_i0(kKaiserBeta * std::sqrt(std::max(0.0, 1.0 - r * r))) / i0_beta;
-      win[j] = taper * (kRolloff * sinc(kRolloff * x));
-      if (sample_ratio < 1) win[j] = sample_ratio * win[j];
-    }
-    for (size_t j = 0; j + 1 < nwin; ++j) delta[j] = win[j + 1] - win[j];
-    delta[nwin - 1] = 0.0;
+    nwin = static_cast<size_t>(num_table) * kZeroCrossings + 1;
+    i0_beta = bessel_i0(kKaiserBeta);
     const int taps = static_cast<int>(nwin / static_cast<size_t>(index_step)) + 1;
     polyphase = p <= kMaxPhases;
     if (polyphase) {
@@ -123,7 +125,8 @@ struct Resampler::Kaiser {
           w->resize(static_cast<size_t>(imax));
           for (int i = 0; i < imax; ++i) {
             const size_t k = static_cast<size_t>(offset) + static_cast<size_t>(i) * index_step;
-            (*w)[i] = win[k] + eta * delta[k];
+            const double wk = win_at(k);
+            (*w)[i] = wk + eta * (k + 1 < nwin ? win_at(k + 1) - wk : 0.0);
           }
         }
       };
@@ -151,6 +154,11 @@ struct Resampler::Kaiser {
       if (cpu_supports(Isa::avx2)) dot = detail::dot_f32_avx2;
 #endif
     } else {
+      win.resize(nwin);
+      delta.resize(nwin);
+      for (size_t j = 0; j < nwin; ++j) win[j] = win_at(j);
+      for (size_t j = 0; j + 1 < nwin; ++j) delta[j] = win[j + 1] - win[j];
+      delta[nwin - 1] = 0.0;
       left = taps + 1;
       right = taps + 1;
     }
@@ -162,7 +170,7 @@ struct Resampler::Kaiser {
   float direct(int64_t t) const {
     const double time_register = static_cast<double>(t) * time_increment;
     const int64_t n = static_cast<int64_t>(time_register);
-    const int64_t nwin = static_cast<int64_t>(win.size());
+    const int64_t nwin = static_cast<int64_t>(this->nwin);
     auto x = [&](int64_t g) -> double {
       const int64_t k = g - buf_start;
       return (k >= 0 && k < static_cast<int64_t>(buf.size())) ? buf[static_cast<size_t>(k)] : 0.0;
