@@ -2,6 +2,7 @@
 """The C++ reference graph against the PyTorch oracle on a random model.
 
     parity.py --config paper|small --seed S --batch B [--bin build/bin/m2d-infer] [--threads T]
+              [--decoders mel,melody,rhythm|none] [--resatt-shortcut 0|1]
 
 Builds a random model (tools/convert.py's random_model: He-scaled weights, non-trivial BN
 statistics, so BN folding is exercised), writes it as .m2dw, runs tools/m2d_torch.py's M2D on
@@ -59,6 +60,8 @@ def main(argv) -> int:
     ap.add_argument("--bin", default="build/bin/m2d-infer", help="the m2d-infer executable")
     ap.add_argument("--threads", type=int, default=1, help="threads for m2d-infer and torch")
     ap.add_argument("--tolerance", type=float, default=1e-4)
+    ap.add_argument("--decoders", default="mel,melody,rhythm", help="decoders present: a comma list, or none")
+    ap.add_argument("--resatt-shortcut", type=int, choices=[0, 1], default=1, help="Res-Att y = x + h*s (1) or h*s (0)")
     args = ap.parse_args(argv)
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: expected >= 1")
@@ -67,6 +70,12 @@ def main(argv) -> int:
         return 2
 
     arch = convert.config_by_name(args.config, None)
+    decoders = set() if args.decoders == "none" else set(args.decoders.split(","))
+    if decoders - {"mel", "melody", "rhythm"}:
+        ap.error(f"--decoders {args.decoders}: expected a comma list of mel, melody, rhythm, or none")
+    for d in ("mel", "melody", "rhythm"):
+        arch[f"has_decoder_{d}"] = d in decoders
+    arch["resatt_shortcut"] = bool(args.resatt_shortcut)
     model = convert.random_model(args.seed, arch, transition=False, dances=False, dtype=m2dw.F32)
     rng = np.random.default_rng(args.seed + 1_000_003)
     x = rng.standard_normal((args.batch, 1, arch["input_frames"], arch["input_bands"])).astype(np.float32)

@@ -16,6 +16,14 @@ add_test(NAME parity_small_s3_b3_threads2
          COMMAND /usr/bin/python3 ${M2D_PARITY} --config small --seed 3 --batch 3 --threads 2
                  --bin $<TARGET_FILE:m2d-infer>)
 set_tests_properties(parity_small_s3_b3_threads2 PROPERTIES LABELS fast TIMEOUT 300)
+# The header flags: no Res-Att shortcut, only some decoders, none.
+add_test(NAME parity_small_no_shortcut_melody_only
+         COMMAND /usr/bin/python3 ${M2D_PARITY} --config small --seed 4 --batch 2 --resatt-shortcut 0
+                 --decoders melody --bin $<TARGET_FILE:m2d-infer>)
+add_test(NAME parity_small_no_decoders
+         COMMAND /usr/bin/python3 ${M2D_PARITY} --config small --seed 5 --batch 2 --decoders none
+                 --bin $<TARGET_FILE:m2d-infer>)
+set_tests_properties(parity_small_no_shortcut_melody_only parity_small_no_decoders PROPERTIES LABELS fast TIMEOUT 300)
 add_test(NAME parity_paper_s1_b1
          COMMAND /usr/bin/python3 ${M2D_PARITY} --config paper --seed 1 --batch 1 --bin $<TARGET_FILE:m2d-infer>)
 set_tests_properties(parity_paper_s1_b1 PROPERTIES LABELS slow TIMEOUT 900)
