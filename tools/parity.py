@@ -2,14 +2,15 @@
 """The C++ reference graph against the PyTorch oracle on a random model.
 
     parity.py --config paper|small --seed S --batch B [--bin build/bin/m2d-infer] [--threads T]
-              [--decoders mel,melody,rhythm|none] [--resatt-shortcut 0|1]
+              [--decoders mel,melody,rhythm|none] [--resatt-shortcut 0|1] [--dtype f32|f16|bf16]
 
 Builds a random model (tools/convert.py's random_model: He-scaled weights, non-trivial BN
 statistics, so BN folding is exercised), writes it as .m2dw, runs tools/m2d_torch.py's M2D on
 it (eval mode, fp32) and `m2d-infer --input-tensor` on the same seeded N(0,1) input, and prints
 a JSON object {output: max|a-b| / max|b|} with b the PyTorch value, for every output. Exits 1
 when an error is above --tolerance (1e-4) or the top-1 dance phrase differs for a phrase,
-2 on a usage or run failure.
+2 on a usage or run failure. With --dtype f16/bf16 the weights (rank >= 2) are stored rounded
+and PyTorch runs on the same rounded values, so the bar stays 1e-4.
 """
 from __future__ import annotations
 
@@ -61,6 +62,7 @@ def main(argv) -> int:
     ap.add_argument("--threads", type=int, default=1, help="threads for m2d-infer and torch")
     ap.add_argument("--tolerance", type=float, default=1e-4)
     ap.add_argument("--decoders", default="mel,melody,rhythm", help="decoders present: a comma list, or none")
+    ap.add_argument("--dtype", choices=["f32", "f16", "bf16"], default="f32", help="weight storage in the file")
     ap.add_argument("--resatt-shortcut", type=int, choices=[0, 1], default=1, help="Res-Att y = x + h*s (1) or h*s (0)")
     args = ap.parse_args(argv)
     if args.batch < 1:
@@ -76,7 +78,11 @@ def main(argv) -> int:
     for d in ("mel", "melody", "rhythm"):
         arch[f"has_decoder_{d}"] = d in decoders
     arch["resatt_shortcut"] = bool(args.resatt_shortcut)
-    model = convert.random_model(args.seed, arch, transition=False, dances=False, dtype=m2dw.F32)
+    dtype = {"f32": m2dw.F32, "f16": m2dw.F16, "bf16": m2dw.BF16}[args.dtype]
+    model = convert.random_model(args.seed, arch, transition=False, dances=False, dtype=dtype)
+    for name, t in model.tensors.items():  # what the file will hold, for PyTorch too
+        code = model.dtypes.get(name, m2dw.F32)
+        model.tensors[name] = m2dw.decode(m2dw.encode(t, code), code, t.shape)
     rng = np.random.default_rng(args.seed + 1_000_003)
     x = rng.standard_normal((args.batch, 1, arch["input_frames"], arch["input_bands"])).astype(np.float32)
 

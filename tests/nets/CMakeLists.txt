@@ -37,3 +37,11 @@ set_tests_properties(infer_missing_model PROPERTIES LABELS fast
 # The oracle's paper-configuration parameter counts are SPEC §2's check figures.
 add_test(NAME torch_oracle_parameter_counts COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/m2d_torch.py)
 set_tests_properties(torch_oracle_parameter_counts PROPERTIES LABELS fast TIMEOUT 120)
+
+# fp16 / bf16 storage: the loader's conversion, against PyTorch on the same rounded weights.
+foreach(dtype f16 bf16)
+  add_test(NAME parity_small_${dtype}
+           COMMAND /usr/bin/python3 ${M2D_PARITY} --config small --seed 6 --batch 2 --dtype ${dtype}
+                   --bin $<TARGET_FILE:m2d-infer>)
+  set_tests_properties(parity_small_${dtype} PROPERTIES LABELS fast TIMEOUT 300)
+endforeach()
