@@ -281,7 +281,8 @@ const uint8_t* map_file(const std::string& path, WeightFile::LoadMode mode, uint
                                       " bytes, file has " + std::to_string(size));
   }
   if (mode == WeightFile::LoadMode::map) {
-    void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE, fd, 0);
+    // MAP_POPULATE: the checksum reads every page anyway; one prefault pass beats 40k faults
+    void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
     if (p == MAP_FAILED) sys_fail(path, "cannot map");
     return static_cast<const uint8_t*>(p);
   }

@@ -516,6 +516,9 @@ def write(path: str, model: Model) -> None:
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix=os.path.basename(path) + ".tmp.", dir=folder)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp makes 0600; a weight file is as readable as any output
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
