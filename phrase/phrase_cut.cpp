@@ -41,6 +41,8 @@ void validate(const PhraseConfig& c) {
   require(c.cap_beat >= c.min_beats && c.cap_beat <= c.max_beats,
           "cap_beat = " + std::to_string(c.cap_beat) + " must be within [min_beats, max_beats]");
   require(c.snap_beats > 0, "snap_beats must be > 0");
+  require(c.beats_per_bar >= 0, "beats_per_bar = " + std::to_string(c.beats_per_bar) + " must be >= 0 (0 or 1: no bars)");
+  require(c.bar_phase >= 0, "bar_phase = " + std::to_string(c.bar_phase) + " must be >= 0");
 }
 
 const char* phrase_end_name(PhraseEnd e) {
@@ -68,51 +70,71 @@ std::vector<Phrase> cut_phrases(const PhraseInput& in, const PhraseConfig& cfg) 
     require(static_cast<int>(in.beat_onset.size()) == n,
             "beat_onset has " + std::to_string(in.beat_onset.size()) + " values for " + std::to_string(n) + " beats");
 
+  // Bar lines: every beats_per_bar-th beat from bar_phase. Phrases start on them where they can,
+  // so events are moved to the nearest bar line (within half a bar).
+  const int bpb = cfg.beats_per_bar;
+  auto on_bar = [&](int b) { return bpb <= 1 || ((b - cfg.bar_phase) % bpb + bpb) % bpb == 0; };
+
   // Why a beat may end a phrase (the phrase then ends where that beat starts); first reason wins.
   std::vector<int> reason(n + 1, -1);
   auto mark = [&](double t, PhraseEnd why) {
-    const int b = snap_to_beat(in.beat_times, t, cfg.snap_beats);
-    if (b >= 0 && (reason[b] < 0 || reason[b] > static_cast<int>(why))) reason[b] = static_cast<int>(why);
+    int b = snap_to_beat(in.beat_times, t, cfg.snap_beats);
+    if (b < 0) return;
+    if (bpb > 1) {
+      int best = -1;
+      for (int d = 0; d <= bpb / 2 && best < 0; ++d)
+        for (int c : {b + d, b - d})  // ties go to the later bar line
+          if (best < 0 && c >= 0 && c <= n && on_bar(c)) best = c;
+      if (best < 0) return;
+      b = best;
+    }
+    if (reason[b] < 0 || reason[b] > static_cast<int>(why)) reason[b] = static_cast<int>(why);
   };
   for (double t : in.boundaries) mark(t, PhraseEnd::boundary);
   for (const TimeSpan& r : in.rests) mark(r.start, PhraseEnd::rest);
   for (const TimeSpan& l : in.long_tones) mark(l.end, PhraseEnd::long_tone);
+
+  // A valid end leaves either nothing or a phrase of at least min_beats behind it.
+  auto valid = [&](int b) { return b == n || (b < n && n - b >= cfg.min_beats); };
+  // The end of the phrase starting at b0, searching only bar lines when bars_only; -1 if none.
+  auto pick = [&](int b0, bool bars_only, PhraseEnd* why) {
+    const int hi = std::min(n, b0 + cfg.max_beats);
+    for (int b = b0 + cfg.min_beats; b <= hi; ++b)
+      if (b < n && valid(b) && reason[b] >= 0 && (!bars_only || on_bar(b))) {
+        *why = static_cast<PhraseEnd>(reason[b]);
+        return b;
+      }
+    if (n - b0 <= cfg.max_beats) {  // everything left fits in one phrase
+      *why = PhraseEnd::song_end;
+      return n;
+    }
+    *why = PhraseEnd::cap;
+    int end = -1;
+    if (cfg.cap_rule == CapRule::cap_beat) {
+      // The nearest usable candidate to the cap beat (which may strand a short tail itself).
+      for (int d = 0; end < 0 && d <= cfg.max_beats; ++d)
+        for (int b : {b0 + cfg.cap_beat + d, b0 + cfg.cap_beat - d})
+          if (end < 0 && b >= b0 + cfg.min_beats && b <= hi && valid(b) && (!bars_only || on_bar(b))) end = b;
+    } else {
+      float best = -1e30f;
+      for (int b = b0 + cfg.min_beats; b <= hi; ++b)
+        if (b < n && valid(b) && (!bars_only || on_bar(b)) && in.beat_onset[b] > best) { best = in.beat_onset[b]; end = b; }
+    }
+    return end;
+  };
 
   std::vector<Phrase> out;
   int b0 = 0;
   while (true) {
     Phrase p;
     p.first_beat = b0;
-    const int left = n - b0;
-    if (left <= cfg.max_beats) {
-      // Everything left fits; an event could still end it early only if what follows it is a
-      // phrase of its own, i.e. at least min_beats long.
-      int end = n;
-      for (int b = b0 + cfg.min_beats; b + cfg.min_beats <= n; ++b)
-        if (reason[b] >= 0) { end = b; p.why = static_cast<PhraseEnd>(reason[b]); break; }
-      p.end_beat = end;
-    } else {
-      // A valid end leaves either nothing or at least min_beats behind it.
-      auto valid = [&](int b) { return b <= n && (n - b == 0 || n - b >= cfg.min_beats); };
-      int end = -1;
-      for (int b = b0 + cfg.min_beats; b <= b0 + cfg.max_beats; ++b)
-        if (valid(b) && reason[b] >= 0) { end = b; p.why = static_cast<PhraseEnd>(reason[b]); break; }
-      if (end < 0) {
-        p.why = PhraseEnd::cap;
-        if (cfg.cap_rule == CapRule::cap_beat) {
-          // The nearest valid candidate to the cap beat, which may strand a short tail itself.
-          for (int d = 0; end < 0 && d <= cfg.max_beats; ++d)
-            for (int b : {b0 + cfg.cap_beat + d, b0 + cfg.cap_beat - d})
-              if (end < 0 && b >= b0 + cfg.min_beats && b <= b0 + cfg.max_beats && valid(b)) end = b;
-        } else {
-          float best = -1e30f;
-          for (int b = b0 + cfg.min_beats; b <= b0 + cfg.max_beats; ++b)
-            if (valid(b) && b < n && in.beat_onset[b] > best) { best = in.beat_onset[b]; end = b; }
-        }
-        if (end < 0) end = b0 + cfg.min_beats;  // unreachable: n - b0 >= 2*min_beats leaves a valid one
-      }
-      p.end_beat = end;
+    int end = bpb > 1 ? pick(b0, true, &p.why) : -1;
+    if (end < 0) end = pick(b0, false, &p.why);
+    if (end < 0) {  // unreachable: n - b0 > max_beats >= 2*min_beats - 1 leaves a valid beat
+      end = b0 + cfg.min_beats;
+      p.why = PhraseEnd::cap;
     }
+    p.end_beat = end;
     p.start = out.empty() ? 0.0 : in.beat_times[b0];
     p.end = p.end_beat >= n ? in.duration : in.beat_times[p.end_beat];
     out.push_back(p);

@@ -1,7 +1,10 @@
 // Music phrases (SPEC §4): cut a song into runs of beats. A phrase starts where the previous one
 // ended, takes at least `min_beats` beats, and ends at the first beat that is a fragment boundary,
 // starts a rest, or ends a long tone; with none of those by `max_beats` it is capped (on beat
-// `cap_beat` of the phrase, or on the strongest-onset candidate). A tail shorter than
+// `cap_beat` of the phrase, or on the strongest-onset candidate). Musical phrases start on
+// downbeats, so by default events are moved to the nearest bar line (every `beats_per_bar`
+// beats) and ends are searched on bar lines first, on any beat only when no bar line is usable
+// (docs/phrases.md). A tail shorter than
 // `min_beats` belongs to the previous phrase: the cutter looks ahead so that it never leaves one,
 // which keeps every phrase within [min_beats, max_beats] whenever the song has that many beats.
 // Pure logic on times and per-beat numbers; no audio, no global state, deterministic.
@@ -22,6 +25,9 @@ struct PhraseConfig {
   int cap_beat = 8;           // capped phrase length with CapRule::cap_beat, in [min_beats, max_beats]
   CapRule cap_rule = CapRule::cap_beat;  // strongest_onset: the candidate in [min, max] whose beat has the largest onset
   double snap_beats = 0.5;    // an event (boundary, rest start, tone end) marks the nearest beat if within this many beat periods, > 0
+  int beats_per_bar = 4;      // bar lines every this many beats; events move to the nearest one and phrases end
+                              // on them where the lengths allow (0 or 1: no bars, any beat may end a phrase)
+  int bar_phase = 0;          // beat index of a bar line: 0 = the first tracked beat is a downbeat (no downbeat tracker)
 };
 
 // Throws Error(bad_argument) naming the field.

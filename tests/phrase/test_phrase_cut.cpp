@@ -70,13 +70,16 @@ void check_properties(const m2d::PhraseInput& in, const m2d::PhraseConfig& cfg, 
       continue;
     }
     REQUIRE(p.end_beat < n);
+    // With bar lines an event moves to the nearest one, at most half a bar away.
+    const int slack = cfg.beats_per_bar > 1 ? cfg.beats_per_bar / 2 : 0;
+    auto near = [&](double t) { return std::abs(nearest(in.beat_times, t) - p.end_beat) <= slack; };
     bool justified = p.why == m2d::PhraseEnd::cap;
     if (p.why == m2d::PhraseEnd::boundary)
-      for (double t : in.boundaries) justified |= nearest(in.beat_times, t) == p.end_beat;
+      for (double t : in.boundaries) justified |= near(t);
     if (p.why == m2d::PhraseEnd::rest)
-      for (const auto& s : in.rests) justified |= nearest(in.beat_times, s.start) == p.end_beat;
+      for (const auto& s : in.rests) justified |= near(s.start);
     if (p.why == m2d::PhraseEnd::long_tone)
-      for (const auto& s : in.long_tones) justified |= nearest(in.beat_times, s.end) == p.end_beat;
+      for (const auto& s : in.long_tones) justified |= near(s.end);
     CHECK(justified);
     if (p.why == m2d::PhraseEnd::cap) {
       // A cap is only taken when no event beat was a usable end inside [min, max].
@@ -94,9 +97,11 @@ TEST_CASE("phrases: tile the song, 6-16 beats, every end justified, for many ran
       for (uint64_t seed = 1; seed <= 5; ++seed) {
         CAPTURE(n); CAPTURE(rate); CAPTURE(seed);
         const m2d::PhraseInput in = random_song(n, 90 + 10 * seed, seed * 7919 + n, rate);
-        for (m2d::CapRule rule : {m2d::CapRule::cap_beat, m2d::CapRule::strongest_onset}) {
+        for (int variant = 0; variant < 4; ++variant) {
           m2d::PhraseConfig cfg;
-          cfg.cap_rule = rule;
+          cfg.cap_rule = variant % 2 ? m2d::CapRule::strongest_onset : m2d::CapRule::cap_beat;
+          cfg.beats_per_bar = variant < 2 ? 4 : 0;
+          CAPTURE(variant);
           const auto ph = m2d::cut_phrases(in, cfg);
           check_properties(in, cfg, ph);
           const auto again = m2d::cut_phrases(in, cfg);
@@ -127,7 +132,9 @@ TEST_CASE("phrases: an event ends the phrase at the first beat after min_beats")
   in.boundaries = {in.beat_times[3], in.beat_times[7]};  // 3 is too early, 7 counts
   in.rests = {{in.beat_times[20] + 0.01, in.beat_times[21]}};
   in.long_tones = {{in.beat_times[24], in.beat_times[30] - 0.01}};
-  const auto ph = m2d::cut_phrases(in, m2d::PhraseConfig{});
+  m2d::PhraseConfig cfg;
+  cfg.beats_per_bar = 0;  // any beat may end a phrase
+  const auto ph = m2d::cut_phrases(in, cfg);
   REQUIRE(ph.size() == 4);
   CHECK(ph[0].end_beat == 7);
   CHECK(ph[0].why == m2d::PhraseEnd::boundary);
@@ -136,6 +143,27 @@ TEST_CASE("phrases: an event ends the phrase at the first beat after min_beats")
   CHECK(ph[2].end_beat == 30);
   CHECK(ph[2].why == m2d::PhraseEnd::long_tone);
   CHECK(ph[3].why == m2d::PhraseEnd::song_end);
+}
+
+TEST_CASE("phrases: with bars, events move to the nearest bar line and phrases start on bar lines") {
+  m2d::PhraseInput in = random_song(40, 120, 11, 0.0);
+  in.boundaries = {in.beat_times[7]};                    // -> bar line 8
+  in.rests = {{in.beat_times[17] + 0.01, in.beat_times[18]}};  // -> 16
+  in.long_tones = {{in.beat_times[20], in.beat_times[26]}};    // 26 is 2 from 24 and 28: the later, 28
+  m2d::PhraseConfig cfg;
+  cfg.bar_phase = 0;
+  const auto ph = m2d::cut_phrases(in, cfg);
+  REQUIRE(ph.size() == 4);
+  CHECK(ph[0].end_beat == 8);
+  CHECK(ph[0].why == m2d::PhraseEnd::boundary);
+  CHECK(ph[1].end_beat == 16);
+  CHECK(ph[1].why == m2d::PhraseEnd::rest);
+  CHECK(ph[2].end_beat == 28);
+  CHECK(ph[2].why == m2d::PhraseEnd::long_tone);
+  CHECK(ph[3].end_beat == 40);
+  cfg.bar_phase = 2;  // bar lines at 2, 6, 10, ...: the first phrase ends on one
+  const auto shifted = m2d::cut_phrases(random_song(40, 120, 11, 0.0), cfg);
+  for (size_t i = 1; i < shifted.size(); ++i) CHECK((shifted[i].first_beat - 2) % 4 == 0);
 }
 
 TEST_CASE("phrases: options are validated by name") {
