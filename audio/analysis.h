@@ -51,8 +51,9 @@ struct AnalysisResult {
   Matrix mel_db;                           // [n_mels, T] power_to_db(mel, ref=max)
   std::vector<float> onset;                // [T]
   BeatResult beats;                        // bpm, frames, times, intermediates
-  // Wall seconds per stage of this call (load = decode + downmix + resample).
-  struct Timings { double load = 0, mel = 0, mel_db = 0, onset = 0, beats = 0; } seconds;
+  // Seconds per stage of this call (load = decode + downmix + resample): wall clock, and the
+  // process CPU time (all threads), which stays meaningful on a loaded machine.
+  struct Timings { double load = 0, mel = 0, mel_db = 0, onset = 0, beats = 0; } seconds, cpu_seconds;
 };
 
 // Validates every part of the config; throws Error(bad_argument) naming the field.
@@ -68,7 +69,7 @@ AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& confi
 AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& config = {});
 
 // {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
-//  "hop_length", "native": {...}, "resampled", "resampler", "seconds": {per stage}}.
+//  "hop_length", "native": {...}, "resampled", "resampler", "seconds" and "cpu_seconds": {per stage}}.
 nlohmann::json analysis_json(const AnalysisResult& result);
 
 }  // namespace m2d
