@@ -1,5 +1,5 @@
 # zlib inflates the corpus .npz fixtures (test-only dependency; zlib1g-dev).
 find_package(ZLIB REQUIRED)
-m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp npz.cpp DEPS ZLIB::ZLIB)
+m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp npz.cpp DEPS ZLIB::ZLIB)
 # Every corpus clip against its librosa fixture: ~20 clips, tens of seconds.
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB LABELS slow TIMEOUT 900)
