@@ -66,14 +66,15 @@ std::vector<float> initial_transition(const PhraseSequences& labelled, const std
 }
 
 std::vector<float> rescale_with_transition(const std::vector<float>& probs, const std::vector<int64_t>& song_begin,
-                                           const std::vector<float>& transition, int k, int threads) {
+                                           const std::vector<float>& transition, int k, int threads,
+                                           bool filtered) {
   std::vector<float> out = probs;
   const int64_t songs = song_begin.empty() ? 0 : static_cast<int64_t>(song_begin.size()) - 1;
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads) if (threads > 1 && songs > 1)
   for (int64_t s = 0; s < songs; ++s) {
     std::vector<double> prior(k);
     for (int64_t t = song_begin[s] + 1; t < song_begin[s + 1]; ++t) {
-      const float* prev = probs.data() + static_cast<size_t>(t - 1) * k;
+      const float* prev = (filtered ? out.data() : probs.data()) + static_cast<size_t>(t - 1) * k;
       std::fill(prior.begin(), prior.end(), 0.0);
       for (int a = 0; a < k; ++a) {
         const double pa = prev[a];
@@ -132,7 +133,7 @@ CoascentResult coascent(PredictorNet<float>& net, const CoascentData& data, cons
       break;
     }
     const std::vector<float> raw = predict_probs(net, du.u.data(), nu);
-    const std::vector<float> p = rescale_with_transition(raw, du.song_begin, m, k, config.train.threads);
+    const std::vector<float> p = rescale_with_transition(raw, du.song_begin, m, k, config.train.threads, config.filtered);
     std::vector<int32_t> top(nu);
     std::vector<float> conf(nu);
     double conf_sum = 0;

@@ -37,6 +37,9 @@ struct CoascentConfig {
   double tau = 0.9;          // keep a pseudo-label when its rescaled probability is > tau
   double alpha = 0.5;        // M momentum: M_{k+1} <- alpha M_k + (1-alpha) M_{k+1}
   bool init_train = true;    // train P on D_l before round 0 (Algorithm 1's Init)
+  // Rescale with the previous phrase's rescaled probabilities (forward filtering along the
+  // song) instead of the network's raw output for it.
+  bool filtered = false;
   TrainConfig train;         // epochs per (re)training, batch, optimizer, seed, threads
   void validate() const;
 };
@@ -63,10 +66,12 @@ std::vector<float> initial_transition(const PhraseSequences& labelled, const std
                                       int k);
 
 // The rescaling of SPEC §6 along each song: p_t <- p_t ⊙ (p_{t-1} M), renormalised, where p_{t-1}
-// is the network's own (not yet rescaled) output for the previous phrase; the first phrase of a
-// song is left as it is. probs [count, K] in, rescaled out.
+// is the network's own output for the previous phrase, or with `filtered` its rescaled value
+// (the forward recursion of an HMM); the first phrase of a song is left as it is.
+// probs [count, K] in, rescaled out.
 std::vector<float> rescale_with_transition(const std::vector<float>& probs, const std::vector<int64_t>& song_begin,
-                                           const std::vector<float>& transition, int k, int threads);
+                                           const std::vector<float>& transition, int k, int threads,
+                                           bool filtered = false);
 
 // The whole algorithm. `net` is trained in place (its initial weights are the starting point:
 // random or a file's). `on_round` (may be empty) is called after every round.
