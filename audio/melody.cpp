@@ -60,6 +60,7 @@ MelodyExtractor::MelodyExtractor(const MelodyConfig& c) : config_(c) {
   require(c.max_peaks >= 1, "max_peaks must be >= 1");
   require(c.jump_penalty >= 0, "jump_penalty must be >= 0");
   require(c.octave_bonus >= 0, "octave_bonus must be >= 0");
+  require(c.voiced_near_max_db >= 0, "voiced_near_max_db must be >= 0");
   impl_ = std::make_unique<Impl>(c.n_fft);
   impl_->window.resize(c.n_fft);
   for (int i = 0; i < c.n_fft; ++i)
@@ -243,7 +244,10 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
   mean /= voiced_ls.size();
   for (double v : voiced_ls) var += (v - mean) * (v - mean);
   const double sd = std::sqrt(var / voiced_ls.size());
-  const double thr = med + c.voicing_threshold * sd;
+  // A steady, clean melody has almost no spread, so the relative rule alone would drop about half
+  // of it; frames close to the song's strongest salience are voiced in any case.
+  const double near_max = *std::max_element(voiced_ls.begin(), voiced_ls.end()) - c.voiced_near_max_db / 20.0 * std::log(10.0);
+  const double thr = std::min(med + c.voicing_threshold * sd, near_max);
   for (int t = 0; t < n_frames; ++t)
     out.voiced[t] = (cand[static_cast<size_t>(t) * m_cand + path[t]] >= 0 && energy[t] > e_floor && ls[t] > thr) ? 1 : 0;
   return out;

@@ -41,6 +41,7 @@ struct MelodyConfig {
   float jump_penalty = 0.05f;     // tracker cost per semitone between frames (log-salience units), >= 0
   float octave_bonus = 0.f;       // tracker bonus per octave above fmin: the melody is usually the top line, >= 0
   float voicing_threshold = 0.3f; // voiced if log salience > median + this * std over the song
+  float voiced_near_max_db = 3.f;  // ... or if its salience is within this of the song's strongest (a steady, clean melody), >= 0
   float silence_db = -60.f;       // frames whose energy is this far below the loudest are unvoiced
 };
 
