@@ -2,6 +2,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <string>
@@ -54,7 +55,12 @@ std::vector<float> load_audio(const std::string& path, const AnalysisConfig& c, 
   std::vector<float> chunk(kDecodeChunk);
   const bool resample = info.sample_rate != c.sample_rate;
   const double ratio = static_cast<double>(c.sample_rate) / info.sample_rate;
-  if (info.frames > 0) y.reserve(static_cast<size_t>(std::ceil(info.frames * ratio)) + 16);
+  // The header's frame count is a hint (MP3 estimates it, a corrupt header may say anything):
+  // reserve at most an hour up front and let the vector grow past that.
+  if (info.frames > 0) {
+    const double hint = std::min(std::ceil(static_cast<double>(info.frames) * ratio), 3600.0 * c.sample_rate);
+    y.reserve(static_cast<size_t>(hint) + 16);
+  }
   if (!resample) {
     for (;;) {
       const size_t got = dec.read(chunk.data(), chunk.size());

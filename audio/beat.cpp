@@ -1,7 +1,6 @@
 #include "audio/beat.h"
 
 #include <algorithm>
-#include <cfenv>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -16,11 +15,10 @@ void check(bool ok, const std::string& what) {
   if (!ok) throw Error(Status::bad_argument, what);
 }
 
-// Python's round(): half to even.
+// Python's round(): half to even, whatever the FPU rounding mode.
 double round_half_even(double x) {
-  const double r = std::round(x);
   if (std::fabs(x - std::trunc(x)) == 0.5) return 2.0 * std::round(x / 2.0);
-  return r;
+  return std::round(x);
 }
 
 // Smallest 2^a 3^b 5^c >= n: sizes FFTW's codelets handle fastest.
