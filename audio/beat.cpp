@@ -1,5 +1,9 @@
 #include "audio/beat.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -10,6 +14,14 @@
 
 namespace m2d {
 namespace {
+
+int this_thread() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
 
 void check(bool ok, const std::string& what) {
   if (!ok) throw Error(Status::bad_argument, what);
@@ -81,10 +93,21 @@ TempoResult estimate_tempo(const std::vector<float>& onset, const TempoConfig& c
   const int nb = nfft / 2 + 1;
   std::vector<double> sum(static_cast<size_t>(win), 0.0);
   // frames: util.frame(padded, win, 1)[:, :T]
+  // Per-thread buffers made before the parallel region (an exception inside it would terminate).
+  std::vector<FftBuffer> bufs, specs, acs;
+  std::vector<std::vector<double>> locals(static_cast<size_t>(c.threads), std::vector<double>(static_cast<size_t>(win), 0.0));
+  for (int i = 0; i < c.threads; ++i) {
+    bufs.emplace_back(static_cast<size_t>(nfft));
+    specs.emplace_back(2 * static_cast<size_t>(nb));
+    acs.emplace_back(static_cast<size_t>(nfft));
+  }
 #pragma omp parallel num_threads(c.threads)
   {
-    FftBuffer buf(static_cast<size_t>(nfft)), spec(2 * static_cast<size_t>(nb)), ac(static_cast<size_t>(nfft));
-    std::vector<double> local(static_cast<size_t>(win), 0.0);
+    const size_t me = static_cast<size_t>(this_thread());
+    FftBuffer& buf = bufs[me];
+    FftBuffer& spec = specs[me];
+    FftBuffer& ac = acs[me];
+    std::vector<double>& local = locals[me];
 #pragma omp for schedule(static)
     for (int64_t t = 0; t < T; ++t) {
       float* b = buf.data();
@@ -103,9 +126,9 @@ TempoResult estimate_tempo(const std::vector<float>& onset, const TempoConfig& c
       const double scale = mx > std::numeric_limits<double>::min() ? 1.0 / mx : 1.0;
       for (int i = 0; i < win; ++i) local[i] += ac.data()[i] * scale;
     }
-#pragma omp critical
-    for (int i = 0; i < win; ++i) sum[i] += local[i];
   }
+  for (const std::vector<double>& local : locals)  // fixed order: reproducible for a thread count
+    for (int i = 0; i < win; ++i) sum[i] += local[i];
   r.tempogram_mean.resize(static_cast<size_t>(win));
   for (int i = 0; i < win; ++i) r.tempogram_mean[i] = sum[i] / static_cast<double>(T);
 

@@ -1,5 +1,9 @@
 #include "audio/mel.h"
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -8,6 +12,14 @@
 
 namespace m2d {
 namespace {
+
+int this_thread() {
+#ifdef _OPENMP
+  return omp_get_thread_num();
+#else
+  return 0;
+#endif
+}
 
 constexpr double kSlaneyHzPerMel = 200.0 / 3.0;
 constexpr double kSlaneyMinLogHz = 1000.0;
@@ -122,10 +134,20 @@ Matrix MelSpectrogram::compute(const float* y, int64_t n, int threads) const {
   out.cols = frames;
   out.data.assign(static_cast<size_t>(n_mels) * static_cast<size_t>(frames), 0.f);
   float* dst = out.data.data();
+  // Per-thread buffers made before the parallel region: an allocation failure must throw here,
+  // not inside OpenMP (where an exception terminates the process).
+  std::vector<FftBuffer> ins, specs;
+  std::vector<std::vector<float>> pws(static_cast<size_t>(threads), std::vector<float>(static_cast<size_t>(n_bins)));
+  for (int i = 0; i < threads; ++i) {
+    ins.emplace_back(static_cast<size_t>(n_fft));
+    specs.emplace_back(2 * static_cast<size_t>(n_bins));
+  }
 #pragma omp parallel num_threads(threads)
   {
-    FftBuffer in(static_cast<size_t>(n_fft)), spec(2 * static_cast<size_t>(n_bins));
-    std::vector<float> pw(static_cast<size_t>(n_bins));
+    const size_t me = static_cast<size_t>(this_thread());
+    FftBuffer& in = ins[me];
+    FftBuffer& spec = specs[me];
+    std::vector<float>& pw = pws[me];
 #pragma omp for schedule(static)
     for (int64_t t = 0; t < frames; ++t) {
       const int64_t start = t * hop - pad;  // first sample of the frame in y (may be < 0)
