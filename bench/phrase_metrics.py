@@ -14,7 +14,7 @@ as the melody baseline, measured in the same run (issue 5).
   speed      m2d-analyze --phrase-tensors on 3-minute songs, median of runs: wall and CPU time
 
 usage: bench/phrase_metrics.py [--build build] [--corpus ../shared/corpus] [--no-essentia]
-       [--runs 5] [--json OUT.json]
+       [--runs 5] [--json OUT.json] [--analyze-args "--segment-types 0"]
 Needs python3-mir-eval and python3-soundfile (scripts/install-deps.sh) and, for the baseline,
 `npm install --prefix bench` (essentia.js into bench/node_modules).
 """
@@ -124,6 +124,7 @@ def main():
     ap.add_argument("--no-essentia", action="store_true")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--json", help="also write every number here")
+    ap.add_argument("--analyze-args", default="", help="extra m2d-analyze options, e.g. '--segment-types 0'")
     a = ap.parse_args()
     binary = os.path.join(a.build, "bin", "m2d-analyze")
     if not os.access(binary, os.X_OK):
@@ -133,7 +134,8 @@ def main():
     with tempfile.TemporaryDirectory() as work:
         results = {}
         for clip in clips:
-            results[clip] = analyze(binary, audio_of(a.corpus, clip), os.path.join(work, clip + ".json"))
+            results[clip] = analyze(binary, audio_of(a.corpus, clip), os.path.join(work, clip + ".json"),
+                                    a.analyze_args.split())
 
         print("== structure: m2d fragments vs librosa fixture boundaries (k = 5)")
         print(f"{'clip':26s} {'ref':>4s} {'est':>4s} {'P@3':>6s} {'R@3':>6s} {'F@3':>6s} {'F@0.5':>6s}")
