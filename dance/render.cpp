@@ -262,7 +262,9 @@ document.getElementById("download").onclick = () => {
 };
 function phraseAt(t) {
   for (let i = 0; i < C.phrases.length; ++i) if (t >= C.phrases[i].start && t < C.phrases[i].end) return i;
-  return -1;
+  // Past the end the last phrase stays lit: the figure holds its last pose.
+  const n = C.phrases.length;
+  return n && t >= C.phrases[n - 1].end ? n - 1 : -1;
 }
 function draw() {
   const t = now();
@@ -298,7 +300,7 @@ function draw() {
 function loop() { draw(); requestAnimationFrame(loop); }
 requestAnimationFrame(loop);
 setInterval(draw, 100);
-window.addEventListener("load", start);
+start();  // at once: waiting for "load" loses the first seconds of a page carrying a long song
 </script></body></html>
 )JS";
   return h;

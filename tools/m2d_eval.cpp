@@ -1,0 +1,195 @@
+// m2d-eval: dance-beat evaluation (SPEC §7) of a motion against its song's beats.
+//   m2d-eval --motion FILE.npy [--fps 30] (--audio FILE | --beats FILE.json)
+//     a motion [frames, joints, 2 or 3] (3D is projected frontally) against the beats of the
+//     audio (m2d's front end) or of a JSON file (a choreography, an m2d-analyze output or a bare
+//     array of seconds).
+//   m2d-eval --choreography FILE.json [--library DIR] [--random-trials N] [--seed S]
+//     the motion the choreography implies (its clips time-warped onto its beats) against the
+//     song's beats stored in the choreography, plus two baselines: random dance phrases (same
+//     music phrases, dances drawn uniformly, time-warped; mean over N draws) and the chosen
+//     phrases without time-warping (each clip at its own speed from its phrase's start).
+// Prints one JSON object: beat_coverage, beat_hit_rate, beat_align_score, dance_beats,
+// music_beats (and "baselines" with the same fields in choreography mode).
+// Errors: "m2d-eval: <message>" on stderr, exit code m2d::exit_code(status).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <new>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "audio/analysis.h"
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "dance/beat_detect.h"
+#include "dance/choreography.h"
+#include "dance/library.h"
+#include "dance/motion.h"
+#include "dance/pipeline.h"
+
+namespace {
+
+using ojson = nlohmann::ordered_json;
+
+struct EvalOptions {
+  std::string motion_path, audio_path, beats_path, choreography_path, library_dir;
+  float fps = 30;             // of --motion
+  float eval_fps = 60;        // assembly rate in choreography mode (NOTES: detect at 60 fps)
+  double tolerance = 0.1, sigma = 0.05;
+  int random_trials = 10;
+  unsigned seed = 1;
+  m2d::DanceBeatConfig detector;
+};
+
+ojson metrics_json(const m2d::BeatMetrics& m) {
+  ojson j;
+  j["beat_coverage"] = m.beat_coverage;
+  j["beat_hit_rate"] = m.beat_hit_rate;
+  j["beat_align_score"] = m.beat_align_score;
+  j["dance_beats"] = m.dance_beats;
+  j["music_beats"] = m.music_beats;
+  return j;
+}
+
+std::vector<double> read_beats(const std::string& path) {
+  ojson j;
+  try {
+    j = ojson::parse(m2d::read_file(path));
+  } catch (const ojson::exception& e) {
+    throw m2d::Error(m2d::Status::bad_file, path + ": not valid JSON: " + e.what());
+  }
+  const ojson* arr = &j;
+  if (j.is_object()) {
+    for (const char* key : {"beats", "beat_times"})
+      if (j.contains(key)) arr = &j[key];
+  }
+  if (!arr->is_array()) throw m2d::Error(m2d::Status::bad_file, path + ": no beat times (an array, or an object with 'beats')");
+  std::vector<double> out;
+  for (const ojson& v : *arr) {
+    if (!v.is_number()) throw m2d::Error(m2d::Status::bad_file, path + ": beat times must be numbers (seconds)");
+    out.push_back(v.get<double>());
+  }
+  return out;
+}
+
+m2d::BeatMetrics evaluate(const m2d::Motion& m, const std::vector<double>& music, const EvalOptions& o) {
+  const std::vector<float> s = m2d::project_2d(m);
+  return m2d::beat_metrics(m2d::detect_dance_beats(s.data(), m.frames, m.joints, m.fps, o.detector), music, o.tolerance,
+                           o.sigma);
+}
+
+int run_motion_mode(const EvalOptions& o) {
+  int frames = 0, joints = 0;
+  const std::vector<float> s = m2d::read_motion_2d(o.motion_path, &frames, &joints);
+  std::vector<double> music;
+  if (!o.beats_path.empty()) {
+    music = read_beats(o.beats_path);
+  } else {
+    m2d::AnalysisConfig ac;
+    ac.keep_samples = false;
+    music = m2d::analyze_file(o.audio_path, ac).beats.times;
+  }
+  const auto beats = m2d::detect_dance_beats(s.data(), frames, joints, o.fps, o.detector);
+  ojson j;
+  j["motion"] = o.motion_path;
+  j["music"] = o.beats_path.empty() ? o.audio_path : o.beats_path;
+  const ojson metrics = metrics_json(m2d::beat_metrics(beats, music, o.tolerance, o.sigma));
+  for (auto& [k, v] : metrics.items()) j[k] = v;
+  j["dance_beat_times"] = beats;
+  std::printf("%s\n", j.dump(1).c_str());
+  return 0;
+}
+
+int run_choreography_mode(const EvalOptions& o) {
+  const m2d::Choreography c = m2d::read_choreography(o.choreography_path);
+  const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? c.library : o.library_dir);
+  if (c.phrases.empty()) throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": no phrases to evaluate");
+  m2d::AssemblyOptions ao;
+  ao.fps = o.eval_fps;
+  std::vector<m2d::PhraseChoice> chosen = m2d::phrase_choices_capped(c);
+  for (size_t i = 0; i < chosen.size(); ++i) {
+    const int idx = lib.find(c.phrases[i].dance_id);
+    if (idx < 0)
+      throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": phrases[" + std::to_string(i) + "] names dance '" +
+                                                  c.phrases[i].dance_id + "', which library '" + lib.dir() + "' lacks");
+    chosen[i].dance = idx;  // by id: an edited choreography may have changed the id only
+  }
+  const m2d::BeatMetrics m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+
+  std::mt19937 rng(o.seed);
+  std::uniform_int_distribution<int> pick(0, lib.size() - 1);
+  m2d::BeatMetrics random;
+  for (int t = 0; t < o.random_trials; ++t) {
+    std::vector<m2d::PhraseChoice> r = chosen;
+    for (auto& p : r) p.dance = pick(rng);
+    const m2d::BeatMetrics m = evaluate(m2d::assemble_motion(r, c.duration, lib, ao), c.beats, o);
+    random.beat_coverage += m.beat_coverage / o.random_trials;
+    random.beat_hit_rate += m.beat_hit_rate / o.random_trials;
+    random.beat_align_score += m.beat_align_score / o.random_trials;
+    random.dance_beats += m.dance_beats;
+    random.music_beats = m.music_beats;
+  }
+  random.dance_beats = (random.dance_beats + o.random_trials / 2) / o.random_trials;
+  ao.time_warp = false;
+  const m2d::BeatMetrics no_warp = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+
+  ojson j;
+  j["choreography"] = o.choreography_path;
+  j["song"] = c.song;
+  const ojson metrics = metrics_json(m2d_metrics);
+  for (auto& [k, v] : metrics.items()) j[k] = v;
+  j["baselines"]["random"] = metrics_json(random);
+  j["baselines"]["random"]["trials"] = o.random_trials;
+  j["baselines"]["no_warp"] = metrics_json(no_warp);
+  std::printf("%s\n", j.dump(1).c_str());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"m2d-eval: dance-beat evaluation of a motion against the music's beats (SPEC §7)"};
+  EvalOptions o;
+  app.add_option("--motion", o.motion_path, "[frames, joints, 2|3] .npy motion");
+  app.add_option("--fps", o.fps, "frame rate of --motion")->capture_default_str()->check(CLI::Range(1.0, 1000.0));
+  app.add_option("--audio", o.audio_path, "the song (beats by m2d's front end)");
+  app.add_option("--beats", o.beats_path, "JSON beat times instead of --audio");
+  app.add_option("--choreography", o.choreography_path, "a choreography from m2d-infer");
+  app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names)");
+  app.add_option("--eval-fps", o.eval_fps, "assembly frame rate in choreography mode")->capture_default_str();
+  app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
+  app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
+  app.add_option("--tolerance", o.tolerance, "hit window, s")->capture_default_str();
+  app.add_option("--sigma", o.sigma, "beat-align sigma, s")->capture_default_str();
+  app.add_option("--alpha-v", o.detector.alpha_v, "velocity threshold factor")->capture_default_str();
+  app.add_option("--alpha-a", o.detector.alpha_a, "acceleration threshold factor")->capture_default_str();
+  app.add_option("--window", o.detector.window_seconds, "non-maximum suppression window, s")->capture_default_str();
+  app.add_option("--smooth", o.detector.smooth_seconds, "Gaussian smoothing sigma of the positions, s")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
+  }
+  try {
+    if (!o.choreography_path.empty()) {
+      if (!o.motion_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give --choreography or --motion, not both");
+      return run_choreography_mode(o);
+    }
+    if (o.motion_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give --choreography FILE, or --motion FILE with --audio or --beats");
+    if (o.audio_path.empty() == o.beats_path.empty())
+      throw m2d::Error(m2d::Status::bad_argument, "--motion needs exactly one of --audio FILE, --beats FILE");
+    return run_motion_mode(o);
+  } catch (const m2d::Error& e) {
+    std::fprintf(stderr, "m2d-eval: %s\n", e.what());
+    return m2d::exit_code(e.status());
+  } catch (const std::bad_alloc&) {
+    std::fprintf(stderr, "m2d-eval: out of memory\n");
+    return m2d::exit_code(m2d::Status::out_of_memory);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "m2d-eval: internal error: %s\n", e.what());
+    return m2d::exit_code(m2d::Status::internal);
+  }
+}
