@@ -202,3 +202,34 @@ TEST_CASE("resample: an irregular ratio (no small period) takes the direct path 
   CHECK(err < 2e-4);
 }
 }
+
+#include "audio/resample_kernels.h"
+#include "kernels/cpu_features.h"
+
+TEST_SUITE("audio") {
+TEST_CASE("resample: every dot-product variant matches the reference at tile edges") {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  std::vector<float> a(1000), b(1000);
+  for (float& v : a) v = u(rng);
+  for (float& v : b) v = u(rng);
+#if M2D_HAS_AVX2
+  if (!m2d::cpu_supports(m2d::Isa::avx2)) {
+    MESSAGE("skipped dot_f32_avx2: CPU lacks AVX2");
+    return;
+  }
+  for (size_t n : {size_t(0), size_t(1), size_t(7), size_t(8), size_t(9), size_t(31), size_t(32), size_t(33),
+                   size_t(199), size_t(200), size_t(436), size_t(1000)}) {
+    CAPTURE(n);
+    double exact = 0, mag = 0;
+    for (size_t i = 0; i < n; ++i) exact += static_cast<double>(a[i]) * b[i], mag += std::fabs(a[i] * b[i]);
+    const float ref = m2d::detail::dot_f32_ref(a.data(), b.data(), n);
+    const float avx = m2d::detail::dot_f32_avx2(a.data(), b.data(), n);
+    CHECK(std::fabs(ref - exact) <= 1e-6 * (mag + 1));
+    CHECK(std::fabs(avx - exact) <= 1e-6 * (mag + 1));
+  }
+#else
+  MESSAGE("skipped dot_f32_avx2: not compiled");
+#endif
+}
+}
