@@ -39,7 +39,7 @@ struct Options {
   uint64_t seed = 1;
   int threads = 2;
   std::string init = "file";
-  bool filtered = false;
+  std::string rescale = "filtered";
   // --simulate
   int64_t simulate_seed = -1;
   SimulationConfig sim;
@@ -60,6 +60,12 @@ TrainConfig train_config(const Options& o) {
   t.seed = o.seed;
   t.threads = o.threads;
   return t;
+}
+
+bool rescale_filtered(const std::string& v) {
+  if (v == "filtered") return true;
+  if (v == "raw") return false;
+  throw Error(Status::bad_argument, "--rescale '" + v + "' is not one of filtered, raw");
 }
 
 void run_coascent(const Options& o) {
@@ -104,7 +110,7 @@ void run_coascent(const Options& o) {
   cc.rounds = o.rounds;
   cc.tau = o.tau;
   cc.alpha = o.alpha;
-  cc.filtered = o.filtered;
+  cc.filtered = rescale_filtered(o.rescale);
   cc.train = train_config(o);
   std::fprintf(stderr, "m2d-coascent: %lld labelled phrases (%zu held out), %lld unlabelled in %lld songs, K = %d, %zu styles\n",
                static_cast<long long>(data.labelled.count()), data.val_labels.size(),
@@ -168,7 +174,9 @@ int main(int argc, char** argv) {
   app.add_option("--seed", o.seed, "shuffling, validation split, --init random")->capture_default_str();
   app.add_option("--threads", o.threads, "OpenMP threads")->capture_default_str();
   app.add_option("--init", o.init, "file: start from the model's P; random: seeded torch-style init")->capture_default_str();
-  app.add_flag("--filtered", o.filtered, "rescale with the previous phrase's rescaled (not raw) probabilities");
+  app.add_option("--rescale", o.rescale,
+                 "filtered: p_{t-1} is the previous phrase's rescaled probability (forward recursion); raw: its network output")
+      ->capture_default_str();
   app.add_option("--simulate", o.simulate_seed, "run the synthetic benchmark with this seed and print JSON");
   app.add_option("--sim-classes", o.sim.classes, "simulation: K")->capture_default_str();
   app.add_option("--sim-songs", o.sim.songs, "simulation: songs")->capture_default_str();
@@ -198,7 +206,7 @@ int main(int argc, char** argv) {
       if (app.count("--rounds")) sc.coascent.rounds = o.rounds;
       if (app.count("--tau")) sc.coascent.tau = o.tau;
       if (app.count("--alpha")) sc.coascent.alpha = o.alpha;
-      if (app.count("--filtered")) sc.coascent.filtered = o.filtered;
+      if (app.count("--rescale")) sc.coascent.filtered = rescale_filtered(o.rescale);
       sc.coascent.train.threads = o.threads;
       const SimulationResult r = simulate(static_cast<uint64_t>(o.simulate_seed), sc);
       std::printf("%s\n", r.to_json().c_str());

@@ -38,8 +38,8 @@ struct CoascentConfig {
   double alpha = 0.5;        // M momentum: M_{k+1} <- alpha M_k + (1-alpha) M_{k+1}
   bool init_train = true;    // train P on D_l before round 0 (Algorithm 1's Init)
   // Rescale with the previous phrase's rescaled probabilities (forward filtering along the
-  // song) instead of the network's raw output for it.
-  bool filtered = false;
+  // song, the default) or with the network's raw output for it (false).
+  bool filtered = true;
   TrainConfig train;         // epochs per (re)training, batch, optimizer, seed, threads
   void validate() const;
 };

@@ -32,7 +32,7 @@ std::vector<PhraseRecord> read_phrase_jsonl(const std::string& path, bool labell
     nlohmann::json j;
     try {
       j = nlohmann::json::parse(line);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for a number like 1e999
       fail(std::string("not JSON (") + e.what() + ")");
     }
     if (!j.is_object()) fail("a line must be a JSON object");

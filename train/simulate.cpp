@@ -98,6 +98,10 @@ SimulationResult simulate(uint64_t seed, const SimulationConfig& c,
     ps.song_begin.push_back(ps.count());
   }
 
+  // The unlabelled phrases' truth as the validation set: co-ascent never trains on val, so the
+  // per-round accuracy it reports is the benchmark's own measure, round by round.
+  data.val_u = data.unlabelled.u;
+  data.val_labels = truth;
   PredictorShape shape;
   shape.embed = d;
   shape.hidden = c.hidden;

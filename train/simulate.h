@@ -22,7 +22,7 @@ struct SimulationConfig {
   int songs = 200;
   int phrases_per_song = 16;
   double labelled_fraction = 0.05;  // of the songs (so labelled phrases keep their order)
-  double noise = 1.0;          // embedding noise std, prototypes have unit-variance entries
+  double noise = 1.5;          // embedding noise std, prototypes have unit-variance entries
   double style_spread = 1.0;   // style centre scale; class offsets around it have scale 1
   int hidden = 128, se = 8, blocks = 3;  // predictor
   CoascentConfig coascent;     // rounds, tau, alpha, epochs, batch, optimizer, threads
