@@ -4,9 +4,12 @@
 //   m2d-convert fp16 IN OUT [--dtype bf16] [--all]   weights (rank >= 2) to fp16/bf16
 //   m2d-convert f32 IN OUT                every tensor back to fp32
 //   m2d-convert strip-decoders IN OUT     a deploy file: E and P only
+//   m2d-convert set-transition IN M.npy OUT   store (or with --remove, drop) the matrix M
+//   m2d-convert compare A B               per-tensor max |a-b| and max |a-b|/max|a| (e.g. fp16 vs f32)
 // Errors: "m2d-convert: <message>" on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <iostream>
@@ -14,6 +17,7 @@
 #include <string>
 
 #include "common/error.h"
+#include "common/npy.h"
 #include "nets/weight_file.h"
 
 namespace {
@@ -120,6 +124,67 @@ void rewrite(const std::string& in, const std::string& out, m2d::ModelConfig con
             << " bytes (" << in << ": " << with_commas(int64_t(f->file_bytes())) << ")\n";
 }
 
+void compare(const std::string& a_path, const std::string& b_path) {
+  auto a = WeightFile::open(a_path), b = WeightFile::open(b_path);
+  double worst_rel = 0;
+  std::string worst;
+  size_t only_a = 0;
+  std::printf("%-48s %-4s %-4s %12s %12s\n", "tensor", "a", "b", "max|a-b|", "rel");
+  for (const m2d::TensorInfo& t : a->tensors()) {
+    const m2d::TensorInfo* u = b->find(t.name);
+    if (!u || u->shape != t.shape) {
+      ++only_a;
+      std::printf("%-48s %s\n", t.name.c_str(), u ? "shapes differ" : "only in a");
+      continue;
+    }
+    const std::vector<float> x = a->read_f32(t.name), y = b->read_f32(t.name);
+    double diff = 0, scale = 0;
+    for (size_t i = 0; i < x.size(); ++i) {
+      diff = std::max(diff, std::fabs(double(x[i]) - y[i]));
+      scale = std::max(scale, std::fabs(double(x[i])));
+    }
+    const double rel = scale > 0 ? diff / scale : diff;
+    if (rel >= worst_rel) {
+      worst_rel = rel;
+      worst = t.name;
+    }
+    std::printf("%-48s %-4s %-4s %12.4g %12.4g\n", t.name.c_str(), m2d::dtype_name(t.dtype), m2d::dtype_name(u->dtype), diff, rel);
+  }
+  for (const m2d::TensorInfo& t : b->tensors()) {
+    if (!a->find(t.name)) {
+      ++only_a;
+      std::printf("%-48s only in b\n", t.name.c_str());
+    }
+  }
+  std::printf("largest relative difference: %.4g (%s); %zu tensors not in both\n", worst_rel, worst.c_str(), only_a);
+}
+
+void set_transition(const std::string& in, const std::string& npy, const std::string& out, bool remove) {
+  auto f = WeightFile::open(in);
+  const int64_t k = f->config().arch.num_classes;
+  std::vector<float> m;
+  if (!remove) {
+    const m2d::NpyArray a = m2d::npy_read(npy);
+    if (a.shape != std::vector<int64_t>{k, k}) {
+      std::string shape = "[";
+      for (size_t i = 0; i < a.shape.size(); ++i) shape += (i ? "," : "") + std::to_string(a.shape[i]);
+      throw m2d::Error(m2d::Status::bad_argument, npy + ": shape " + shape + "], expected [" + std::to_string(k) + "," +
+                                                      std::to_string(k) + "] (K = m2d.arch.num_classes of " + in + ")");
+    }
+    m = a.to_float();
+  }
+  m2d::WeightWriter w(f->config());
+  for (const m2d::MetaEntry& e : f->extra_metadata()) w.add_metadata(e);
+  for (const m2d::TensorInfo& t : f->tensors()) {
+    if (t.name == "transition") continue;
+    const std::vector<float> v = f->read_f32(t.name);
+    w.add(t.name, t.shape, v.data(), t.dtype);
+  }
+  if (!remove) w.add("transition", {k, k}, m.data());  // the writer checks it is row-stochastic
+  w.write(out);
+  std::cout << out << ": " << (remove ? "without a transition matrix" : "transition matrix from " + npy) << "\n";
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -145,6 +210,17 @@ int main(int argc, char** argv) {
   CLI::App* strip_cmd = app.add_subcommand("strip-decoders", "drop D1, D2 and D3 (a deploy file needs only E and P)");
   strip_cmd->add_option("IN", in)->required();
   strip_cmd->add_option("OUT", out)->required();
+
+  bool remove = false;
+  CLI::App* trans_cmd = app.add_subcommand("set-transition", "store the transition matrix M (K x K, row-stochastic, .npy)");
+  std::vector<std::string> trans_args;
+  trans_cmd->add_option("IN M.npy OUT", trans_args, "M: .npy of shape [K,K], float32 or float64 (with --remove: IN OUT)")
+      ->required();
+  trans_cmd->add_flag("--remove", remove, "drop the matrix instead");
+  std::string other;
+  CLI::App* compare_cmd = app.add_subcommand("compare", "per-tensor differences of two files (e.g. an fp16 file against its f32 source)");
+  compare_cmd->add_option("A", in)->required();
+  compare_cmd->add_option("B", other)->required();
 
   try {
     app.parse(argc, argv);
@@ -180,6 +256,14 @@ int main(int argc, char** argv) {
     } else if (*f32_cmd) {
       auto f = WeightFile::open(in);
       rewrite(in, out, f->config(), [](const m2d::TensorInfo&) { return int(DType::f32); });
+    } else if (*compare_cmd) {
+      compare(in, other);
+    } else if (*trans_cmd) {
+      if (trans_args.size() != (remove ? 2u : 3u)) {
+        throw m2d::Error(m2d::Status::bad_argument, "set-transition: expected IN M.npy OUT, or --remove IN OUT; got " +
+                                                        std::to_string(trans_args.size()) + " paths");
+      }
+      set_transition(trans_args[0], remove ? "" : trans_args[1], trans_args.back(), remove);
     } else if (*strip_cmd) {
       auto f = WeightFile::open(in);
       m2d::ModelConfig c = f->config();

@@ -7,6 +7,7 @@
 #include <filesystem>
 
 #include "common/error.h"
+#include "common/npy.h"
 #include "nets/weight_file.h"
 #include "tests/weights/weights_fixture.h"
 
@@ -86,6 +87,22 @@ TEST_CASE("interop: C++ opens what convert.py --random writes, and m2d-convert's
   CHECK(d->find("transition")->dtype == DType::f32);
   CHECK(d->file_bytes() < f->file_bytes() / 2);
   CHECK(sh(tool + " info " + dir + "/deploy.m2dw > /dev/null") == 0);
+  CHECK(sh(tool + " compare " + path + " " + dir + "/half.m2dw > /dev/null") == 0);
+
+  // set-transition: a row-stochastic [K,K] .npy goes in; a wrong shape or rows that don't sum
+  // to 1 are refused (exit 2, nothing written); --remove drops it
+  std::vector<float> m = random_transition(12, 4);
+  npy_write_f32(dir + "/m.npy", m.data(), {12, 12});
+  REQUIRE(sh(tool + " set-transition " + dir + "/deploy.m2dw " + dir + "/m.npy " + dir + "/with_m.m2dw > /dev/null") == 0);
+  CHECK(WeightFile::open(dir + "/with_m.m2dw")->read_f32("transition") == m);
+  m[0] += 0.5f;
+  npy_write_f32(dir + "/bad.npy", m.data(), {12, 12});
+  CHECK(sh(tool + " set-transition " + dir + "/deploy.m2dw " + dir + "/bad.npy " + dir + "/x.m2dw 2> /dev/null") == 2);
+  npy_write_f32(dir + "/small.npy", m.data(), {3, 4});
+  CHECK(sh(tool + " set-transition " + dir + "/deploy.m2dw " + dir + "/small.npy " + dir + "/x.m2dw 2> /dev/null") == 2);
+  CHECK_FALSE(std::filesystem::exists(dir + "/x.m2dw"));
+  REQUIRE(sh(tool + " set-transition --remove " + dir + "/with_m.m2dw " + dir + "/no_m.m2dw > /dev/null") == 0);
+  CHECK_FALSE(WeightFile::open(dir + "/no_m.m2dw")->has_transition());
   std::filesystem::remove_all(dir);
 }
 }
