@@ -430,7 +430,7 @@ class Model:
 
 
 def _pack_string(s) -> bytes:
-    b = s.encode("utf-8") if isinstance(s, str) else bytes(s)
+    b = s.encode("utf-8", errors="surrogateescape") if isinstance(s, str) else bytes(s)
     return struct.pack("<Q", len(b)) + b
 
 
