@@ -6,12 +6,13 @@ usage: tools/dance/build_library.py [--raw DIR] [--out DIR] [--fps 30] [--salsa-
 
 Every CMU take (BVH: salsa, Indian, modern) is read with forward kinematics, reduced to the
 13 COCO joints (docs/dance_library.md), turned to face the audience (+z, the facing averaged
-over the first 2 s stays fixed, so turns remain visible), made in-place (pelvis x/z removed per
+over the first 2 s, fixed for the take, so turns remain visible to the detector), made in-place (pelvis x/z removed per
 frame), scaled to body height 1 (p90 of head-to-ankle) and resampled to --fps. Its dance beats
 come from the SPEC §7 detector on the frontal 2D projection (the same rule as
 dance/beat_detect.cpp, re-stated in numpy below); runs of regular beats are cut into phrases of
 --phrase-beats beats (4-16; a remainder of 4 or more beats is a phrase of its own), each clip
-padded by half a beat on both sides for the crossfades.
+padded by half a beat on both sides for the crossfades and turned once more so that the
+phrase's own mean facing is +z.
 
 Deterministic: the same raw files give byte-identical output. The MoCap Toolbox takes are
 GPL-2.0 and stay out of the library (shared/dance/NOTES.md); Cyril.tsv (20 Hz, 8 s) is left out
@@ -152,6 +153,16 @@ def normalise(p, fps):
     return (out / height).astype(np.float32), height
 
 
+def face_front(clip):
+    """Rotates a phrase about y so that its mean facing is +z: any phrase may follow any other,
+    and a crossfade between opposite facings would fold the figure through itself."""
+    lat = (clip[:, 8] - clip[:, 7]).mean(0)
+    facing = np.cross([0.0, 1.0, 0.0], lat)
+    yaw = math.atan2(facing[0], facing[2])
+    c, s = math.cos(-yaw), math.sin(-yaw)
+    return (clip @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]).T).astype(np.float32)
+
+
 def detect_beats(s2d, fps, alpha_v=0.5, alpha_a=1 / math.sqrt(3), window=0.4, smooth=0.05):
     """SPEC §7, as dance/beat_detect.cpp: beat times (s) of a [F, J, 2] motion."""
     f = s2d.shape[0]
@@ -273,7 +284,7 @@ def main():
             pad = 0.5 * float(np.median(np.diff(b)))
             f0 = max(0, int(math.floor((b[0] - pad) * args.fps)))
             f1 = min(len(p) - 1, int(math.ceil((b[-1] + pad) * args.fps)))
-            clip = np.ascontiguousarray(p[f0:f1 + 1])
+            clip = np.ascontiguousarray(face_front(p[f0:f1 + 1]))
             pid = f"{take['id']}-{n:02d}"
             file = f"clips/{pid}.npy"
             np.save(out / file, clip)
