@@ -314,3 +314,20 @@ TEST_CASE("copy mode: the file may be truncated or removed once open") {
   std::filesystem::remove_all(dir);
 }
 }
+
+TEST_SUITE("weights") {
+TEST_CASE("map mode: a file replaced by rename keeps serving the old weights") {
+  const std::string dir = temp_dir("rename");
+  const std::string path = write_small(dir + "/m.m2dw");
+  auto old_file = WeightFile::open(path);  // LoadMode::map
+  const std::vector<float> before = old_file->read_f32("predictor.output.weight");
+  ModelConfig c = small_model_config(4);
+  WeightWriter w(c);
+  add_random_tensors(w, 99);
+  w.write(path);  // AtomicFile: temporary, fsync, rename over the mapped file
+  CHECK(WeightFile::open(path)->read_f32("predictor.output.weight") != before);
+  CHECK(old_file->read_f32("predictor.output.weight") == before);
+  CHECK(old_file->config().dance_ids.size() == 4);
+  std::filesystem::remove_all(dir);
+}
+}
