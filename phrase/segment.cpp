@@ -77,6 +77,7 @@ void validate(const SegmentConfig& c) {
   require(c.n_mfcc >= 1, "n_mfcc = " + std::to_string(c.n_mfcc) + " must be >= 1");
   require(c.kmeans_restarts >= 1, "kmeans_restarts = " + std::to_string(c.kmeans_restarts) + " must be >= 1");
   require(c.kmeans_max_iter >= 1, "kmeans_max_iter = " + std::to_string(c.kmeans_max_iter) + " must be >= 1");
+  require(c.max_columns >= 16, "max_columns = " + std::to_string(c.max_columns) + " must be >= 16");
 }
 
 Eigen::MatrixXf beat_sync(const Eigen::MatrixXf& features, const std::vector<int>& frames,
@@ -332,6 +333,26 @@ Segmentation segment_laplacian(const Eigen::MatrixXf& rec_features, const Eigen:
   const int n = static_cast<int>(rec_features.cols());
   require(path_features.cols() == n, "recurrence features have " + std::to_string(n) +
                                          " columns, path features " + std::to_string(path_features.cols()));
+  if (n > cfg.max_columns) {
+    // Averaging runs of g columns keeps the structure (sections last many beats) and bounds the
+    // n x n matrices and the O(n^3) eigendecomposition of a very long input.
+    const int g = (n + cfg.max_columns - 1) / cfg.max_columns;
+    const int m = (n + g - 1) / g;
+    Eigen::MatrixXf rf(rec_features.rows(), m), pf(path_features.rows(), m);
+    for (int j = 0; j < m; ++j) {
+      const int a = j * g, len = std::min(g, n - a);
+      rf.col(j) = rec_features.middleCols(a, len).rowwise().mean();
+      pf.col(j) = path_features.middleCols(a, len).rowwise().mean();
+    }
+    Segmentation coarse = segment_laplacian(rf, pf, cfg);
+    Segmentation s = coarse;
+    s.labels.resize(n);
+    for (int j = 0; j < n; ++j) s.labels[j] = coarse.labels[j / g];
+    s.starts = {0};
+    for (int j = 1; j < n; ++j)
+      if (s.labels[j] != s.labels[j - 1]) s.starts.push_back(j);
+    return s;
+  }
   Segmentation s;
   if (n < 2 || n < cfg.rec_width + 1) {
     s.labels.assign(n, 0);

@@ -29,6 +29,8 @@ struct SegmentConfig {
   int kmeans_restarts = 10;   // k-means++ initialisations, the lowest inertia wins, >= 1
   int kmeans_max_iter = 300;  // Lloyd iterations per restart, >= 1
   uint64_t seed = 0;          // k-means++ seed
+  int max_columns = 1024;     // longer inputs are averaged over runs of consecutive columns down to at
+                              // most this many (the eigendecomposition is cubic), >= 16
 };
 
 // Throws Error(bad_argument) naming the field when a value is out of its range.
@@ -93,7 +95,9 @@ struct Segmentation {
 
 // The whole recipe from beat-synchronous recurrence features (CQT in the gallery; m2d uses the
 // mel dB spectrogram) and path features (MFCC), both [dims x n] with the same n. n < 2 gives a
-// single segment of type 0. Throws Error(bad_argument) when the column counts differ.
+// single segment of type 0. More than max_columns columns are first averaged in groups of
+// ceil(n / max_columns) and the labels spread back. Throws Error(bad_argument) when the column
+// counts differ.
 Segmentation segment_laplacian(const Eigen::MatrixXf& rec_features,
                                const Eigen::MatrixXf& path_features, const SegmentConfig& cfg);
 

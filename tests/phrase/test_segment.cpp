@@ -134,6 +134,21 @@ TEST_CASE("segment: deterministic and k is an option") {
   CHECK_THROWS_AS(m2d::segment_song(s, beats, cfg), m2d::Error);
 }
 
+TEST_CASE("segment: a very long input is segmented on averaged columns") {
+  // Three sections of 1000 columns each, repeated features with noise.
+  Eigen::MatrixXf f(6, 3000);
+  for (int j = 0; j < 3000; ++j)
+    for (int r = 0; r < 6; ++r) f(r, j) = static_cast<float>((j / 1000 == r % 3) * 5.0 + 0.3 * std::sin(j * 1.7 + r * 3.1));
+  m2d::SegmentConfig cfg;
+  cfg.n_types = 3;
+  cfg.max_columns = 300;
+  const m2d::Segmentation s = m2d::segment_laplacian(f, f, cfg);
+  REQUIRE(s.labels.size() == 3000u);
+  CHECK(s.labels[500] != s.labels[1500]);
+  CHECK(s.labels[1500] != s.labels[2500]);
+  for (int b : s.starts) CHECK(b % 10 == 0);  // group boundaries only (g = 10)
+}
+
 TEST_CASE("segment: tiny inputs give one segment") {
   Eigen::MatrixXf f = Eigen::MatrixXf::Random(4, 2);
   const m2d::Segmentation s = m2d::segment_laplacian(f, f, m2d::SegmentConfig{});
