@@ -8,7 +8,7 @@ SEEDS=${SEEDS:-"1 2 3 4 5 6 7 8 9 10"}
 out=$(mktemp)
 trap 'rm -f "$out"' EXIT
 for s in $SEEDS; do
-  line=$("$BIN/m2d-coascent" --simulate "$s" --threads "${THREADS:-2}" "$@")
+  line=$("$BIN/m2d-coascent" --simulate "$s" --threads "${THREADS:-1}" "$@")
   echo "seed $s $line" | tee -a "$out" >&2
 done
 /usr/bin/python3 - "$out" <<'PY'

@@ -9,7 +9,7 @@ using namespace m2d::train;
 TEST_CASE("simulate: co-ascent >= supervised - 1 point on seeds 1 and 2") {
   for (uint64_t seed : {1u, 2u}) {
     SimulationConfig c;
-    c.coascent.train.threads = 2;
+    c.coascent.train.threads = 1;
     const SimulationResult r = simulate(seed, c);
     MESSAGE("seed " << seed << ": " << r.to_json());
     CHECK(r.coascent_acc >= r.supervised_acc - 0.01);
