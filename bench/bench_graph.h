@@ -9,6 +9,6 @@
 namespace m2d {
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat);
+                       int threads, int repeat, bool cpu_clock);
 
 }  // namespace m2d

@@ -21,6 +21,7 @@ namespace m2d {
 
 struct Timing {
   double median = 0, best = 0;  // ms
+  std::vector<double> samples;  // every timed run, ms
 };
 
 // Wall time, or with cpu_clock this thread's CPU time: on a loaded host a descheduled thread's
@@ -40,8 +41,9 @@ Timing time_ms(int repeat, Body&& body, bool cpu_clock = false) {
     body();
     t = now_ms(cpu_clock) - t0;
   }
+  std::vector<double> samples = ms;
   std::sort(ms.begin(), ms.end());
-  return {ms[size_t(repeat / 2)], ms.front()};
+  return {ms[size_t(repeat / 2)], ms.front(), samples};
 }
 
 struct BenchRow {
@@ -54,6 +56,7 @@ struct BenchRow {
   std::string variant;
   int threads;
   Isa isa;
+  std::vector<double> samples_ms = {};  // every timed run, divided by `per` like ms
 };
 
 class BenchReport {
@@ -74,6 +77,7 @@ class BenchReport {
       if (!r.variant.empty()) o["variant"] = r.variant;
       if (r.flops > 0) o["flops"] = r.flops / r.per;
       if (r.per > 1) o["batch"] = r.per;
+      if (!r.samples_ms.empty()) o["samples_ms"] = r.samples_ms;
       rows_.push_back(o);
     } else {
       std::printf("%-60s %9.4f %9.4f %8.1f %5.1f%% %5.1f%%\n", r.name.c_str(), r.ms, r.best_ms, r.gflops, pct,

@@ -23,6 +23,8 @@
 #include "bench/bench_util.h"
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
+#include "kernels/linear/linear_pack.h"
 #include "kernels/cpu_features.h"
 #include "kernels/peak/fma_peak.h"
 
@@ -57,6 +59,28 @@ std::vector<Conv2dLine> read_conv2d_shapes(const std::string& path) {
     lines.push_back(l);
   }
   return lines;
+}
+
+// Whitespace-separated numeric columns after the name; '#' lines and blank lines skipped.
+std::vector<std::pair<std::string, std::vector<int>>> read_table(const std::string& path, size_t columns) {
+  std::ifstream in(path);
+  if (!in) throw Error(Status::io_error, path + ": cannot open (pass --shapes DIR)");
+  std::vector<std::pair<std::string, std::vector<int>>> rows;
+  std::string text;
+  int number = 0;
+  while (std::getline(in, text)) {
+    ++number;
+    if (text.empty() || text[0] == '#') continue;
+    std::istringstream f(text);
+    std::string name;
+    std::vector<int> v(columns);
+    f >> name;
+    for (int& x : v) f >> x;
+    if (!f) throw Error(Status::bad_file, path + ":" + std::to_string(number) + ": expected a name and " +
+                                              std::to_string(columns) + " integers");
+    rows.emplace_back(name, v);
+  }
+  return rows;
 }
 
 double fma_peak_gflops(Isa isa, int threads, bool cpu_clock) {
@@ -133,8 +157,67 @@ int main(int argc, char** argv) {
           report.add({name, t.median, t.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
         }
 
+    // ---- ConvTranspose2d of D1 (phases on the GEMM engine; the 1x1-input layer as linear) ----
+    for (int batch : batches)
+      for (const auto& row : read_table(shapes_dir + "/decoder_conv_transpose2d.txt", 7)) {
+        const std::vector<int>& v = row.second;
+        const ConvTranspose2dShape s{batch, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+        const bool as_linear = s.h == 1 && s.w == 1 && s.pad == 0;
+        const std::string name = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) + "/" +
+                                 (as_linear ? "linear_f32_panels_" : "deconv_f32_phases_") + isa_name(isa);
+        if (!std::regex_search(name, re)) continue;
+        const DeconvGeom d = deconv_geom(s);
+        deconv_validate(d, name.c_str());
+        const size_t wf = size_t(s.c_in) * s.c_out * s.k * s.k;
+        BenchBuffer w = bench_buffer(wf, -0.05f), src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f);
+        BenchBuffer bias = bench_buffer(size_t(s.c_out) * s.k * s.k, 0.01f);
+        BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.out_h() * s.out_w());
+        const size_t packed_floats = as_linear ? linear_packed_floats(s.c_in, s.c_out * s.k * s.k) : deconv_packed_floats(d);
+        BenchBuffer packed = bench_buffer(packed_floats);
+        if (as_linear) linear_pack_in_out(s.c_in, s.c_out * s.k * s.k, w.get(), packed.get());
+        else deconv_pack(d, w.get(), packed.get());
+        const size_t stride = (deconv_scratch_floats(d) + 15) / 16 * 16;
+        BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+        const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+          {
+            const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
+            if (as_linear)
+              linear_f32_panels(isa, {batch, s.c_in, s.c_out * s.k * s.k},
+                                {src.get(), packed.get(), bias.get(), nullptr, dst.get(), Activation::relu}, split);
+            else
+              deconv_f32_phases(isa, d, src.get(), packed.get(), bias.get(), dst.get(), Activation::relu, split,
+                                scratch.get() + stride * size_t(split.index));
+          }
+        }, cpu_clock);
+        // Useful multiply-adds only: a stride-2 4x4 layer's cropped border taps are not counted.
+        double macs = 0;
+        if (as_linear) macs = double(batch) * s.c_in * s.c_out * s.k * s.k;
+        else
+          for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
+        report.add({name, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+      }
+
+    // ---- Linear layers of P ----
+    for (int batch : batches)
+      for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3)) {
+        const LinearShape s{batch, row.second[0], row.second[1]};
+        const std::string name = "linear/" + row.first + "/bs" + std::to_string(batch) + "/linear_f32_panels_" + isa_name(isa);
+        if (!std::regex_search(name, re)) continue;
+        BenchBuffer w = bench_buffer(size_t(s.in) * s.out, -0.05f), src = bench_buffer(size_t(batch) * s.in, 0.1f);
+        BenchBuffer bias = bench_buffer(size_t(s.out)), dst = bench_buffer(size_t(batch) * s.out);
+        BenchBuffer packed = bench_buffer(linear_packed_floats(s.in, s.out));
+        linear_pack_out_in(s.in, s.out, w.get(), packed.get());
+        const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+          linear_f32_panels(isa, s, {src.get(), packed.get(), bias.get(), nullptr, dst.get(), Activation::relu},
+                            ThreadSplit{omp_get_thread_num(), omp_get_num_threads()});
+        }, cpu_clock);
+        report.add({name, t.median, t.best, 2.0 * double(s.macs()), 0, 1, "", threads, isa});
+      }
+
     // ---- the graph ----
-    run_graph_benches(report, re, model_path, isa, threads, repeat);
+    run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock);
     report.finish();
   } catch (const Error& e) {
     std::fprintf(stderr, "m2d-bench: %s\n", e.what());

@@ -83,6 +83,10 @@ class Model {
   bool has_melody() const { return melody_.has_value(); }
   bool has_rhythm() const { return rhythm_.has_value(); }
   const WeightFile* file() const { return file_.get(); }  // null when built from a reader
+  // The networks alone, for benchmarks that time one of them (m2d-bench graph/D1).
+  const Encoder& encoder() const { return encoder_; }
+  const MelDecoder* mel_decoder() const { return mel_ ? &*mel_ : nullptr; }
+  size_t scratch_floats() const { return scratch_floats_; }  // fast backend, per thread
 
   // Scratch a run of n phrases needs (any options, any thread count).
   size_t workspace_bytes(int n) const;
