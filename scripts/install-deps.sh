@@ -10,6 +10,7 @@ PACKAGES=(
   libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev
   zlib1g-dev                                  # tests/audio: inflating the corpus .npz fixtures
   python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
+  libopenblas0-pthread                       # torch links the reference BLAS without it: bench/train_step.py baseline
   python3-mir-eval python3-soundfile          # bench/phrase_metrics.py (melody and segment metrics, decoding for the Essentia baseline)
   python3-jsonschema chromium                # dance tests: choreography schema, the HTML viewer in headless Chromium
 )
