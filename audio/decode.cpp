@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <string>
 
 #include "common/error.h"
@@ -41,11 +43,57 @@ AudioDecoder::AudioDecoder(const std::string& path) : path_(path) {
     std::fclose(probe);
     throw Error(Status::bad_file, path + ": not a readable audio file (libsndfile: " + sf_strerror(nullptr) + ")");
   }
+  finish_open(f, sfinfo.samplerate, sfinfo.channels, sfinfo.frames, sfinfo.format);
+}
+
+namespace {
+
+// libsndfile virtual I/O over AudioDecoder::Memory (user_data).
+template <class M>
+sf_count_t mem_length(void* user) { return static_cast<M*>(user)->size; }
+template <class M>
+sf_count_t mem_tell(void* user) { return static_cast<M*>(user)->pos; }
+template <class M>
+sf_count_t mem_seek(sf_count_t offset, int whence, void* user) {
+  M* m = static_cast<M*>(user);
+  sf_count_t base = whence == SEEK_SET ? 0 : whence == SEEK_CUR ? m->pos : m->size;
+  if ((offset > 0 && base > INT64_MAX - offset) || base + offset < 0) return -1;
+  m->pos = base + offset;  // past the end is allowed, as for files; reads there return 0
+  return m->pos;
+}
+template <class M>
+sf_count_t mem_read(void* dst, sf_count_t count, void* user) {
+  M* m = static_cast<M*>(user);
+  if (count <= 0 || m->pos >= m->size) return 0;
+  const sf_count_t n = std::min<sf_count_t>(count, m->size - m->pos);
+  std::memcpy(dst, m->data + m->pos, static_cast<size_t>(n));
+  m->pos += n;
+  return n;
+}
+sf_count_t mem_write(const void*, sf_count_t, void*) { return 0; }
+
+}  // namespace
+
+AudioDecoder::AudioDecoder(const std::string& name, const void* data, size_t bytes)
+    : path_(name), memory_(new Memory{static_cast<const unsigned char*>(data), static_cast<int64_t>(bytes), 0}) {
+  SF_VIRTUAL_IO io{mem_length<Memory>, mem_seek<Memory>, mem_read<Memory>, mem_write, mem_tell<Memory>};
+  SF_INFO sfinfo{};
+  SNDFILE* f = sf_open_virtual(&io, SFM_READ, &sfinfo, memory_.get());
+  if (!f) throw Error(Status::bad_file, name + ": not readable audio (libsndfile: " + sf_strerror(nullptr) + ")");
+  finish_open(f, sfinfo.samplerate, sfinfo.channels, sfinfo.frames, sfinfo.format);
+}
+
+void AudioDecoder::finish_open(void* file, int sample_rate, int channels, int64_t frames, int format) {
+  SNDFILE* f = static_cast<SNDFILE*>(file);
+  const std::string& path = path_;
+  SF_INFO sfinfo{};
+  sfinfo.samplerate = sample_rate;
+  sfinfo.channels = channels;
   file_ = f;
-  info_.sample_rate = sfinfo.samplerate;
-  info_.channels = sfinfo.channels;
-  info_.frames = sfinfo.frames > 0 ? static_cast<int64_t>(sfinfo.frames) : 0;
-  info_.format = format_name(sfinfo.format);
+  info_.sample_rate = sample_rate;
+  info_.channels = channels;
+  info_.frames = frames > 0 ? frames : 0;
+  info_.format = format_name(format);
   if (sfinfo.samplerate < kMinSampleRate || sfinfo.samplerate > kMaxSampleRate) {
     sf_close(f);
     file_ = nullptr;

@@ -9,6 +9,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,10 @@ class AudioDecoder {
   // Opens `path`. Throws Error(io_error) if it can't be opened, Error(bad_file) if libsndfile
   // doesn't recognise it or the header declares an absurd rate or channel count.
   explicit AudioDecoder(const std::string& path);
+  // Decodes an image held in memory through libsndfile's virtual I/O (an embedder that receives
+  // audio as bytes; the fuzzer). `data` is not copied and must outlive the decoder; `name`
+  // stands for the path in messages. Throws Error(bad_file) as above.
+  AudioDecoder(const std::string& name, const void* data, size_t bytes);
   ~AudioDecoder();
   AudioDecoder(const AudioDecoder&) = delete;
   AudioDecoder& operator=(const AudioDecoder&) = delete;
@@ -45,8 +50,15 @@ class AudioDecoder {
   int64_t frames_read() const { return frames_read_; }
 
  private:
+  void finish_open(void* file, int sample_rate, int channels, int64_t frames, int format);
+
+  struct Memory {  // the virtual-I/O cursor over the caller's bytes
+    const unsigned char* data;
+    int64_t size, pos;
+  };
   std::string path_;
   AudioInfo info_;
+  std::unique_ptr<Memory> memory_;  // null when decoding a file
   void* file_ = nullptr;       // SNDFILE*
   std::vector<float> interleaved_;
   int64_t frames_read_ = 0;
