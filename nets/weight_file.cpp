@@ -265,7 +265,8 @@ ModelConfig parse_config(const std::string& path, std::map<std::string, MetaValu
 // The file's bytes as a private mapping: the file itself (map) or anonymous memory it was read
 // into (copy). Either way the destructor has one munmap to do.
 const uint8_t* map_file(const std::string& path, WeightFile::LoadMode mode, uint64_t& size) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  // O_NONBLOCK: a FIFO given by mistake is refused below instead of blocking open() forever
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NONBLOCK);
   if (fd < 0) sys_fail(path, "cannot open weight file");
   struct Closer {
     int fd;

@@ -1,4 +1,5 @@
 #include <doctest/doctest.h>
+#include <sys/stat.h>
 
 #include <cmath>
 #include <cstring>
@@ -299,6 +300,9 @@ TEST_CASE("the reader refuses a misshapen or missing tensor by name, entry and o
     CHECK_THROWS_WITH_AS(WeightFile::open(dir + "/rows.m2dw"), doctest::Contains("tensor 'transition': row 0 sums to"), Error);
   }
   CHECK_THROWS_WITH_AS(WeightFile::open(dir + "/absent.m2dw"), doctest::Contains("absent.m2dw: cannot open"), Error);
+  CHECK_THROWS_WITH_AS(WeightFile::open(dir), doctest::Contains("not a regular file"), Error);
+  REQUIRE(::mkfifo((dir + "/fifo.m2dw").c_str(), 0600) == 0);
+  CHECK_THROWS_WITH_AS(WeightFile::open(dir + "/fifo.m2dw"), doctest::Contains("fifo.m2dw: not a regular file"), Error);
   std::filesystem::remove_all(dir);
 }
 
