@@ -108,7 +108,6 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   if (!x) throw Error(Status::bad_argument, "model run: input is null");
   if (opt.threads < 1)
     throw Error(Status::bad_argument, "model run: threads = " + std::to_string(opt.threads) + " is not >= 1");
-  if (opt.backend == Backend::fast) ws.reserve(workspace_bytes(n, opt.threads));
   if (ws.bytes() < workspace_bytes(n))
     throw Error(Status::bad_argument, "model run: workspace has " + std::to_string(ws.bytes()) +
                                           " bytes, a batch of " + std::to_string(n) + " needs " +
@@ -123,6 +122,9 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
 
   if (opt.backend == Backend::fast) {
     // One chunk: every layer splits its own work between the threads (batch 1 uses them all).
+    // The per-thread scratch comes on top of workspace_bytes(n): a workspace sized by
+    // workspace_bytes(n, threads) is used as is, a smaller one grows once here.
+    ws.reserve(workspace_bytes(n, opt.threads));
     const Isa isa = int(opt.max_isa) < int(best_isa()) ? opt.max_isa : best_isa();
     const ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
     run_chunk(x, n, out, opt, 0, ws.data(), &ctx);

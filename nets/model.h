@@ -49,7 +49,7 @@ struct RunOptions {
   // reference: the plain kernels, the batch split between threads. fast: packed weights and
   // SIMD engines (up to max_isa, capped by the CPU and M2D_MAX_ISA), every layer split between
   // the threads, so that batch 1 keeps them all busy (nets/exec.h).
-  Backend backend = Backend::reference;
+  Backend backend = Backend::fast;
   Isa max_isa = Isa::avx512;
 };
 

@@ -1,6 +1,5 @@
 // Linear over packed column panels, AVX-512. Tile: R batch rows (1..8) x 32 features = 2R zmm
-// accumulators; per k: 2 loads of the panel and R broadcasts from src. With R <= 2 the FMA
-// latency would bound the loop, so k is split over two accumulator sets (even/odd k) there.
+// accumulators; per k: 2 loads of the panel and R broadcasts from src.
 // The column tail is a masked store; W's padded columns are zeros. Checked against
 // linear_f32_ref (tests/kernels/test_linear.cpp).
 #include <immintrin.h>
@@ -30,7 +29,10 @@ void tile(const LinearShape& s, const LinearArgs& a, int64_t p, int r0) {
   __m512 acc[2][R][2];
   for (int u = 0; u < 2; ++u)
     for (int r = 0; r < R; ++r) acc[u][r][0] = acc[u][r][1] = _mm512_setzero_ps();
-  constexpr int kSets = R <= 2 ? 2 : 1;
+  // One accumulator chain per output whatever R is: a row's sum is then the same at every batch
+  // size (nets/ promises batch-invariant results). At R = 1 the FMA latency bounds the loop at
+  // 32 B of weights per 4 cycles, about what streaming them from memory gives anyway.
+  constexpr int kSets = 1;
   int k = 0;
   for (; k + kSets <= s.in; k += kSets) {
 #pragma GCC unroll 2
