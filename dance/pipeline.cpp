@@ -1,31 +1,20 @@
 #include "dance/pipeline.h"
 
-#include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 
 #include "audio/analysis.h"
-#include "audio/melody.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
 #include "dance/render.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
-#include "phrase/phrase_cut.h"
-#include "phrase/phrase_tensor.h"
-#include "phrase/segment.h"
+#include "phrase/song.h"
 
 namespace m2d {
 namespace {
-
-Eigen::MatrixXf to_eigen(const Matrix& m) {
-  Eigen::MatrixXf out(m.rows, m.cols);
-  for (int64_t r = 0; r < m.rows; ++r)
-    for (int64_t c = 0; c < m.cols; ++c) out(r, c) = m.at(r, c);
-  return out;
-}
 
 AnalysisConfig analysis_config(const FrontendConfig& f, int threads) {
   AnalysisConfig a;
@@ -108,31 +97,15 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
     throw Error(Status::bad_file, path + ": " + std::to_string(a.beats.times.size()) +
                                       " beats found; a choreography needs a pulse (is it silence or too short?)");
 
-  MelodyConfig mc;
-  mc.sample_rate = a.sample_rate;
-  const MelodyExtractor melody_extractor(mc);
-  const Melody melody = melody_extractor.compute(a.samples.data(), static_cast<int64_t>(a.samples.size()), options_.threads);
-
-  std::vector<int> beat_frames(a.beats.frames.begin(), a.beats.frames.end());
-  const Eigen::MatrixXf mel_power = to_eigen(a.mel);
-  const Segmentation seg = segment_song(mel_power, beat_frames, SegmentConfig{});
-  PhraseInput pin;
-  pin.beat_times = a.beats.times;
-  for (int64_t f : a.beats.frames) pin.beat_onset.push_back(f < static_cast<int64_t>(a.onset.size()) ? a.onset[f] : 0.f);
-  for (int c : seg.starts) pin.boundaries.push_back(c == 0 ? 0.0 : a.beats.times[std::min<size_t>(c - 1, a.beats.times.size() - 1)]);
-  pin.rests = melody_rests(melody);
-  pin.long_tones = melody_long_tones(melody, a.beats.times);
-  pin.duration = std::max(a.duration, a.beats.times.back());
-  const std::vector<Phrase> phrases = cut_phrases(pin, PhraseConfig{});
-
+  const SongPhrases sp = analyze_phrases(a, SongConfig{}, options_.threads);
+  const std::vector<Phrase>& phrases = sp.phrases;
   PhraseTensorConfig tc;
   tc.frames = config_.arch.input_frames;
   tc.norm_offset = config_.input.norm_offset;
   tc.norm_scale = config_.input.norm_scale;
-  tc.sample_rate = a.sample_rate;
+  tc.sample_rate = a.sample_rate;  // validated before song_phrase_tensors copies them itself
   tc.hop_length = a.hop_length;
-  const Eigen::MatrixXf mel_db = to_eigen(a.mel_db);
-  const std::vector<float> x = phrase_tensors(mel_db, phrases, tc);
+  const std::vector<float> x = song_phrase_tensors(a, sp, tc);
 
   RunOptions ro;
   ro.threads = options_.threads;
@@ -206,7 +179,7 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
     const int hop = std::max(1, a.sample_rate / 100);
     ti.envelope = peak_envelope(a.samples, hop);
     ti.envelope_hop = hop / static_cast<double>(a.sample_rate);
-    ti.fragments = pin.boundaries;
+    for (size_t i = 1; i < sp.fragments.size(); ++i) ti.fragments.push_back(sp.fragments[i].start);
     const std::string p = per_song_path(options_.plot_path, song, several);
     write_file_atomic(p, render_timeline_svg(c, library_, ti));
     r.written.push_back(p);
