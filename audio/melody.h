@@ -28,7 +28,7 @@ struct MelodyConfig {
   int sample_rate = 22050;        // Hz of the input, > 0
   int n_fft = 2048;               // samples, >= 64
   int hop_length = 256;           // samples, > 0 (11.6 ms at 22050 Hz)
-  float fmin = 110.f;             // lowest f0 candidate, Hz, > 0
+  float fmin = 150.f;             // lowest f0 candidate, Hz, > 0 (D3: below it the bass line wins)
   float fmax = 1760.f;            // highest f0 candidate, Hz, > fmin
   float bin_cents = 10.f;         // salience grid step, cents, > 0
   int n_harmonics = 10;           // harmonics summed per candidate, >= 1
@@ -54,7 +54,7 @@ struct Melody {
 
 class MelodyExtractor {
  public:
-  // Throws Error(bad_argument) naming the field, e.g. "melody: fmax = 100 Hz must be > fmin = 110 Hz".
+  // Throws Error(bad_argument) naming the field, e.g. "melody: fmax = 100 Hz must be > fmin = 150 Hz".
   explicit MelodyExtractor(const MelodyConfig& config);
   ~MelodyExtractor();
   MelodyExtractor(const MelodyExtractor&) = delete;
