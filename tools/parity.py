@@ -67,7 +67,7 @@ def main(argv) -> int:
     args = ap.parse_args(argv)
     if args.batch < 1:
         ap.error(f"--batch {args.batch}: expected >= 1")
-    if not os.path.isfile(args.bin):
+    if not (os.path.isfile(args.bin) and os.access(args.bin, os.X_OK)):
         print(f"parity.py: {args.bin}: no such executable (build m2d-infer, or pass --bin)", file=sys.stderr)
         return 2
 
@@ -91,9 +91,13 @@ def main(argv) -> int:
         m2dw.write(weights, model)
         np.save(os.path.join(tmp, "x.npy"), x)
         out_dir = os.path.join(tmp, "out")
-        run = subprocess.run([args.bin, "--model", weights, "--input-tensor", os.path.join(tmp, "x.npy"),
-                              "--output-dir", out_dir, "--threads", str(args.threads)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            run = subprocess.run([args.bin, "--model", weights, "--input-tensor", os.path.join(tmp, "x.npy"),
+                                  "--output-dir", out_dir, "--threads", str(args.threads)],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        except OSError as e:
+            print(f"parity.py: cannot run {args.bin}: {e}", file=sys.stderr)
+            return 2
         if run.returncode != 0:
             print(f"parity.py: {args.bin} failed ({run.returncode}): {run.stderr.strip()}", file=sys.stderr)
             return 2
