@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
-# `make demo`: the main job on the bundled demo clip. Usage: scripts/demo.sh BUILD_DIR
+# `make demo`: the main job on the bundled demo clip with the bundled demo model and dance library
+# (docs/demo.md). Usage: scripts/demo.sh BUILD_DIR
 set -euo pipefail
+cd "$(dirname "$0")/.."
 build=${1:-build}
 out=out/demo
-mkdir -p "$out"
-if [ -x "$build/bin/m2d-infer" ] && [ -f models/demo.m2dw ]; then
-  "$build/bin/m2d-infer" --out-dir "$out" --plot "$out/librosa_fishin.svg" --html "$out/librosa_fishin.html" examples/librosa_fishin.ogg
-  echo "demo: choreography $out/librosa_fishin.json, timeline $out/librosa_fishin.svg, viewer $out/librosa_fishin.html"
-elif [ -x "$build/bin/m2d-analyze" ]; then
-  "$build/bin/m2d-analyze" examples/librosa_fishin.ogg --json "$out/librosa_fishin.analysis.json"
-  echo "demo: analysis written to $out/librosa_fishin.analysis.json (the demo model is not bundled yet)"
-else
-  echo "demo: nothing to run yet: the build has neither m2d-infer with a demo model nor m2d-analyze" >&2
+song=librosa_fishin
+if [ ! -x "$build/bin/m2d-infer" ]; then
+  echo "demo: $build/bin/m2d-infer is missing; run 'make' first" >&2
   exit 1
 fi
+if [ ! -f models/demo.m2dw ]; then
+  echo "demo: models/demo.m2dw is missing; rebuild it with tools/train/build_demo.sh $build" >&2
+  exit 1
+fi
+mkdir -p "$out"
+# No --model/--library: m2d-infer finds models/demo.m2dw and models/demo_library from its own path.
+"$build/bin/m2d-infer" --out-dir "$out" --plot "$out/$song.svg" --html "$out/$song.html" "examples/$song.ogg"
+echo "demo: choreography $out/$song.json"
+echo "demo: timeline     $out/$song.svg"
+echo "demo: viewer       $out/$song.html (open it in a browser)"

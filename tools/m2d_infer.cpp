@@ -5,7 +5,8 @@
 //     rhythm.npy [N,1,128] where the model has those decoders. DIR is created if missing.
 //   m2d-infer [--model FILE] [--library DIR] [--out-dir DIR] [--threads N] AUDIO...
 //     the main job (dance/pipeline.h): one choreography OUT_DIR/<song>.json per song, and with
-//     --plot/--html/--motion its pictures and motion. Exit 1 when some songs failed.
+//     --plot/--html/--motion its pictures and motion. Exit 1 when some songs failed. Without
+//     --model/--library: the bundled demo model and library (demo_models_dir(), docs/demo.md).
 // Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -38,6 +39,21 @@ std::string shape_text(const std::vector<int64_t>& shape) {
 void write_output(const std::string& dir, const char* name, const m2d::Tensor& t) {
   if (t.shape.empty()) return;
   m2d::npy_write_f32((std::filesystem::path(dir) / name).string(), t.data.data(), t.shape);
+}
+
+// Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent: beside an
+// installed executable (<prefix>/bin -> <prefix>/share/m2d/models), beside one in a build folder
+// of the source tree (<repo>/<build>/bin -> <repo>/models), else ./models. Looked up from the
+// executable, not the working directory, so that `build/bin/m2d-infer song.ogg` works anywhere.
+std::filesystem::path demo_models_dir(const char* argv0) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (ec) exe = fs::absolute(argv0, ec);
+  const fs::path bin = exe.parent_path();
+  for (const fs::path& dir : {bin.parent_path() / "share" / "m2d" / "models", bin.parent_path().parent_path() / "models"})
+    if (fs::exists(dir / "demo.m2dw", ec)) return dir;
+  return "models";
 }
 
 int run_tensor_mode(const TensorModeOptions& o) {
@@ -79,7 +95,7 @@ int run_tensor_mode(const TensorModeOptions& o) {
 int main(int argc, char** argv) {
   CLI::App app{"m2d-infer: run an m2d model"};
   TensorModeOptions tensor;
-  app.add_option("--model", tensor.model_path, "weight file (.m2dw)");
+  app.add_option("--model", tensor.model_path, "weight file (.m2dw); audio mode default: the bundled demo.m2dw");
   app.add_option("--input-tensor", tensor.input_path, "[N,1,128,128] float32 .npy: run the graph on it");
   app.add_option("--output-dir", tensor.output_dir, "folder for the output .npy files");
   app.add_option("--threads", tensor.threads, "threads (>= 1); results do not depend on it")
@@ -88,10 +104,9 @@ int main(int argc, char** argv) {
   m2d::PipelineOptions audio;
   std::vector<std::string> audio_files;
   std::string decode_method = "viterbi";
-  audio.library_dir = "models/demo_library";
   audio.out_dir = ".";
   app.add_option("audio", audio_files, "audio files: the main job, one choreography per song");
-  app.add_option("--library", audio.library_dir, "dance library folder")->capture_default_str();
+  app.add_option("--library", audio.library_dir, "dance library folder (default: the bundled demo_library)");
   app.add_option("--out-dir", audio.out_dir, "folder for <song>.json (and --motion files)")->capture_default_str();
   app.add_option("--transition", audio.transition_path, "[K,K] .npy transition matrix M (default: the model's, else uniform)");
   app.add_option("--decode", decode_method, "viterbi | greedy")->capture_default_str();
@@ -111,7 +126,12 @@ int main(int argc, char** argv) {
   try {
     if (!audio_files.empty()) {
       if (!tensor.input_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give audio files or --input-tensor, not both");
-      audio.model_path = tensor.model_path.empty() ? "models/demo.m2dw" : tensor.model_path;
+      if (tensor.model_path.empty() || audio.library_dir.empty()) {
+        const std::filesystem::path models = demo_models_dir(argv[0]);
+        if (tensor.model_path.empty()) tensor.model_path = (models / "demo.m2dw").string();
+        if (audio.library_dir.empty()) audio.library_dir = (models / "demo_library").string();
+      }
+      audio.model_path = tensor.model_path;
       audio.threads = tensor.threads;
       audio.decode.method = m2d::parse_decode_method(decode_method);
       return m2d::run_batch(audio, audio_files, stderr).exit_code();
