@@ -84,6 +84,7 @@ add_subdirectory(audio)
 add_subdirectory(phrase)
 add_subdirectory(dance)
 add_subdirectory(train)
+add_subdirectory(capi)
 
 # The whole engine: every module's objects in one static library (tools and tests link it) and
 # one shared library (embedders). Object libraries linked directly contribute their objects;
@@ -100,6 +101,7 @@ target_link_libraries(m2d INTERFACE m2d_static)
 
 add_subdirectory(tools)
 add_subdirectory(bench)
+add_subdirectory(examples/server)
 if(M2D_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()

@@ -47,8 +47,9 @@ void validate(const AnalysisConfig& c) {
   if (!(c.db.amin > 0)) throw Error(Status::bad_argument, "power_to_db: amin = " + std::to_string(c.db.amin) + " is not > 0");
 }
 
-std::vector<float> load_audio(const std::string& path, const AnalysisConfig& c, AudioInfo* native) {
-  AudioDecoder dec(path);
+namespace {
+
+std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, const AnalysisConfig& c, AudioInfo* native) {
   const AudioInfo info = dec.info();
   if (native) *native = info;
   std::vector<float> y;
@@ -95,6 +96,13 @@ std::vector<float> load_audio(const std::string& path, const AnalysisConfig& c, 
     y.resize(want, 0.f);
   }
   return y;
+}
+
+}  // namespace
+
+std::vector<float> load_audio(const std::string& path, const AnalysisConfig& c, AudioInfo* native) {
+  AudioDecoder dec(path);
+  return load_decoded(dec, path, c, native);
 }
 
 AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
@@ -163,6 +171,24 @@ AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& c) {
   r.seconds.load = load_seconds;
   r.cpu_seconds.load = load_cpu;
   r.source = path;
+  r.native = native;
+  r.resampled = native.sample_rate != c.sample_rate;
+  r.resampler = r.resampled ? resampler_name(c.resampler) : "none";
+  return r;
+}
+
+AnalysisResult analyze_memory(const std::string& name, const void* data, size_t bytes, const AnalysisConfig& c) {
+  validate(c);
+  AudioInfo native;
+  const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = cpu_now();
+  AudioDecoder dec(name, data, bytes);
+  std::vector<float> y = load_decoded(dec, name, c, &native);
+  const double load_seconds = seconds_since(t0), load_cpu = cpu_now() - c0;
+  AnalysisResult r = analyze_samples(std::move(y), c);
+  r.seconds.load = load_seconds;
+  r.cpu_seconds.load = load_cpu;
+  r.source = name;
   r.native = native;
   r.resampled = native.sample_rate != c.sample_rate;
   r.resampler = r.resampled ? resampler_name(c.resampler) : "none";

@@ -67,6 +67,9 @@ std::vector<float> load_audio(const std::string& path, const AnalysisConfig& con
 // The whole front end on a file, or on samples already at config.sample_rate.
 AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& config = {});
 AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& config = {});
+// Same on an encoded file held in memory (any format libsndfile reads); `name` stands for the
+// file in messages and in the result's source.
+AnalysisResult analyze_memory(const std::string& name, const void* data, size_t bytes, const AnalysisConfig& config = {});
 
 // {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
 //  "hop_length", "native": {...}, "resampled", "resampler", "seconds" and "cpu_seconds": {per stage}}.

@@ -16,7 +16,7 @@
 namespace m2d {
 namespace {
 
-AnalysisConfig analysis_config(const FrontendConfig& f, int threads) {
+AnalysisConfig frontend_analysis_config(const FrontendConfig& f, int threads) {
   AnalysisConfig a;
   a.sample_rate = f.sample_rate;
   a.mel.sample_rate = f.sample_rate;
@@ -90,14 +90,26 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
 
 Pipeline::~Pipeline() = default;
 
-SongResult Pipeline::run_song(const std::string& path, bool several) const {
-  const std::string song = song_name(path);
-  const AnalysisResult a = analyze_file(path, analysis_config(config_.frontend, options_.threads));
+AnalysisConfig Pipeline::analysis_config(int threads) const { return frontend_analysis_config(config_.frontend, threads); }
+
+size_t Pipeline::workspace_bytes(int max_batch) const { return model_->workspace_bytes(max_batch); }
+
+Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& source, const ChoreographRequest& request,
+                                   Workspace& ws) const {
+  SongPhrases sp;
+  return choreograph(a, source, request, ws, sp);
+}
+
+Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& path, const ChoreographRequest& request,
+                                   Workspace& ws, SongPhrases& sp) const {
+  if (request.threads < 1) throw Error(Status::bad_argument, "choreograph: threads must be >= 1");
+  if (request.max_batch < 1) throw Error(Status::bad_argument, "choreograph: max_batch must be >= 1");
+  request.decode.validate();
   if (a.beats.times.size() < 2)
     throw Error(Status::bad_file, path + ": " + std::to_string(a.beats.times.size()) +
                                       " beats found; a choreography needs a pulse (is it silence or too short?)");
 
-  const SongPhrases sp = analyze_phrases(a, SongConfig{}, options_.threads);
+  sp = analyze_phrases(a, SongConfig{}, request.threads);
   const std::vector<Phrase>& phrases = sp.phrases;
   PhraseTensorConfig tc;
   tc.frames = config_.arch.input_frames;
@@ -108,18 +120,26 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
   const std::vector<float> x = song_phrase_tensors(a, sp, tc);
 
   RunOptions ro;
-  ro.threads = options_.threads;
+  ro.threads = request.threads;
   ro.mel = ro.melody = ro.rhythm = false;
-  Outputs out;
-  model_->run(x.data(), static_cast<int>(phrases.size()), out, ro);
   const int k = config_.arch.num_classes;
+  const int n = static_cast<int>(phrases.size());
+  const size_t per_phrase = x.size() / std::max(n, 1);
+  // Batches of max_batch keep the workspace at the size the caller preallocated; the model's
+  // results don't depend on how the phrases are batched.
+  ws.reserve(model_->workspace_bytes(std::min(n, request.max_batch)));
   std::vector<std::vector<float>> probs;
-  for (size_t i = 0; i < phrases.size(); ++i) probs.push_back(softmax(out.logits.data.data() + i * k, k));
-  const std::vector<DecodedPhrase> decoded = decode_sequence(probs, transition_, options_.decode);
+  Outputs out;
+  for (int first = 0; first < n; first += request.max_batch) {
+    const int m = std::min(request.max_batch, n - first);
+    model_->run(x.data() + first * per_phrase, m, out, ro, ws);
+    for (int i = 0; i < m; ++i) probs.push_back(softmax(out.logits.data.data() + static_cast<size_t>(i) * k, k));
+  }
+  const std::vector<DecodedPhrase> decoded = decode_sequence(probs, transition_, request.decode);
 
   Choreography c;
   c.source = path;
-  c.song = song;
+  c.song = song_name(path);
   c.model_id = config_.model_id;
   c.model_path = options_.model_path;
   c.library = options_.library_dir;
@@ -127,9 +147,9 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
   c.duration = a.duration;
   c.tempo = a.beats.bpm;
   c.beats = a.beats.times;
-  c.decoding = decode_method_name(options_.decode.method);
-  c.lambda = options_.decode.lambda;
-  c.forbid_repeats = options_.decode.forbid_repeats;
+  c.decoding = decode_method_name(request.decode.method);
+  c.lambda = request.decode.lambda;
+  c.forbid_repeats = request.decode.forbid_repeats;
   for (size_t i = 0; i < phrases.size(); ++i) {
     const Phrase& ph = phrases[i];
     if (ph.end_beat <= ph.first_beat) continue;  // cut_phrases only makes these for beat-less songs
@@ -147,6 +167,18 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
       q.alternatives.push_back({library_.phrase(alt.dance).id, library_.phrase(alt.dance).name, alt.probability});
     c.phrases.push_back(std::move(q));
   }
+  return c;
+}
+
+SongResult Pipeline::run_song(const std::string& path, bool several) const {
+  const std::string song = song_name(path);
+  const AnalysisResult a = analyze_file(path, analysis_config(options_.threads));
+  ChoreographRequest request;
+  request.threads = options_.threads;
+  request.decode = options_.decode;
+  Workspace ws;
+  SongPhrases sp;
+  Choreography c = choreograph(a, path, request, ws, sp);
 
   SongResult r;
   std::error_code ec;

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "audio/analysis.h"
 #include "dance/choreography.h"
 #include "dance/decode.h"
 #include "dance/library.h"
@@ -18,6 +19,8 @@
 namespace m2d {
 
 class Model;
+class Workspace;
+struct SongPhrases;
 
 struct PipelineOptions {
   std::string model_path;       // .m2dw
@@ -33,6 +36,14 @@ struct PipelineOptions {
   AssemblyOptions assembly;
 };
 
+// What one choreography call may vary per caller (a C API context, a server worker): the
+// Pipeline's own options are the defaults m2d-infer uses.
+struct ChoreographRequest {
+  int threads = 1;     // OpenMP threads inside this song, >= 1
+  int max_batch = 8;   // phrases through the graph at once (the workspace is sized for it)
+  DecodeOptions decode;
+};
+
 struct SongResult {
   Choreography choreography;
   std::vector<std::string> written;  // every file written for this song
@@ -46,10 +57,23 @@ class Pipeline {
   // One song, every output written atomically. `several` tells the naming rule of plot/html
   // paths that there is more than one song. Throws Error naming the song on any failure.
   SongResult run_song(const std::string& audio_path, bool several) const;
+  // The choreography of an analysed song (analysis_config() gives the front end the model
+  // wants); writes nothing. `source` names the song in messages and in the result. Safe to call
+  // from several threads at once, each with its own Workspace. Throws Error.
+  Choreography choreograph(const AnalysisResult& a, const std::string& source, const ChoreographRequest& request,
+                           Workspace& ws) const;
+  AnalysisConfig analysis_config(int threads) const;
+  // Bytes of workspace choreograph() needs for max_batch phrases at once.
+  size_t workspace_bytes(int max_batch) const;
+  int num_classes() const { return config_.arch.num_classes; }
+  const Model& model() const { return *model_; }
   const DanceLibrary& library() const { return library_; }
   const std::vector<float>& transition() const { return transition_; }
 
  private:
+  Choreography choreograph(const AnalysisResult& a, const std::string& source, const ChoreographRequest& request,
+                           Workspace& ws, SongPhrases& phrases) const;
+
   PipelineOptions options_;
   std::shared_ptr<const Model> model_;
   ModelConfig config_;

@@ -45,7 +45,7 @@ typedef struct m2d_result m2d_result;
 /* The library version, e.g. "0.1.0". */
 const char* m2d_version(void);
 
-/* Opens a weight file and, when library_dir is not NULL, a dance library folder (library.json).
+/* Opens a weight file and a dance library folder (library.json); K must match.
  * The model is immutable and thread-safe; close it after every context on it is freed. */
 m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err);
 void m2d_model_close(m2d_model* model);

@@ -7,6 +7,10 @@
 //     the main job (dance/pipeline.h): one choreography OUT_DIR/<song>.json per song, and with
 //     --plot/--html/--motion its pictures and motion. Exit 1 when some songs failed. Without
 //     --model/--library: the bundled demo model and library (demo_models_dir(), docs/demo.md).
+//   m2d-infer ... --manifest FILE [--shard I/N | env/N] [--resume]
+//     the songs of a manifest (one path per line), only shard I of N (song i when i mod N = I;
+//     env: I from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID), skipping with --resume the songs
+//     whose OUT_DIR/<song>.json is already a valid choreography (docs/scale.md).
 // Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -20,6 +24,7 @@
 #include "common/error.h"
 #include "common/npy.h"
 #include "dance/batch.h"
+#include "dance/shard.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
 
@@ -106,6 +111,11 @@ int main(int argc, char** argv) {
   std::string decode_method = "viterbi";
   audio.out_dir = ".";
   app.add_option("audio", audio_files, "audio files: the main job, one choreography per song");
+  std::string manifest, shard_text;
+  bool resume = false;
+  app.add_option("--manifest", manifest, "file of audio paths, one per line (relative to the manifest's folder)");
+  app.add_option("--shard", shard_text, "I/N: only songs i with i mod N = I (0-based); env/N: I from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID");
+  app.add_flag("--resume", resume, "skip songs whose <song>.json in --out-dir is already a valid choreography");
   app.add_option("--library", audio.library_dir, "dance library folder (default: the bundled demo_library)");
   app.add_option("--out-dir", audio.out_dir, "folder for <song>.json (and --motion files)")->capture_default_str();
   app.add_option("--transition", audio.transition_path, "[K,K] .npy transition matrix M (default: the model's, else uniform)");
@@ -124,6 +134,28 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
   }
   try {
+    if (!manifest.empty()) {
+      const std::vector<std::string> listed = m2d::read_manifest(manifest);
+      audio_files.insert(audio_files.end(), listed.begin(), listed.end());
+    }
+    if (!shard_text.empty()) {
+      if (manifest.empty()) throw m2d::Error(m2d::Status::bad_argument, "--shard needs --manifest FILE");
+      audio_files = m2d::shard_songs(audio_files, m2d::parse_shard(shard_text));
+    }
+    if (resume) {
+      std::vector<std::string> todo;
+      for (const std::string& a : audio_files)
+        if (!m2d::choreography_done((std::filesystem::path(audio.out_dir) / (m2d::song_name(a) + ".json")).string()))
+          todo.push_back(a);
+      std::fprintf(stderr, "m2d-infer: --resume: %zu of %zu songs already done\n", audio_files.size() - todo.size(),
+                   audio_files.size());
+      if (todo.empty() && !audio_files.empty()) return 0;
+      audio_files = todo;
+    }
+    if (!shard_text.empty() && audio_files.empty()) {
+      std::fprintf(stderr, "m2d-infer: shard %s has no songs\n", shard_text.c_str());
+      return 0;
+    }
     if (!audio_files.empty()) {
       if (!tensor.input_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give audio files or --input-tensor, not both");
       if (tensor.model_path.empty() || audio.library_dir.empty()) {

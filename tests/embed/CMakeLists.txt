@@ -1,0 +1,17 @@
+# Embedding (issue 8): the C API, the install tree, the server, manifest shards.
+m2d_test(test_capi SOURCES test_capi.cpp)
+add_dependencies(test_capi m2d_shared)
+
+add_test(NAME embed_install_example
+         COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/install_example.sh ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${M2D_SHARED_DIR})
+set_tests_properties(embed_install_example PROPERTIES LABELS fast TIMEOUT 300)
+
+add_test(NAME embed_shard_resume
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/shard_resume.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR} ${M2D_SHARED_DIR})
+set_tests_properties(embed_shard_resume PROPERTIES LABELS fast TIMEOUT 300)
+
+if(TARGET m2d-server)
+  add_test(NAME embed_server
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/server_load.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR} ${M2D_SHARED_DIR} 8 2)
+  set_tests_properties(embed_server PROPERTIES LABELS fast TIMEOUT 300)
+endif()
