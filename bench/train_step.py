@@ -7,7 +7,9 @@ Runs `m2d-coascent --bench-step` (the C++ step of train/trainer.cpp on the paper
 predictor) and the same step in PyTorch (tools/m2d_torch.py's Predictor, torch.optim.Adam,
 torch.set_num_threads(threads)), and prints both medians and the ratio as JSON. Debian's torch
 links the reference BLAS unless libopenblas0-pthread is installed (scripts/install-deps.sh
-installs it); the BLAS torch found is printed with the result.
+installs it); the BLAS torch found is printed with the result. On a machine shared with other
+jobs run it with OMP_WAIT_POLICY=passive (both sides inherit it): spinning OpenMP teams on
+oversubscribed cores make both numbers meaningless.
 """
 import argparse
 import json
