@@ -7,8 +7,10 @@ FUZZ_BUILD ?= build-fuzz
 FUZZ_SECONDS ?= 20
 # The sanitizer stage (docs/notes/issue-10.md): the first report fails the test, as an abort, so
 # that it can't be mistaken for a tool's documented exit code 1.
+# M2D_SANITIZED=1 lets a slow test pick a smaller configuration under the sanitizers.
 SANITIZER_ENV = ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:detect_stack_use_after_return=1 \
-                UBSAN_OPTIONS=halt_on_error=1:abort_on_error=1:print_stacktrace=1
+                UBSAN_OPTIONS=halt_on_error=1:abort_on_error=1:print_stacktrace=1 M2D_SANITIZED=1
+ASAN_CTEST_ARGS ?=
 
 .PHONY: all deps configure check check-asan check-fuzz demo clean
 all: configure
@@ -29,7 +31,7 @@ check: all
 check-asan: deps
 	@[ -f $(ASAN_BUILD)/CMakeCache.txt ] || cmake -S . -B $(ASAN_BUILD) -DM2D_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo $(CMAKE_FLAGS)
 	cmake --build $(ASAN_BUILD) -j $(JOBS)
-	cd $(ASAN_BUILD) && $(SANITIZER_ENV) ctest --output-on-failure -j 2
+	cd $(ASAN_BUILD) && $(SANITIZER_ENV) ctest --output-on-failure -j 2 $(ASAN_CTEST_ARGS)
 
 # A short run of every libFuzzer target (clang) on its seed corpus.
 check-fuzz: deps

@@ -32,10 +32,14 @@ void AtomicFile::write(const void* data, size_t bytes) {
     throw Error(Status::io_error, path_ + ": write failed: " + errno_text());
 }
 
-void AtomicFile::commit() {
+void AtomicFile::flush() {
   if (std::fflush(file_) != 0 || ::fsync(::fileno(file_)) != 0) {
     throw Error(Status::io_error, path_ + ": write failed: " + errno_text());
   }
+}
+
+void AtomicFile::commit() {
+  flush();
   int rc = std::fclose(file_);
   file_ = nullptr;
   if (rc != 0) throw Error(Status::io_error, path_ + ": write failed: " + errno_text());

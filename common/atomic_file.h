@@ -20,6 +20,9 @@ class AtomicFile {
 
   void write(const void* data, size_t bytes);  // throws Error(io_error) on a short write
   void write(const std::string& text) { write(text.data(), text.size()); }
+  // Flushes and fsyncs without renaming, so that a set of files can all be known complete
+  // before any of them is committed. Throws Error(io_error) on failure (a full disk).
+  void flush();
   // Flushes, fsyncs and renames onto the final path. Throws Error(io_error) on failure.
   void commit();
 

@@ -87,7 +87,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help is CLI11's exit 0; every other parse error is a bad argument (docs/errors.md).
+    return app.exit(e) == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
   }
   try {
     run(o);

@@ -15,12 +15,15 @@
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <memory>
 #include <new>
 #include <string>
 #include <vector>
 
+#include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
 #include "dance/batch.h"
@@ -41,9 +44,20 @@ std::string shape_text(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
-void write_output(const std::string& dir, const char* name, const m2d::Tensor& t) {
-  if (t.shape.empty()) return;
-  m2d::npy_write_f32((std::filesystem::path(dir) / name).string(), t.data.data(), t.shape);
+// The outputs of one run are a set: each is written to its own temporary file, all of them are
+// flushed, and only then are they renamed into place, so that a full disk leaves none of them.
+void write_outputs(const std::string& dir, const m2d::Outputs& out) {
+  const std::pair<const char*, const m2d::Tensor*> all[] = {{"logits.npy", &out.logits}, {"u.npy", &out.u},
+                                                           {"ft.npy", &out.ft},         {"mel.npy", &out.mel},
+                                                           {"melody.npy", &out.melody}, {"rhythm.npy", &out.rhythm}};
+  std::vector<std::unique_ptr<m2d::AtomicFile>> files;
+  for (const auto& [name, t] : all) {
+    if (t->shape.empty()) continue;
+    files.push_back(std::make_unique<m2d::AtomicFile>((std::filesystem::path(dir) / name).string()));
+    files.back()->write(m2d::npy_serialize_f32(t->data.data(), t->shape));
+  }
+  for (auto& f : files) f->flush();
+  for (auto& f : files) f->commit();
 }
 
 // Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent: beside an
@@ -76,6 +90,10 @@ int run_tensor_mode(const TensorModeOptions& o) {
     throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": batch of " + std::to_string(x.shape[0]) + " is too large");
   const int n = int(x.shape[0]);
   const std::vector<float> src = x.to_float();
+  for (size_t i = 0; i < src.size(); ++i)
+    if (!std::isfinite(src[i]))
+      throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": element " + std::to_string(i) +
+                                                       " is not finite (NaN or Inf); the graph would only propagate it");
 
   m2d::RunOptions options;
   options.threads = o.threads;
@@ -86,12 +104,7 @@ int run_tensor_mode(const TensorModeOptions& o) {
   std::error_code ec;
   std::filesystem::create_directories(o.output_dir, ec);
   if (ec) throw m2d::Error(m2d::Status::io_error, o.output_dir + ": cannot create the output folder: " + ec.message());
-  write_output(o.output_dir, "logits.npy", out.logits);
-  write_output(o.output_dir, "u.npy", out.u);
-  write_output(o.output_dir, "ft.npy", out.ft);
-  write_output(o.output_dir, "mel.npy", out.mel);
-  write_output(o.output_dir, "melody.npy", out.melody);
-  write_output(o.output_dir, "rhythm.npy", out.rhythm);
+  write_outputs(o.output_dir, out);
   return 0;
 }
 

@@ -34,16 +34,20 @@ OK, PARTIAL, BAD_ARGUMENT, BAD_FILE, IO_ERROR, UNSUPPORTED, OUT_OF_MEMORY = 0, 1
 
 
 class Expect:
-    """What one run must do. rc: the exit code. msg: regexes the stderr must match (after the
-    "m2d-<tool>: " prefix, checked for every failing run). absent: paths that must not exist
+    """What one run must do. rc: the exit code. msg: regexes the stderr must match; a failing
+    run's stderr must also start with "m2d-<tool>: " unless prefix=False (a batch prints
+    progress lines first). absent: paths that must not exist
     afterwards; no_tmp: folders that must hold no "*.tmp.*" leftovers; present: paths that must
     exist (JSON ones must parse); max_rss_mb: a bound on the tool's peak resident memory."""
 
     def __init__(self, argv, rc, msg=(), absent=(), present=(), no_tmp=(), max_rss_mb=None, timeout=300,
-                 note=""):
-        self.argv, self.rc, self.msg = argv, rc, list(msg)
+                 note="", prefix=True, xfail=None):
+        self.argv, self.rc, self.msg, self.prefix = argv, rc, list(msg), prefix
         self.absent, self.present, self.no_tmp = list(absent), list(present), list(no_tmp)
         self.max_rss_mb, self.timeout, self.note = max_rss_mb, timeout, note
+        # xfail: a known, documented defect (docs/errors.md, "Open"); the case is reported, does
+        # not fail the run, and fails it as soon as it passes, so the marker can't go stale.
+        self.xfail = xfail
 
 
 class Case:
@@ -62,17 +66,30 @@ def case(cid, kind, tool, what, slow=False):
 
 
 class Ctx:
-    def __init__(self, bin_dir, src, shared, tmp):
-        self.bin, self.src, self.shared, self.tmp = bin_dir, src, shared, tmp
+    def __init__(self, bin_dir, src, shared, tmp, fixture):
+        self.bin, self.src, self.shared, self.tmp, self.fixture = bin_dir, src, shared, tmp, fixture
         self._cache = {}
+        self.mounts = []  # tmpfs mounts of the current case, unmounted after it
+        self.case_id = ""
+
+    def unmount_all(self):
+        for d in reversed(self.mounts):
+            subprocess.run(["umount", d])
+        self.mounts = []
 
     def tool(self, name):
         return os.path.join(self.bin, "m2d-" + name)
 
     def path(self, *parts):
+        """An input path (its folder is created). Inputs shared by cases live here."""
         p = os.path.join(self.tmp, *parts)
         os.makedirs(os.path.dirname(p), exist_ok=True)
         return p
+
+    def out(self, *parts):
+        """An output path of the current case, in a folder of its own that is not created: a
+        failing run must leave it absent or empty."""
+        return os.path.join(self.tmp, "out", self.case_id, *parts)
 
     def cached(self, key, make):
         """Inputs several cases share (a valid model, a good clip) are made once per run."""
@@ -200,7 +217,7 @@ def check(c, exp, rc, err, rss_kb):
     for mark in SANITIZER_MARKS:
         if mark in err:
             problems.append("stderr has '%s'" % mark)
-    if exp.rc != OK:
+    if exp.rc != OK and exp.prefix:
         prefix = "m2d-%s: " % c.tool
         if not err.startswith(prefix):
             problems.append("stderr does not start with '%s'" % prefix)
@@ -241,7 +258,9 @@ def main():
     ap.add_argument("--src", default=os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     ap.add_argument("--shared", default=None)
     ap.add_argument("--only", default="")
+    ap.add_argument("--fixture", required=True, help="the m2d-errors-fixture executable")
     ap.add_argument("--skip-slow", action="store_true")
+    ap.add_argument("--only-slow", action="store_true")
     ap.add_argument("--table", action="store_true")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = ap.parse_args()
@@ -249,41 +268,58 @@ def main():
     only = set(filter(None, args.only.split(",")))
 
     import cases  # noqa: F401  (registers CASES)
+    if args.only_slow and os.environ.get("M2D_SANITIZED"):
+        # The slow case is the 2-hour clip's memory bound; ASan's shadow memory and quarantine
+        # make RSS meaningless, and the release stage runs it.
+        print("bad-input matrix: the slow cases are not run under the sanitizers (M2D_SANITIZED)")
+        return 77
 
     tmp = tempfile.mkdtemp(prefix="m2d-errors-")
-    ctx = Ctx(os.path.abspath(args.bin), args.src, shared, tmp)
+    ctx = Ctx(os.path.abspath(args.bin), args.src, shared, tmp, os.path.abspath(args.fixture))
     results, missing = [], set()
     failed = 0
     for c in CASES:
         if only and c.id not in only:
             continue
-        if c.slow and args.skip_slow:
-            results.append((c, None, "skipped (slow)", None, 0, 0.0))
+        if (c.slow and args.skip_slow) or (not c.slow and args.only_slow):
             continue
         if not os.path.exists(ctx.tool(c.tool)):
             missing.add(c.tool)
             results.append((c, None, "not run: m2d-%s is not built" % c.tool, None, 0, 0.0))
             continue
+        ctx.case_id = c.id
         try:
             exps = c.fn(ctx)
         except Exception as e:  # a generator failing is the matrix's bug, but must not hide others
             failed += 1
+            ctx.unmount_all()
             results.append((c, None, "FAILED to prepare: %r" % (e,), None, 0, 0.0))
+            print("%-28s FAILED to prepare: %r" % (c.id, e), flush=True)
             continue
         if isinstance(exps, Expect):
             exps = [exps]
         all_problems, rc0, err0, rss0, sec0 = [], None, "", 0, 0.0
-        for exp in exps:
-            rc, err, rss_kb, sec = run_measured(exp)
-            problems = check(c, exp, rc, err, rss_kb)
-            if problems:
-                all_problems += problems
-                sys.stderr.write("---- %s: %s\n  argv: %s\n  stderr: %s\n" % (
-                    c.id, "; ".join(problems), " ".join(exp.argv), err[-2000:]))
-            if rc0 is None:
-                rc0, err0, rss0, sec0 = rc, err, rss_kb, sec
-        status = "ok" if not all_problems else "FAILED: " + "; ".join(all_problems)
-        failed += bool(all_problems)
+        try:
+            for exp in exps:
+                rc, err, rss_kb, sec = run_measured(exp)
+                problems = check(c, exp, rc, err, rss_kb)
+                if problems:
+                    all_problems += problems
+                    sys.stderr.write("---- %s: %s\n  argv: %s\n  stderr: %s\n" % (
+                        c.id, "; ".join(problems), " ".join(exp.argv), err[-2000:]))
+                if rc0 is None:
+                    rc0, err0, rss0, sec0 = rc, err, rss_kb, sec
+        finally:
+            ctx.unmount_all()
+        xfail = next((e.xfail for e in exps if e.xfail), None)
+        if xfail and all_problems:
+            status = "XFAIL (%s): %s" % (xfail, "; ".join(all_problems))
+        elif xfail:
+            status = "FAILED: XPASS: the known defect '%s' is fixed; remove the xfail marker" % xfail
+            failed += 1
+        else:
+            status = "ok" if not all_problems else "FAILED: " + "; ".join(all_problems)
+            failed += bool(all_problems)
         results.append((c, exps[0], status, rc0, rss0, sec0, err0) + ())
         print("%-28s %-6s %5.1fs %6.0f MB  %s" % (c.id, rc0, sec0, rss0 / 1024.0, status), flush=True)
 
@@ -291,7 +327,7 @@ def main():
         print_table(results)
     if not args.keep:
         shutil.rmtree(tmp, ignore_errors=True)
-    ran = sum(1 for r in results if r[2] == "ok" or r[2].startswith("FAILED"))
+    ran = sum(1 for r in results if r[2] == "ok" or r[2].startswith("FAILED") or r[2].startswith("XFAIL"))
     print("bad-input matrix: %d cases ran, %d failed, %d not run%s" % (
         ran, failed, len(results) - ran,
         (" (not built: %s)" % ", ".join("m2d-" + t for t in sorted(missing))) if missing else ""))
