@@ -2,7 +2,7 @@
 // [ceil(c_out/8)][K][8] by gemm_pack_*; see conv2d_pack.h for the geometry.
 // Tile: 8 output channels x 32 columns = 16 zmm accumulators; per k: 2 loads of B, 8 broadcast
 // FMAs folded into the FMA's memory operand. K is walked in chunks of kGemmKc: the packed B
-// chunk (32 KiB) stays in L1 while every row block of this thread's share runs over it; the 8x32
+// chunk (64 KiB, L1 and L2) is reused by every row block of this thread's share runs over it; the 8x32
 // partial sums live in a per-thread panel buffer between chunks, and the epilogue (bias,
 // residual, activation) runs once per panel, writing each segment with one masked store (or a
 // scatter for the strided dst of transposed-conv phases). Channel tails are zero rows of A;
@@ -82,43 +82,47 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
   int ic = int(k0 / taps), ky = int(k0 % taps) / g.kw, kx = int(k0 % taps) % g.kw;
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
   const __m512i lane2 = _mm512_slli_epi32(lane, 1);
-  for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
-    __m512 v[2] = {_mm512_setzero_ps(), _mm512_setzero_ps()};
-    const int64_t chan = int64_t(ic) * plane;
-    for (int i = 0; i < nseg; ++i) {
-      const Pre& s = pre[i];
-      const int y = s.y0 + ky;
-      if (unsigned(y) >= unsigned(g.h)) continue;
-      const float* row = s.img + chan + int64_t(y) * g.w;
-      const int x0 = s.x0 + kx;  // input column of lane l0
-      if (g.stride == 1) {
-        const int lo = std::max(s.l0, s.l0 - x0), hi = std::min(s.l1, s.l0 - x0 + g.w);
-        if (lo >= hi) continue;
-        // Lane l reads row[x0 + l - l0]; masked-off lanes are never touched.
-        v[s.half] = _mm512_mask_loadu_ps(v[s.half], lane_mask(lo, hi), row + (x0 - s.l0));
-        continue;
-      }
-      const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0 - s.l0 * g.stride),
-                                         _mm512_mullo_epi32(lane, _mm512_set1_epi32(g.stride)));
-      const __mmask16 m = lane_mask(s.l0, s.l1) & _mm512_cmpge_epi32_mask(x, _mm512_setzero_si512()) &
-                          _mm512_cmplt_epi32_mask(x, _mm512_set1_epi32(g.w));
-      if (!m) continue;
-      if (g.stride == 2) {
-        // Lane l needs position 2l of the 32 floats from row + x0 - 2 l0: two masked loads of the
-        // window the valid lanes span, then one two-source permute instead of a gather.
-        const int first = 2 * __builtin_ctz(m), last = 2 * (31 - __builtin_clz(unsigned(m)));
-        const float* base = row + (x0 - 2 * s.l0);
-        const __m512 lo = first < 16 ? _mm512_maskz_loadu_ps(lane_mask(first, std::min(16, last + 1)), base)
-                                     : _mm512_setzero_ps();
-        const __m512 hi = last >= 16 ? _mm512_maskz_loadu_ps(lane_mask(std::max(0, first - 16), last - 15), base + 16)
-                                     : _mm512_setzero_ps();
-        v[s.half] = _mm512_mask_mov_ps(v[s.half], m, _mm512_permutex2var_ps(lo, lane2, hi));
-      } else {
-        v[s.half] = _mm512_mask_i32gather_ps(v[s.half], m, x, row, 4);
-      }
+  // One segment's lanes of row k into v (a register: the halves are walked in two loops, so that
+  // no runtime index forces v onto the stack).
+  const auto load_segment = [&](const Pre& s, int64_t chan, __m512 v) -> __m512 {
+    const int y = s.y0 + ky;
+    if (unsigned(y) >= unsigned(g.h)) return v;
+    const float* row = s.img + chan + int64_t(y) * g.w;
+    const int x0 = s.x0 + kx;  // input column of lane l0
+    if (g.stride == 1) {
+      const int lo = std::max(s.l0, s.l0 - x0), hi = std::min(s.l1, s.l0 - x0 + g.w);
+      if (lo >= hi) return v;
+      if (lo == 0 && hi == 16) return _mm512_loadu_ps(row + x0);  // the whole half, inside the row
+      // Lane l reads row[x0 + l - l0]; masked-off lanes are never touched.
+      return _mm512_mask_loadu_ps(v, lane_mask(lo, hi), row + (x0 - s.l0));
     }
-    _mm512_store_ps(bbuf, v[0]);
-    _mm512_store_ps(bbuf + 16, v[1]);
+    const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0 - s.l0 * g.stride),
+                                       _mm512_mullo_epi32(lane, _mm512_set1_epi32(g.stride)));
+    const __mmask16 m = lane_mask(s.l0, s.l1) & _mm512_cmpge_epi32_mask(x, _mm512_setzero_si512()) &
+                        _mm512_cmplt_epi32_mask(x, _mm512_set1_epi32(g.w));
+    if (!m) return v;
+    if (g.stride == 2) {
+      // Lane l needs position 2l of the 32 floats from row + x0 - 2 l0: two masked loads of the
+      // window the valid lanes span, then one two-source permute instead of a gather.
+      const int first = 2 * __builtin_ctz(m), last = 2 * (31 - __builtin_clz(unsigned(m)));
+      const float* base = row + (x0 - 2 * s.l0);
+      const __m512 lo = first < 16 ? _mm512_maskz_loadu_ps(lane_mask(first, std::min(16, last + 1)), base)
+                                   : _mm512_setzero_ps();
+      const __m512 hi = last >= 16 ? _mm512_maskz_loadu_ps(lane_mask(std::max(0, first - 16), last - 15), base + 16)
+                                   : _mm512_setzero_ps();
+      return _mm512_mask_mov_ps(v, m, _mm512_permutex2var_ps(lo, lane2, hi));
+    }
+    return _mm512_mask_i32gather_ps(v, m, x, row, 4);
+  };
+  int nseg0 = 0;  // segments are in lane order: [0, nseg0) fill the first half
+  while (nseg0 < nseg && pre[nseg0].half == 0) ++nseg0;
+  for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+    const int64_t chan = int64_t(ic) * plane;
+    __m512 v0 = _mm512_setzero_ps(), v1 = _mm512_setzero_ps();
+    for (int i = 0; i < nseg0; ++i) v0 = load_segment(pre[i], chan, v0);
+    for (int i = nseg0; i < nseg; ++i) v1 = load_segment(pre[i], chan, v1);
+    _mm512_store_ps(bbuf, v0);
+    _mm512_store_ps(bbuf + 16, v1);
     if (++kx == g.kw) {
       kx = 0;
       if (++ky == g.kh) ky = 0, ++ic;

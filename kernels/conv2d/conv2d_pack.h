@@ -6,7 +6,7 @@
 // with k = (ic, ky, kx) and col = (img, oy, ox) running over the whole batch, so that the small
 // late layers (4x4 pixels at batch 8 = 128 columns) still fill whole tiles. A = the weights,
 // packed once at load as [ceil(c_out/8)][K][8] (zero rows past c_out); B = im2col of src, packed
-// per thread on the fly, one 32-column panel and K-chunk at a time, into scratch that stays in L1.
+// per thread on the fly, one 32-column panel and K-chunk at a time, into scratch near the core.
 // The same engine runs transposed convolutions as stride^2 phase convolutions
 // (kernels/conv_transpose/), through GemmConvGeom's signed padding and strided dst placement.
 #pragma once
@@ -24,7 +24,7 @@ namespace m2d {
 
 constexpr int kGemmMr = 8;     // output channels per micro-tile: 8 broadcasts per k
 constexpr int kGemmNr = 32;    // output columns per micro-tile: 2 zmm (4 ymm)
-constexpr int kGemmKc = 256;   // K chunk: the packed B chunk is 256 x 32 x 4 B = 32 KiB, in L1
+constexpr int kGemmKc = 512;   // K chunk: B chunk 512 x 32 x 4 B = 64 KiB; 512 beat 128, 256, 1024 (docs/notes/issue-3.md)
 
 // One implicit-GEMM convolution. src [n][c_in][h][w]; the GEMM's output grid is
 // [n][c_out][out_h][out_w], and element (img, oc, oy, ox) lands at
