@@ -34,33 +34,68 @@ void gemm(Trans ta, Trans tb, int m, int n, int k, const T* a, int lda, const T*
   gemm_portable(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, threads);
 }
 
-bool gemm_uses_avx512() {
-#if M2D_HAS_AVX512
-  return cpu_supports(Isa::avx512);
-#else
+bool gemm_uses_avx512() { return gemm_variant_available(GemmVariant::avx512); }
+
+const char* gemm_variant_name(GemmVariant v) {
+  switch (v) {
+    case GemmVariant::avx512: return "avx512";
+    case GemmVariant::avx2: return "avx2";
+    case GemmVariant::portable: return "portable";
+  }
+  return "portable";
+}
+
+bool gemm_variant_available(GemmVariant v) {
+  switch (v) {
+    case GemmVariant::avx512: return M2D_HAS_AVX512 && cpu_supports(Isa::avx512);
+    case GemmVariant::avx2: return M2D_HAS_AVX2 && cpu_supports(Isa::avx2);
+    case GemmVariant::portable: return true;
+  }
   return false;
+}
+
+void gemm_f32_variant(GemmVariant v, Trans ta, Trans tb, int m, int n, int k, const float* a, int lda,
+                      const float* b, int ldb, float* c, int ldc, bool accumulate, int threads) {
+  if (m <= 0 || n <= 0) return;
+  if (v == GemmVariant::portable || !gemm_variant_available(v)) {
+    gemm_portable(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, threads);
+    return;
+  }
+  const ptrdiff_t rsa = ta == Trans::n ? lda : 1, csa = ta == Trans::n ? 1 : lda;
+  // The kernels want contiguous B columns: transpose once (callers on the hot path avoid this).
+  std::vector<float> bt;
+  const float* bb = b;
+  ptrdiff_t ldbb = ldb;
+  if (tb == Trans::t) {
+    bt.resize(static_cast<size_t>(k) * n);
+    for (int j = 0; j < n; ++j)
+      for (int p = 0; p < k; ++p) bt[static_cast<size_t>(p) * n + j] = b[static_cast<ptrdiff_t>(j) * ldb + p];
+    bb = bt.data();
+    ldbb = n;
+  }
+#if M2D_HAS_AVX512
+  if (v == GemmVariant::avx512) {
+    gemm_f32_rowb_avx512(m, n, k, a, rsa, csa, bb, ldbb, c, ldc, accumulate, threads);
+    return;
+  }
 #endif
+#if M2D_HAS_AVX2
+  if (v == GemmVariant::avx2) {
+    gemm_f32_rowb_avx2(m, n, k, a, rsa, csa, bb, ldbb, c, ldc, accumulate, threads);
+    return;
+  }
+#endif
+  gemm_portable(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, threads);
 }
 
 template <>
 void gemm<float>(Trans ta, Trans tb, int m, int n, int k, const float* a, int lda, const float* b, int ldb,
                  float* c, int ldc, bool accumulate, int threads) {
-  if (m <= 0 || n <= 0) return;
-#if M2D_HAS_AVX512
-  if (gemm_uses_avx512()) {
-    const ptrdiff_t rsa = ta == Trans::n ? lda : 1, csa = ta == Trans::n ? 1 : lda;
-    if (tb == Trans::n) {
-      gemm_f32_rowb_avx512(m, n, k, a, rsa, csa, b, ldb, c, ldc, accumulate, threads);
+  for (GemmVariant v : {GemmVariant::avx512, GemmVariant::avx2})
+    if (gemm_variant_available(v)) {
+      gemm_f32_variant(v, ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, threads);
       return;
     }
-    // The kernel wants contiguous B columns: transpose once (callers on the hot path avoid this).
-    std::vector<float> bt(static_cast<size_t>(k) * n);
-    for (int j = 0; j < n; ++j)
-      for (int p = 0; p < k; ++p) bt[static_cast<size_t>(p) * n + j] = b[static_cast<ptrdiff_t>(j) * ldb + p];
-    gemm_f32_rowb_avx512(m, n, k, a, rsa, csa, bt.data(), n, c, ldc, accumulate, threads);
-    return;
-  }
-#endif
   gemm_portable(ta, tb, m, n, k, a, lda, b, ldb, c, ldc, accumulate, threads);
 }
 

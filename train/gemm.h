@@ -26,5 +26,13 @@ void gemm_portable(Trans ta, Trans tb, int m, int n, int k, const T* a, int lda,
 // True when gemm<float> takes the AVX-512 path on this CPU (and build, and M2D_MAX_ISA).
 bool gemm_uses_avx512();
 
+// The fp32 variants, fastest first: "avx512", "avx2", "portable". gemm<float> takes the first
+// the CPU runs; gemm_f32_variant runs a named one (tests compare each with the reference).
+enum class GemmVariant { avx512, avx2, portable };
+const char* gemm_variant_name(GemmVariant v);
+bool gemm_variant_available(GemmVariant v);  // compiled in and supported by this CPU
+void gemm_f32_variant(GemmVariant v, Trans ta, Trans tb, int m, int n, int k, const float* a, int lda,
+                      const float* b, int ldb, float* c, int ldc, bool accumulate, int threads);
+
 }  // namespace train
 }  // namespace m2d

@@ -12,5 +12,9 @@ namespace train {
 void gemm_f32_rowb_avx512(int m, int n, int k, const float* a, ptrdiff_t rsa, ptrdiff_t csa, const float* b,
                           ptrdiff_t ldb, float* c, ptrdiff_t ldc, bool accumulate, int threads);
 
+// The same contract with AVX2+FMA, tiles of 6 rows × 16 columns.
+void gemm_f32_rowb_avx2(int m, int n, int k, const float* a, ptrdiff_t rsa, ptrdiff_t csa, const float* b,
+                        ptrdiff_t ldb, float* c, ptrdiff_t ldc, bool accumulate, int threads);
+
 }  // namespace train
 }  // namespace m2d

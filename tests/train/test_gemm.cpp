@@ -24,12 +24,18 @@ std::vector<float> randf(size_t n, uint64_t seed) {
 
 }  // namespace
 
-TEST_CASE("gemm: fp32 (fast path where the CPU has one) matches the double loops at tile edges") {
+TEST_CASE("gemm: every fp32 variant this CPU runs matches the double loops at tile edges") {
   MESSAGE("gemm<float> uses AVX-512: " << gemm_uses_avx512());
+  for (GemmVariant v : {GemmVariant::avx512, GemmVariant::avx2, GemmVariant::portable}) {
+  if (!gemm_variant_available(v)) {
+    MESSAGE("skipped " << gemm_variant_name(v));
+    continue;
+  }
+  CAPTURE(gemm_variant_name(v));
   for (Trans ta : {Trans::n, Trans::t})
     for (Trans tb : {Trans::n, Trans::t})
-      for (int m : {1, 7, 8, 9, 17})
-        for (int n : {1, 15, 16, 17, 32, 33, 65})
+      for (int m : {1, 5, 6, 7, 8, 9, 13, 17})
+        for (int n : {1, 7, 8, 9, 15, 16, 17, 32, 33, 65})
           for (int k : {1, 5, 64}) {
             const Case cs{ta, tb, m, n, k};
             const int lda = (ta == Trans::n ? k : m) + 3, ldb = (tb == Trans::n ? n : k) + 2, ldc = n + 1;
@@ -39,7 +45,7 @@ TEST_CASE("gemm: fp32 (fast path where the CPU has one) matches the double loops
             for (bool acc : {false, true}) {
               std::vector<float> cf = c;
               std::vector<double> cr = cd;
-              gemm<float>(ta, tb, m, n, k, a.data(), lda, b.data(), ldb, cf.data(), ldc, acc, 2);
+              gemm_f32_variant(v, ta, tb, m, n, k, a.data(), lda, b.data(), ldb, cf.data(), ldc, acc, 2);
               gemm_portable<double>(ta, tb, m, n, k, ad.data(), lda, bd.data(), ldb, cr.data(), ldc, acc, 1);
               double err = 0;
               for (int i = 0; i < m; ++i)
@@ -52,6 +58,7 @@ TEST_CASE("gemm: fp32 (fast path where the CPU has one) matches the double loops
               CHECK(pad_intact);
             }
           }
+  }
 }
 
 TEST_CASE("gemm: the result does not depend on the thread count (bit for bit)") {
