@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <cstdio>
 #include <map>
 #include <sstream>
@@ -54,7 +55,8 @@ std::vector<PhraseRecord> read_phrase_jsonl(const std::string& path, bool labell
     for (const auto& v : j["u"]) {
       if (!v.is_number()) fail("\"u\" holds a non-number");
       const double x = v.get<double>();
-      if (!std::isfinite(x)) fail("\"u\" holds a non-finite value");
+      // Checked against float's range: 1e39 is a finite double but no float32 (and converting it is UB).
+      if (!(std::fabs(x) <= std::numeric_limits<float>::max())) fail("\"u\" holds a value that is not a finite float32: " + v.dump());
       r.u.push_back(static_cast<float>(x));
     }
     if (width == 0) width = r.u.size();

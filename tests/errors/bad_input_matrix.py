@@ -345,10 +345,19 @@ def print_table(results):
             print("| %s | %s | m2d-%s | %s | | %s |" % (c.id, c.kind, c.tool, c.what, status))
             continue
         rc, err = r[3], r[6]
-        msg = first_line(err) if exp.rc != OK else ("(success%s)" % ("; " + exp.note if exp.note else ""))
+        if exp.rc == OK:
+            msg = "(success%s)" % ("; " + exp.note if exp.note else "")
+        else:
+            # The line the case checks (a batch prints progress lines around it).
+            lines = [ln.strip() for ln in err.splitlines() if ln.strip()]
+            msg = next((ln for ln in lines if exp.msg and re.search(exp.msg[0], ln)), first_line(err))
+            if exp.note:
+                msg += "` (" + exp.note + ")`"
         msg = msg.replace("|", "\\|")
         # Temporary paths differ per run; show them as <tmp>.
         msg = re.sub(r"/tmp/m2d-errors-[^/]+/", "<tmp>/", msg)
+        if status.startswith("XFAIL"):
+            msg += "` **known defect**: " + exp.xfail + " `"
         print("| %s | %s | m2d-%s | %s | %s | `%s` |" % (c.id, c.kind, c.tool, c.what, rc, msg))
 
 
