@@ -28,6 +28,8 @@ fi
 export OMP_NUM_THREADS=1
 export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:abort_on_error=1:detect_leaks=1:allocator_may_return_null=1}
 export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+# Leaks in system codecs (fuzz/lsan.supp says which and why) are not m2d's.
+export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$root/fuzz/lsan.supp}
 mkdir -p "$build/fuzz-artifacts"
 status=0
 printf '%-14s %10s %8s %8s %8s %8s  %s\n' target seconds execs exec/s cov ft result
