@@ -20,15 +20,17 @@ inline __m256i lane_mask(int cols) {  // lanes [0, cols) set, cols in [0, 8]
   return _mm256_cmpgt_epi32(_mm256_set1_epi32(cols), idx);
 }
 
-template <int MR>
+// Full: every column of the tile is inside C, so plain loads/stores (vmaskmov is slow on some
+// cores, the store form especially).
+template <int MR, bool Full>
 void tile(int k, const float* a, ptrdiff_t rsa, ptrdiff_t csa, const float* b, ptrdiff_t ldb, float* c,
           ptrdiff_t ldc, __m256i m0, __m256i m1, bool accumulate) {
   __m256 c0[MR], c1[MR];
 #pragma GCC unroll 6
   for (int r = 0; r < MR; ++r) c0[r] = c1[r] = _mm256_setzero_ps();
   for (int p = 0; p < k; ++p) {
-    const __m256 b0 = _mm256_maskload_ps(b + p * ldb, m0);
-    const __m256 b1 = _mm256_maskload_ps(b + p * ldb + 8, m1);
+    const __m256 b0 = Full ? _mm256_loadu_ps(b + p * ldb) : _mm256_maskload_ps(b + p * ldb, m0);
+    const __m256 b1 = Full ? _mm256_loadu_ps(b + p * ldb + 8) : _mm256_maskload_ps(b + p * ldb + 8, m1);
     const float* ap = a + p * csa;
 #pragma GCC unroll 6
     for (int r = 0; r < MR; ++r) {
@@ -40,6 +42,15 @@ void tile(int k, const float* a, ptrdiff_t rsa, ptrdiff_t csa, const float* b, p
 #pragma GCC unroll 6
   for (int r = 0; r < MR; ++r) {
     float* cr = c + r * ldc;
+    if (Full) {
+      if (accumulate) {
+        c0[r] = _mm256_add_ps(c0[r], _mm256_loadu_ps(cr));
+        c1[r] = _mm256_add_ps(c1[r], _mm256_loadu_ps(cr + 8));
+      }
+      _mm256_storeu_ps(cr, c0[r]);
+      _mm256_storeu_ps(cr + 8, c1[r]);
+      continue;
+    }
     if (accumulate) {
       c0[r] = _mm256_add_ps(c0[r], _mm256_maskload_ps(cr, m0));
       c1[r] = _mm256_add_ps(c1[r], _mm256_maskload_ps(cr + 8, m1));
@@ -51,7 +62,9 @@ void tile(int k, const float* a, ptrdiff_t rsa, ptrdiff_t csa, const float* b, p
 
 using TileFn = void (*)(int, const float*, ptrdiff_t, ptrdiff_t, const float*, ptrdiff_t, float*, ptrdiff_t, __m256i,
                         __m256i, bool);
-constexpr TileFn kTiles[kTileRows + 1] = {nullptr, tile<1>, tile<2>, tile<3>, tile<4>, tile<5>, tile<6>};
+constexpr TileFn kTiles[2][kTileRows + 1] = {
+    {nullptr, tile<1, false>, tile<2, false>, tile<3, false>, tile<4, false>, tile<5, false>, tile<6, false>},
+    {nullptr, tile<1, true>, tile<2, true>, tile<3, true>, tile<4, true>, tile<5, true>, tile<6, true>}};
 
 }  // namespace
 
@@ -69,7 +82,7 @@ void gemm_f32_rowb_avx2(int m, int n, int k, const float* a, ptrdiff_t rsa, ptrd
     const int rows = std::min(kTileRows, m - i0);
     const int cols = std::min(kTileCols, n - j0);
     const __m256i m0 = lane_mask(std::min(cols, 8)), m1 = lane_mask(std::max(cols - 8, 0));
-    kTiles[rows](k, a + i0 * rsa, rsa, csa, b + j0, ldb, c + static_cast<ptrdiff_t>(i0) * ldc + j0, ldc, m0, m1,
+    kTiles[cols == kTileCols][rows](k, a + i0 * rsa, rsa, csa, b + j0, ldb, c + static_cast<ptrdiff_t>(i0) * ldc + j0, ldc, m0, m1,
                  accumulate);
   }
 }
