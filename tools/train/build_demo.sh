@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Rebuilds models/demo.m2dw end to end (docs/demo.md):
 #   analysis (m2d-analyze) -> pre-training of E with D1/D2/D3 (pretrain.py) -> .m2dw (convert.py)
-#   -> rule-based labels + embeddings (rule_labels.py sets) -> supervised-only and co-ascent P
+#   -> rule-based labels + embeddings (rule_labels.py sets) -> u at unit spread (scale_embedding.py)
+#   -> supervised-only and co-ascent P
 #   (m2d-coascent) -> agreement on held-out songs (rule_labels.py agree) -> models/demo.m2dw.
 # Usage: tools/train/build_demo.sh [BUILD_DIR]   (needs m2d-analyze, m2d-infer, m2d-coascent built)
 # Environment: PRETRAIN_STEPS (10: what the committed model used), PRETRAIN_BATCH (8), SEED (1),
@@ -42,8 +43,11 @@ echo "== rule-based labels and embeddings"
 nice $py tools/train/rule_labels.py sets --analysis "$data/analysis" --library models/demo_library \
   --model "$data/pretrained.m2dw" --infer "$bin/m2d-infer" --out "$data/sets" --seed "$seed"
 
+$py tools/train/scale_embedding.py --ckpt "$data/pretrained.pt" --sets "$data/sets" --out "$data/pretrained_scaled.pt"
+$py tools/convert.py "$data/pretrained_scaled.pt" "$data/pretrained_scaled.m2dw" --model-id m2d-demo-small
+
 echo "== predictor: supervised only, then co-ascent"
-common=(--model "$data/pretrained.m2dw" --labelled "$data/sets/labelled.jsonl" --unlabelled "$data/sets/unlabelled.jsonl"
+common=(--model "$data/pretrained_scaled.m2dw" --labelled "$data/sets/labelled.jsonl" --unlabelled "$data/sets/unlabelled.jsonl"
         --init random --epochs 60 --batch 32 --lr 1e-3 --weight-decay 1e-4 --tau 0.9 --seed "$seed" --threads 2)
 nice "$bin/m2d-coascent" "${common[@]}" --rounds 0 --out "$data/supervised.m2dw" | tee "$data/supervised.log"
 nice "$bin/m2d-coascent" "${common[@]}" --rounds 5 --out "$data/coascent.m2dw" | tee "$data/coascent.log"
