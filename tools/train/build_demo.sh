@@ -48,7 +48,7 @@ $py tools/convert.py "$data/pretrained_scaled.pt" "$data/pretrained_scaled.m2dw"
 
 echo "== predictor: supervised only, then co-ascent"
 common=(--model "$data/pretrained_scaled.m2dw" --labelled "$data/sets/labelled.jsonl" --unlabelled "$data/sets/unlabelled.jsonl"
-        --init random --epochs 60 --batch 32 --lr 1e-3 --weight-decay 1e-4 --tau 0.9 --seed "$seed" --threads 2)
+        --init random --epochs 100 --batch 32 --lr 3e-3 --weight-decay 1e-2 --tau 0.9 --seed "$seed" --threads 2)
 nice "$bin/m2d-coascent" "${common[@]}" --rounds 0 --out "$data/supervised.m2dw" | tee "$data/supervised.log"
 nice "$bin/m2d-coascent" "${common[@]}" --rounds 5 --out "$data/coascent.m2dw" | tee "$data/coascent.log"
 
