@@ -48,7 +48,12 @@ endfunction()
 # registered with ctest. Tests find the repo, the shared corpus and the tools through macros.
 function(m2d_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LABELS;DEPS" ${ARGN})
-  add_executable(${name} ${ARG_SOURCES} ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
+  # doctest's main() is compiled once for every suite (it is the slowest file to compile).
+  if(NOT TARGET m2d_doctest_main)
+    add_library(m2d_doctest_main OBJECT ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
+    target_link_libraries(m2d_doctest_main PRIVATE doctest::doctest)
+  endif()
+  add_executable(${name} ${ARG_SOURCES} $<TARGET_OBJECTS:m2d_doctest_main>)
   target_link_libraries(${name} PRIVATE m2d doctest::doctest ${ARG_DEPS})
   target_compile_definitions(${name} PRIVATE
     M2D_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
