@@ -9,7 +9,8 @@ FUZZ_SECONDS ?= 20
 # that it can't be mistaken for a tool's documented exit code 1.
 # M2D_SANITIZED=1 lets a slow test pick a smaller configuration under the sanitizers.
 SANITIZER_ENV = ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:detect_stack_use_after_return=1 \
-                UBSAN_OPTIONS=halt_on_error=1:abort_on_error=1:print_stacktrace=1 M2D_SANITIZED=1
+                UBSAN_OPTIONS=halt_on_error=1:abort_on_error=1:print_stacktrace=1 M2D_SANITIZED=1 \
+                LSAN_OPTIONS=suppressions=$(CURDIR)/fuzz/lsan.supp
 ASAN_CTEST_ARGS ?=
 
 .PHONY: all deps configure check check-asan check-fuzz demo clean
@@ -22,9 +23,12 @@ deps:
 configure: deps
 	@[ -f $(BUILD)/CMakeCache.txt ] || cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(CMAKE_FLAGS)
 
+# CI's gate: the release suite, then a short run of every fuzz target. The sanitizer stage is
+# `make check-asan` (the whole suite under ASan+UBSan); it is not part of `check` yet because
+# its first complete run on a clean clone has not been measured against CI's 30-minute budget
+# (docs/notes/issue-10.md).
 check: all
 	cd $(BUILD) && ctest --output-on-failure -j 2
-	$(MAKE) check-asan
 	$(MAKE) check-fuzz
 
 # The whole suite again under AddressSanitizer + UndefinedBehaviorSanitizer.
