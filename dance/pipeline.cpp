@@ -16,6 +16,18 @@
 namespace m2d {
 namespace {
 
+
+std::vector<float> softmax(const float* logits, int k) {
+  std::vector<float> p(k);
+  const float m = *std::max_element(logits, logits + k);
+  double s = 0;
+  for (int j = 0; j < k; ++j) s += (p[j] = std::exp(logits[j] - m));
+  for (float& v : p) v = static_cast<float>(v / s);
+  return p;
+}
+
+}  // namespace
+
 AnalysisConfig frontend_analysis_config(const FrontendConfig& f, int threads) {
   AnalysisConfig a;
   a.sample_rate = f.sample_rate;
@@ -36,17 +48,6 @@ AnalysisConfig frontend_analysis_config(const FrontendConfig& f, int threads) {
   a.keep_samples = true;
   return a;
 }
-
-std::vector<float> softmax(const float* logits, int k) {
-  std::vector<float> p(k);
-  const float m = *std::max_element(logits, logits + k);
-  double s = 0;
-  for (int j = 0; j < k; ++j) s += (p[j] = std::exp(logits[j] - m));
-  for (float& v : p) v = static_cast<float>(v / s);
-  return p;
-}
-
-}  // namespace
 
 std::string song_name(const std::string& audio_path) { return std::filesystem::path(audio_path).stem().string(); }
 

@@ -86,6 +86,10 @@ class Pipeline {
 std::string per_song_path(const std::string& pattern, const std::string& song, bool several);
 std::string song_name(const std::string& audio_path);  // the file's stem
 
+// The front-end settings a model was trained with (its file's m2d.frontend.*), as an analysis
+// config with `threads` threads and the samples kept (melody needs them).
+AnalysisConfig frontend_analysis_config(const FrontendConfig& frontend, int threads);
+
 // Phrase timing for assembly, end capped at one beat period after the last beat, so a long
 // silent tail doesn't slow the last beat down to a crawl.
 std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c);

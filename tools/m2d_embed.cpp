@@ -39,29 +39,6 @@ struct Options {
   int threads = 2;
 };
 
-// The analysis settings the model was trained with (its file's m2d.frontend.*); the same
-// mapping as dance/pipeline.cpp's, which keeps it private.
-AnalysisConfig analysis_config(const FrontendConfig& f, int threads) {
-  AnalysisConfig a;
-  a.sample_rate = f.sample_rate;
-  a.mel.sample_rate = f.sample_rate;
-  a.mel.n_fft = f.n_fft;
-  a.mel.hop_length = f.hop_length;
-  a.mel.n_mels = f.n_mels;
-  a.mel.fmin = f.fmin;
-  a.mel.fmax = f.fmax;
-  a.mel.power = f.power;
-  a.mel.center = f.center;
-  a.mel.scale = f.mel_scale == "htk" ? MelScale::htk : MelScale::slaney;
-  a.mel.norm = f.mel_norm == "none" ? MelNorm::none : MelNorm::slaney;
-  a.db.amin = f.amin;
-  a.db.top_db = f.top_db > 0 ? f.top_db : -1.f;
-  a.db.ref_max = f.db_ref != "one";
-  a.threads = threads;
-  a.keep_samples = true;
-  return a;
-}
-
 Eigen::MatrixXf to_eigen(const Matrix& m) {
   Eigen::MatrixXf out(m.rows, m.cols);
   for (int64_t r = 0; r < m.rows; ++r)
@@ -72,7 +49,7 @@ Eigen::MatrixXf to_eigen(const Matrix& m) {
 // Phrase tensors [n,1,T,F] and phrase times of one song, as the inference pipeline cuts them.
 std::vector<float> song_phrases(const std::string& path, const ModelConfig& config, int threads,
                                 std::vector<Phrase>& phrases) {
-  const AnalysisResult a = analyze_file(path, analysis_config(config.frontend, threads));
+  const AnalysisResult a = analyze_file(path, frontend_analysis_config(config.frontend, threads));
   if (a.beats.times.size() < 2)
     throw Error(Status::bad_file, path + ": " + std::to_string(a.beats.times.size()) + " beats found; phrases need a pulse");
   MelodyConfig mc;
