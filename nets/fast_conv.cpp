@@ -1,0 +1,63 @@
+// The fast backend of the convolution layers (Conv2dLayer, Conv1dLayer; nets/exec.h): OIHW
+// weights packed once at load for the implicit-GEMM engine (kernels/conv2d/conv2d_pack.h), and
+// run_fast, which splits the layer across the context's threads. The reference path
+// (layers.cpp, `fn`) is untouched, so tests compare the two.
+#include <algorithm>
+#include <vector>
+
+#include "kernels/conv2d/conv2d_pack.h"
+#include "nets/layers.h"
+
+namespace m2d {
+namespace {
+
+const float* or_null(const std::vector<float>& v) { return v.empty() ? nullptr : v.data(); }
+
+GemmConvGeom conv1d_geom(const Conv1dShape& s) {
+  GemmConvGeom g;
+  g.n = s.n; g.c_in = s.c_in; g.h = 1; g.w = s.w; g.c_out = s.c_out;
+  g.kh = 1; g.kw = s.k; g.stride = s.stride; g.pad_y = 0; g.pad_x = s.pad;
+  g.out_h = 1; g.out_w = s.out_w();
+  g.dst_row = g.out_w; g.dst_ch = g.out_w; g.dst_img = int64_t(g.out_w) * s.c_out;
+  return g;
+}
+
+}  // namespace
+
+// ---- conv2d ----
+
+void Conv2dLayer::pack_fast() {
+  const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
+  packed.assign(gemm_packed_floats(shape.c_out, k), 0.f);
+  gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
+}
+
+size_t Conv2dLayer::scratch_floats() const { return gemm_scratch_floats(conv2d_gemm_geom(shape)); }
+
+void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
+  Conv2dShape s = shape;
+  s.n = n;
+  const GemmConvGeom g = conv2d_gemm_geom(s);
+  const GemmConvArgs a{src, packed.data(), or_null(bias), residual, dst, act};
+  exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
+}
+
+// ---- conv1d ----
+
+void Conv1dLayer::pack_fast() {
+  const int64_t k = int64_t(shape.c_in) * shape.k;
+  packed.assign(gemm_packed_floats(shape.c_out, k), 0.f);
+  gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
+}
+
+size_t Conv1dLayer::scratch_floats() const { return gemm_scratch_floats(conv1d_geom(shape)); }
+
+void Conv1dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
+  Conv1dShape s = shape;
+  s.n = n;
+  const GemmConvGeom g = conv1d_geom(s);
+  const GemmConvArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
+  exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
+}
+
+}  // namespace m2d
