@@ -3,7 +3,15 @@
 for the demo model's small configuration.
 
     pretrain.py --analysis DIR --library models/demo_library --out pretrained.pt
-                [--steps 700 --batch 24 --lr 2e-3 --seed 1 --log losses.jsonl]
+                [--steps 700 --batch 24 --lr 2e-3 --seed 1 --threads 1 --log losses.jsonl]
+                [--stop-after N] [--checkpoint-every 50]
+
+--steps is the length of the cosine learning-rate schedule; --stop-after N ends the run after N
+of them (default: all). Every --checkpoint-every steps (and at the end) the checkpoint is
+rewritten to --out (atomically) with the steps done in its metadata, so a run can be stopped at
+any checkpoint and exported: the checkpoint of step N of a run is the same as the final one of
+the same command with --stop-after N (same seed, same thread count; by
+construction: saving touches no random state).
 
 Samples are beat-aligned spans of 6-16 beats of the training songs (demo_data.TRAIN), cut
 afresh every step, each resized to the 128x128 encoder input exactly as phrase/phrase_tensor.h
@@ -11,7 +19,7 @@ does. Targets, per sample:
   D1 mel:    the input itself (MSE);
   D2 melody: m2d-analyze's f0 at the 128 step centres as (MIDI - 60) / 12, MSE on voiced steps;
   D3 rhythm: 1 at the step holding a music beat, 0.5 at its neighbours, 0 elsewhere (BCE).
-Loss = mel + melody + rhythm. Everything is seeded (NumPy PCG64, torch.manual_seed, 2 threads),
+Loss = mel + melody + rhythm. Everything is seeded (NumPy PCG64, torch.manual_seed, --threads, default 1),
 so the same command on the same analysis gives the same weights. The output is a
 {"config", "state_dict", "metadata"} checkpoint that tools/convert.py turns into .m2dw; P is
 torch's default initialisation (m2d-coascent trains it), K and the dance ids/names/beats are the
@@ -77,7 +85,9 @@ def main():
     ap.add_argument("--batch", type=int, default=24)
     ap.add_argument("--lr", type=float, default=2e-3)
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--stop-after", type=int, help="stop after this many steps of the --steps schedule")
+    ap.add_argument("--checkpoint-every", type=int, default=50, help="rewrite --out every N steps")
     ap.add_argument("--log", help="losses as JSON lines (also printed every --log-every steps)")
     ap.add_argument("--log-every", type=int, default=25)
     a = ap.parse_args()
@@ -99,7 +109,24 @@ def main():
     model.train()
     t0 = time.time()
     run = np.zeros(4)
-    for step in range(1, a.steps + 1):
+    last = min(a.steps, a.stop_after) if a.stop_after else a.steps
+
+    def save(done: int):
+        # BN running statistics of P were never updated (P saw no data); m2d-coascent trains P.
+        metadata = {
+            "m2d.model.id": "m2d-demo-small",
+            "m2d.model.dance_ids": [p["id"] for p in lib],
+            "m2d.model.dance_names": [p["name"] for p in lib],
+            "m2d.model.dance_beats": [int(p["beats"]) for p in lib],
+            "m2d.train.pretrain": f"tools/train/pretrain.py seed {a.seed}, {done} of {a.steps} steps "
+                                  f"(cosine lr {a.lr}) x {a.batch}, {a.threads} thread(s), "
+                                  f"songs {','.join(demo_data.TRAIN)}",
+        }
+        tmp = a.out + ".tmp"
+        torch.save({"config": cfg.to_dict(), "state_dict": model.state_dict(), "metadata": metadata}, tmp)
+        os.replace(tmp, a.out)
+
+    for step in range(1, last + 1):
         x, mel_t, mask, rhy_t = batch(songs, weights, rng, a.batch)
         out = model(x)
         l_mel = F.mse_loss(out["mel"], x)
@@ -111,7 +138,7 @@ def main():
         opt.step()
         sched.step()
         run += np.array([loss.item(), l_mel.item(), l_melody.item(), l_rhythm.item()])
-        if step % a.log_every == 0 or step == a.steps:
+        if step % a.log_every == 0 or step == last:
             n = a.log_every if step % a.log_every == 0 else step % a.log_every
             rec = {"step": step, "loss": run[0] / n, "mel": run[1] / n, "melody": run[2] / n, "rhythm": run[3] / n,
                    "seconds": round(time.time() - t0, 1)}
@@ -120,19 +147,10 @@ def main():
                 log.write(json.dumps(rec) + "\n")
                 log.flush()
             run[:] = 0
-    # BN running statistics of P were never updated (P saw no data); m2d-coascent trains P.
-    metadata = {
-        "m2d.model.id": "m2d-demo-small",
-        "m2d.model.dance_ids": [p["id"] for p in lib],
-        "m2d.model.dance_names": [p["name"] for p in lib],
-        "m2d.model.dance_beats": [int(p["beats"]) for p in lib],
-        "m2d.train.pretrain": f"tools/train/pretrain.py seed {a.seed}, {a.steps} steps x {a.batch}, "
-                              f"songs {','.join(demo_data.TRAIN)}",
-    }
-    tmp = a.out + ".tmp"
-    torch.save({"config": cfg.to_dict(), "state_dict": model.state_dict(), "metadata": metadata}, tmp)
-    os.replace(tmp, a.out)
-    print(f"pretrain.py: wrote {a.out} after {time.time() - t0:.0f} s", flush=True)
+        if a.checkpoint_every and step % a.checkpoint_every == 0 and step != last:
+            save(step)
+    save(last)
+    print(f"pretrain.py: wrote {a.out} after {last} steps, {time.time() - t0:.0f} s", flush=True)
 
 
 if __name__ == "__main__":
