@@ -26,17 +26,29 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(M2D_NATIVE)
   add_compile_options(-march=native)
 endif()
-if(M2D_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+# The sanitizer build (docs/notes/issue-10.md): ASan + UBSan on every module, tool and test; the
+# first UBSan report aborts. M2D_BUILD_FUZZERS implies it and adds libFuzzer's coverage counters
+# (fuzzer-no-link) everywhere, so one clang build serves both the sanitizer suite and fuzz/
+# (`make check-asan`). M2D_SANITIZER_FLAGS is what a program linking this build's libm2d needs
+# (the installed-example test builds examples/c with it).
+set(M2D_SANITIZER_FLAGS "")
+if(M2D_SANITIZE OR M2D_BUILD_FUZZERS)
+  set(M2D_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_compile_options(${M2D_SANITIZER_FLAGS})
   add_link_options(-fsanitize=address,undefined)
+  if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    # UBSan's C++ handlers (vptr) live in the C++ part of clang's runtime; a C program (or a
+    # program linked by the C driver) that links libm2d needs it too.
+    list(APPEND M2D_SANITIZER_FLAGS -fsanitize-link-c++-runtime)
+  endif()
 endif()
 if(M2D_BUILD_FUZZERS)
-  # Every module gets coverage counters, so the fuzzers see inside the parsers they call.
+  # Every module gets coverage counters, so the fuzzers see inside the parsers they call; only
+  # the fuzz executables link libFuzzer's main (fuzz/CMakeLists.txt).
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "M2D_BUILD_FUZZERS needs clang: CC=clang CXX=clang++ cmake ... (fuzz/README.md)")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
-  add_link_options(-fsanitize=address,undefined)
+  add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
 get_filename_component(M2D_SHARED_DEFAULT "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)

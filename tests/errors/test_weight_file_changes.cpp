@@ -5,10 +5,12 @@
 // check that the checksum catches a changed byte anywhere in the file.
 #include <doctest/doctest.h>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -115,17 +117,25 @@ TEST_CASE("weight file: the checksum catches one changed byte anywhere before th
   TempDir t;
   const std::string path = write_model(t.path("m.m2dw"), 6);
   const std::string good = m2d::read_file(path);
-  // Every 61st byte (covers header, metadata, directory and data) plus the last checksummed one.
+  // Every 61st byte (covers header, metadata, directory and data) plus the last checksummed one;
+  // every 367th under the sanitizers (M2D_SANITIZED, `make check-asan`), ~3,100 opens, not 18,800.
+  const size_t stride = std::getenv("M2D_SANITIZED") ? 367 : 61;
   std::vector<size_t> offsets;
-  for (size_t at = 0; at + 16 < good.size(); at += 61) offsets.push_back(at);
+  for (size_t at = 0; at + 16 < good.size(); at += stride) offsets.push_back(at);
   offsets.push_back(good.size() - 17);
+  // One copy, each byte flipped in place and flipped back: the test measures the checksum, not
+  // the disk (a fresh write_file_atomic per offset, with its fsync, took minutes).
+  const std::string p = t.path("flipped.m2dw");
+  m2d::write_file_atomic(p, good);
+  const int fd = ::open(p.c_str(), O_RDWR);
+  REQUIRE(fd >= 0);
+  auto put = [&](size_t at, char c) {
+    if (::pwrite(fd, &c, 1, static_cast<off_t>(at)) != 1) FAIL("pwrite " << p << " at " << at);
+  };
   int refused = 0;
   for (size_t at : offsets) {
     CAPTURE(at);
-    std::string bad = good;
-    bad[at] = static_cast<char>(bad[at] ^ 0x01);
-    const std::string p = t.path("flipped.m2dw");
-    m2d::write_file_atomic(p, bad);
+    put(at, static_cast<char>(good[at] ^ 0x01));
     try {
       m2d::WeightFile::open(p);
       FAIL("a changed byte was accepted");
@@ -135,7 +145,9 @@ TEST_CASE("weight file: the checksum catches one changed byte anywhere before th
       CHECK(std::string(e.what()).rfind(p, 0) == 0);
       refused += std::string(e.what()).find("checksum mismatch") != std::string::npos;
     }
+    put(at, good[at]);
   }
+  ::close(fd);
   CHECK(refused > static_cast<int>(offsets.size()) / 2);
 }
 }
