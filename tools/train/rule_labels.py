@@ -107,11 +107,11 @@ def song_spans(song: demo_data.Song, seed: int):
     return out
 
 
-def embed(infer: str, model: str, x: np.ndarray) -> tuple:
+def embed(infer: str, model: str, x: np.ndarray, threads: int = 1) -> tuple:
     with tempfile.TemporaryDirectory() as tmp:
         np.save(os.path.join(tmp, "x.npy"), x.astype(np.float32))
         subprocess.run([infer, "--model", model, "--input-tensor", os.path.join(tmp, "x.npy"), "--output-dir", tmp,
-                        "--threads", "2"], check=True)
+                        "--threads", str(threads)], check=True)
         return np.load(os.path.join(tmp, "u.npy")), np.load(os.path.join(tmp, "logits.npy"))
 
 
@@ -144,7 +144,7 @@ def cmd_sets(a) -> None:
                         row["dance_id"], row["style"] = ch.lib[k]["id"], ch.lib[k]["style"]
                     rows.append(row)
         x = np.stack(xs)[:, None]
-        u, _ = embed(a.infer, a.model, x)
+        u, _ = embed(a.infer, a.model, x, a.threads)
         for r, v in zip(rows, u):
             r["u"] = [float(f"{z:.7g}") for z in v]
         write_jsonl(os.path.join(a.out, f"{set_name}.jsonl"), rows)
@@ -161,7 +161,7 @@ def cmd_agree(a) -> None:
     rows = [json.loads(line) for line in open(os.path.join(a.sets, "heldout.jsonl"))]
     train = [json.loads(line)["dance_id"] for line in open(os.path.join(a.sets, "labelled.jsonl"))]
     x = np.load(os.path.join(a.sets, "heldout.npy"))
-    _, logits = embed(a.infer, a.model, x)
+    _, logits = embed(a.infer, a.model, x, a.threads)
     with open(os.path.join(a.library, "library.json")) as f:
         ids = [p["id"] for p in json.load(f)["phrases"]]
     truth = np.array([ids.index(r["dance_id"]) for r in rows])
@@ -192,6 +192,7 @@ def main():
     s.add_argument("--infer", required=True, help="m2d-infer executable")
     s.add_argument("--out", required=True)
     s.add_argument("--seed", type=int, default=1)
+    s.add_argument("--threads", type=int, default=1, help="m2d-infer threads")
     g = sub.add_parser("agree")
     g.add_argument("--model", required=True)
     g.add_argument("--infer", required=True)
@@ -199,6 +200,7 @@ def main():
     g.add_argument("--library", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..",
                                                       "models", "demo_library"))
     g.add_argument("--json")
+    g.add_argument("--threads", type=int, default=1, help="m2d-infer threads")
     a = ap.parse_args()
     cmd_sets(a) if a.cmd == "sets" else cmd_agree(a)
 
