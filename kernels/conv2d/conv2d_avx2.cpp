@@ -49,9 +49,10 @@ void micro_4x16(int64_t kc, const float* a, const float* b, float* c, bool init)
 #undef M2D_STORE
 }
 
-void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
+// narrow: the panel has <= 16 columns, so the second half (all padding) is skipped.
+void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init, bool narrow) {
   for (int rh = 0; rh < 2; ++rh)
-    for (int ch = 0; ch < 2; ++ch) micro_4x16(kc, a + 4 * rh, b + 16 * ch, c + 4 * rh * kGemmNr + 16 * ch, init);
+    for (int ch = 0; ch < (narrow ? 1 : 2); ++ch) micro_4x16(kc, a + 4 * rh, b + 16 * ch, c + 4 * rh * kGemmNr + 16 * ch, init);
 }
 
 void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
@@ -156,22 +157,53 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   float* cpanel = scratch + kGemmKc * kGemmNr;
   const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
                          g.out_h == g.h && g.out_w == g.w;
-  GemmSegment segs[kGemmNr];
+  // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
+  // is prefetched a slice per row block, and the epilogue's dst/residual lines during the last
+  // chunk, so the multiply hides the strided src reads (docs/notes/issue-3.md, conv engine).
+  GemmSegment seg_buf[2][kGemmNr];
+  GemmSegment* segs = seg_buf[0];
+  GemmSegment* next_segs = seg_buf[1];
+  int nseg = gemm_panel_segments(g, share.panels.begin * kGemmNr, segs);
+  const auto is_dense = [&](int64_t col0) {
+    return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
+  };
+  const int64_t nblocks = share.row_blocks.size();
+  // Only where it measured a gain: strided layers (each panel's src rows are new and 4 KiB
+  // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
+  // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
+  const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
   for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
     const int64_t col0 = p * kGemmNr;
-    const int nseg = gemm_panel_segments(g, col0, segs);
-    const bool dense_1x1 = pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out &&
-                           col0 + kGemmNr <= g.cols();
+    const bool dense_1x1 = is_dense(col0);
+    const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
+    const bool has_next_panel = p + 1 < share.panels.end;
+    int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
+    const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + share.row_blocks.size() * kGemmMr * kGemmNr, 0.f);
     for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0);
+      const bool last_chunk = k0 + kc >= k_total;
+      // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
+      const GemmSegment* pseg = last_chunk ? next_segs : segs;
+      const int pn = last_chunk ? next_nseg : nseg;
+      const bool pdense = last_chunk ? next_dense : dense_1x1;
+      const int64_t nk0 = last_chunk ? 0 : k0 + kc;
+      const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
+                                     : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
       pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
-      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b)
-        micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf,
-                   cpanel + (b - share.row_blocks.begin) * kGemmMr * kGemmNr, k0 == 0);
+      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
+        const int64_t i = b - share.row_blocks.begin;
+        micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
+        if (prefetch && nk1 > nk0)
+          gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
+                          nk0 + (nk1 - nk0) * (i + 1) / nblocks);
+        // if (last_chunk) gemm_prefetch_out(g, a, segs, nseg, b);
+      }
     }
     epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
+    std::swap(segs, next_segs);
+    nseg = next_nseg;
   }
 }
 

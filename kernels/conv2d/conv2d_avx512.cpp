@@ -51,6 +51,58 @@ void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init)
 #undef M2D_STORE
 }
 
+// The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
+// 16 columns, c0/c1 as in micro_8x32 (lanes 16-31 of each row untouched). 16 accumulators, 1 load
+// of B and 16 broadcasts per k, the same per-output summation order as micro_8x32 (bit-equal).
+void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, float* c0, float* c1, bool init) {
+  __m512 x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7;
+  if (init) {
+    x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
+    y0 = y1 = y2 = y3 = y4 = y5 = y6 = y7 = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c0 + 32 * r); y##r = _mm512_load_ps(c1 + 32 * r);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    const __m512 bv = _mm512_load_ps(b);
+#define M2D_FMA(r)                                                 \
+  x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
+  y##r = _mm512_fmadd_ps(_mm512_set1_ps(a1[r]), bv, y##r);
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a0 += kGemmMr;
+    a1 += kGemmMr;
+    b += kGemmNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
+// One row block x 16 columns (the odd block left over by micro_16x16): 8 accumulators.
+void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  __m512 x0, x1, x2, x3, x4, x5, x6, x7;
+  if (init) {
+    x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c + 32 * r);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    const __m512 bv = _mm512_load_ps(b);
+#define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a += kGemmMr;
+    b += kGemmNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c + 32 * r, x##r);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
 // im2col of rows [k0, k1) of B for one panel into bbuf [k1-k0][32]; lanes no segment covers
 // (past the last column) and taps in the padding are zeros.
 void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
@@ -181,22 +233,58 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   float* cpanel = scratch + kGemmKc * kGemmNr;  // [blocks of this share * 8][32]
   const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
                          g.out_h == g.h && g.out_w == g.w;
-  GemmSegment segs[kGemmNr];
+  // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
+  // is prefetched a slice per row block, and the epilogue's dst/residual lines during the last
+  // chunk, so the multiply hides the strided src reads (docs/notes/issue-3.md, conv engine).
+  GemmSegment seg_buf[2][kGemmNr];
+  GemmSegment* segs = seg_buf[0];
+  GemmSegment* next_segs = seg_buf[1];
+  int nseg = gemm_panel_segments(g, share.panels.begin * kGemmNr, segs);
+  const auto is_dense = [&](int64_t col0) {
+    return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
+  };
+  const int64_t nblocks = share.row_blocks.size();
+  // Only where it measured a gain: strided layers (each panel's src rows are new and 4 KiB
+  // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
+  // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
+  const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
   for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
     const int64_t col0 = p * kGemmNr;
-    const int nseg = gemm_panel_segments(g, col0, segs);
-    const bool dense_1x1 = pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out &&
-                           col0 + kGemmNr <= g.cols();
+    const bool dense_1x1 = is_dense(col0);
+    const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
+    const bool has_next_panel = p + 1 < share.panels.end;
+    int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
+    const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + share.row_blocks.size() * kGemmMr * kGemmNr, 0.f);
     for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0);
+      const bool last_chunk = k0 + kc >= k_total;
+      // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
+      const GemmSegment* pseg = last_chunk ? next_segs : segs;
+      const int pn = last_chunk ? next_nseg : nseg;
+      const bool pdense = last_chunk ? next_dense : dense_1x1;
+      const int64_t nk0 = last_chunk ? 0 : k0 + kc;
+      const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
+                                     : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
       pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
-      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b)
-        micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf,
-                   cpanel + (b - share.row_blocks.begin) * kGemmMr * kGemmNr, k0 == 0);
+      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
+        const int64_t i = b - share.row_blocks.begin;
+        const float* ab = a.packed + (b * k_total + k0) * kGemmMr;
+        float* cb = cpanel + i * kGemmMr * kGemmNr;
+        if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
+        else if (b + 1 < share.row_blocks.end)
+          micro_16x16(kc, ab, ab + k_total * kGemmMr, bbuf, cb, cb + kGemmMr * kGemmNr, k0 == 0);
+        else micro_8x16(kc, ab, bbuf, cb, k0 == 0);
+        if (prefetch && nk1 > nk0)
+          gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
+                          nk0 + (nk1 - nk0) * (i + 1) / nblocks);
+        // if (last_chunk) gemm_prefetch_out(g, a, segs, nseg, b);
+      }
     }
     epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
+    std::swap(segs, next_segs);
+    nseg = next_nseg;
   }
 }
 

@@ -74,6 +74,63 @@ int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs) 
   return count;
 }
 
+namespace {
+
+inline void prefetch_span(const float* first, const float* last, int rw) {
+  const uintptr_t end = reinterpret_cast<uintptr_t>(last);
+  for (uintptr_t at = reinterpret_cast<uintptr_t>(first) & ~uintptr_t(63); at <= end; at += 64) {
+    if (rw) __builtin_prefetch(reinterpret_cast<const void*>(at), 1, 3);
+    else __builtin_prefetch(reinterpret_cast<const void*>(at), 0, 1);
+  }
+}
+
+}  // namespace
+
+void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
+                     int64_t k0, int64_t k1) {
+  if (k0 >= k1 || nseg <= 0) return;
+  const int64_t plane = int64_t(g.h) * g.w;
+  if (dense_1x1) {
+    const float* base = src + int64_t(segs[0].img) * g.c_in * plane + int64_t(segs[0].oy) * g.w + segs[0].ox0;
+    for (int64_t k = k0; k < k1; ++k) prefetch_span(base + k * plane, base + k * plane + kGemmNr - 1, 0);
+    return;
+  }
+  // One prefetch run per (channel, tap row) and segment: the kx taps of a row share its lines.
+  const int taps = g.kh * g.kw;
+  int ic = int(k0 / taps), ky = int(k0 % taps) / g.kw, kx = int(k0 % taps) % g.kw;
+  for (int64_t k = k0; k < k1;) {
+    const float* chan = src + int64_t(ic) * plane;
+    for (int i = 0; i < nseg; ++i) {
+      const GemmSegment& s = segs[i];
+      const int y = s.oy * g.stride - g.pad_y + ky;
+      if (unsigned(y) >= unsigned(g.h)) continue;
+      const int xa = std::max(0, s.ox0 * g.stride - g.pad_x + kx);
+      const int xb = std::min(g.w - 1, (s.ox0 + s.lane1 - s.lane0 - 1) * g.stride - g.pad_x + g.kw - 1);
+      if (xa > xb) continue;
+      const float* row = chan + int64_t(s.img) * g.c_in * plane + int64_t(y) * g.w;
+      prefetch_span(row + xa, row + xb, 0);
+    }
+    k += g.kw - kx;  // the next tap row
+    kx = 0;
+    if (++ky == g.kh) ky = 0, ++ic;
+  }
+}
+
+void gemm_prefetch_out(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg, int64_t b) {
+  for (int r = 0; r < kGemmMr; ++r) {
+    const int oc = int(b) * kGemmMr + r;
+    if (oc >= g.c_out) return;
+    for (int i = 0; i < nseg; ++i) {
+      const GemmSegment& s = segs[i];
+      const int64_t at = s.img * g.dst_img + oc * g.dst_ch + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row +
+                         int64_t(s.ox0) * g.x_step + g.x_off;
+      const int64_t last = at + int64_t(s.lane1 - s.lane0 - 1) * g.x_step;
+      if (a.residual) prefetch_span(a.residual + at, a.residual + last, 0);
+      prefetch_span(a.dst + at, a.dst + last, 1);
+    }
+  }
+}
+
 void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float*) {
   const GemmShare share = gemm_share(g, t);
   const int64_t k_total = g.k(), total = g.cols(), plane = int64_t(g.out_h) * g.out_w;

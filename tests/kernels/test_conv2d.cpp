@@ -47,6 +47,12 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 6, 10, 7, 9, 3, 3, 1, 0}, true, Activation::sigmoid});
   cases.push_back({{2, 300, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 64, 32, 32, 64, 1, 1, 1, 0}, true, Activation::relu});
+  // Narrow panels (<= 16 columns: the 16-column microkernels) with K past one chunk, and odd and
+  // even block counts; a stride-2 projection on a 32x32 plane (the prefetching path).
+  cases.push_back({{1, 600, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
+  cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
+  cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
+  cases.push_back({{2, 20, 32, 32, 12, 1, 1, 2, 0}, false, Activation::relu});
   return cases;
 }
 
@@ -93,6 +99,39 @@ TEST_CASE("conv2d: every variant matches the reference") {
         CAPTURE(threads);
         const auto got = run_variant(v, c, threads, src, oihw, bias, residual);
         CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv2d: an image's result does not depend on the batch or the thread split (bit for bit)") {
+  // The graph's tests compare batches bit for bit: a batch-1 4x4 layer (one narrow panel, the
+  // 16-column microkernels) must give exactly what the same image gives inside a batch of 3
+  // (full 32-column panels), whatever the split.
+  uint32_t seed = 500;
+  for (const Conv2dVariant& v : conv2d_variants()) {
+    if (!cpu_supports(v.isa) || v.layout != Conv2dLayout::gemm8) continue;
+    for (const Conv2dShape one : {Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
+                                  Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}}) {
+      Conv2dShape three = one;
+      three.n = 3;
+      const size_t img_in = size_t(one.c_in) * one.h * one.w, img_out = size_t(one.c_out) * one.out_h() * one.out_w();
+      const auto src3 = random_floats(3 * img_in, ++seed);
+      const auto oihw = random_floats(size_t(one.c_out) * one.c_in * one.kh * one.kw, ++seed);
+      const auto bias = random_floats(one.c_out, ++seed);
+      const std::vector<float> src1(src3.begin() + img_in, src3.begin() + 2 * img_in);  // image 1 alone
+      const std::vector<float> none;
+      for (int threads : {1, 2}) {
+        CAPTURE(v.name);
+        CAPTURE(one);
+        CAPTURE(threads);
+        const auto got1 = run_variant(v, {one, false, Activation::relu}, threads, src1, oihw, bias, none);
+        const auto got3 = run_variant(v, {three, false, Activation::relu}, threads, src3, oihw, bias, none);
+        const auto got3_t1 = run_variant(v, {three, false, Activation::relu}, 1, src3, oihw, bias, none);
+        size_t differ = 0;
+        for (size_t i = 0; i < img_out; ++i) differ += got1[i] != got3[img_out + i];
+        CHECK(differ == 0);
+        CHECK(got3 == got3_t1);
       }
     }
   }
