@@ -69,7 +69,27 @@ if(M2D_WITH_OPENMP)
   find_package(OpenMP REQUIRED)
 endif()
 if(M2D_WITH_ONEDNN)
-  find_package(dnnl REQUIRED)
+  # Debian's libdnnl-dev (2.x, OpenMP runtime). Its CMake package (dnnl-config.cmake) insists
+  # on the OpenCL development files for its GPU runtime, which the CPU backend never uses, so the
+  # header and library are looked up directly and wrapped as DNNL::dnnl.
+  find_path(M2D_DNNL_INCLUDE_DIR oneapi/dnnl/dnnl.hpp)
+  find_library(M2D_DNNL_LIBRARY NAMES dnnl)
+  if(NOT M2D_DNNL_INCLUDE_DIR OR NOT M2D_DNNL_LIBRARY)
+    message(FATAL_ERROR "M2D_WITH_ONEDNN=ON: oneDNN not found (header oneapi/dnnl/dnnl.hpp, library libdnnl); "
+                        "install libdnnl-dev (scripts/install-deps.sh) or set CMAKE_PREFIX_PATH")
+  endif()
+  file(STRINGS ${M2D_DNNL_INCLUDE_DIR}/oneapi/dnnl/dnnl_version.h M2D_DNNL_VERSION_LINES REGEX "#define DNNL_VERSION_(MAJOR|MINOR|PATCH) ")
+  string(REGEX REPLACE ".*MAJOR ([0-9]+).*MINOR ([0-9]+).*PATCH ([0-9]+).*" "\\1.\\2.\\3" M2D_DNNL_VERSION "${M2D_DNNL_VERSION_LINES}")
+  if(M2D_DNNL_VERSION VERSION_LESS 2.6 OR NOT M2D_DNNL_VERSION VERSION_LESS 3.0)
+    message(FATAL_ERROR "M2D_WITH_ONEDNN=ON: oneDNN ${M2D_DNNL_VERSION} found; backends/onednn uses the 2.x API (2.6 or later)")
+  endif()
+  if(NOT TARGET DNNL::dnnl)
+    add_library(DNNL::dnnl SHARED IMPORTED)
+    set_target_properties(DNNL::dnnl PROPERTIES IMPORTED_LOCATION ${M2D_DNNL_LIBRARY}
+                          INTERFACE_INCLUDE_DIRECTORIES ${M2D_DNNL_INCLUDE_DIR})
+  endif()
+  message(STATUS "oneDNN ${M2D_DNNL_VERSION} (${M2D_DNNL_LIBRARY}): the onednn backend is on (backends/onednn)")
+  add_compile_definitions(M2D_WITH_ONEDNN=1)   # only when on: a default build's command lines stay as they were
 endif()
 
 # ---- ISA probes: an old compiler drops the variant, not the build ----
@@ -91,7 +111,13 @@ endif()
 # common <- kernels <- nets <- train ; audio, phrase never see nets; dance sees nets (K, M).
 add_subdirectory(common)
 add_subdirectory(kernels)
+if(M2D_WITH_ONEDNN)
+  add_subdirectory(backends/onednn)   # m2d_onednn: convolutions through oneDNN; nets calls it
+endif()
 add_subdirectory(nets)
+if(M2D_WITH_ONEDNN)
+  target_link_libraries(m2d_nets PUBLIC m2d_onednn)
+endif()
 add_subdirectory(audio)
 add_subdirectory(phrase)
 add_subdirectory(dance)

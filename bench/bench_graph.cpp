@@ -10,6 +10,7 @@
 #include <random>
 
 #include "nets/model.h"
+#include "nets/onednn_layers.h"
 #include "nets/weight_file.h"
 
 namespace m2d {
@@ -50,11 +51,12 @@ struct GraphCase {
 }  // namespace
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock) {
+                       int threads, int repeat, bool cpu_clock, Backend backend) {
   const GraphCase cases[] = {{"EP", 1}, {"EP", 8}, {"EP", 32}, {"D1", 8}, {"full", 8}};
+  const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
   bool any = false;
   for (const GraphCase& c : cases)
-    any = any || std::regex_search("graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch), filter);
+    any = any || std::regex_search("graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch) + suffix, filter);
   if (!any) return;
   std::unique_ptr<Model> model = model_path.empty() ? random_paper_model()
                                                     : std::make_unique<Model>(WeightFile::open(model_path));
@@ -64,7 +66,7 @@ void run_graph_benches(BenchReport& report, const std::regex& filter, const std:
   const double macs_e = 1.326e9, macs_d1 = 1.351e9, macs_seq = 6.03e6, macs_p = 4.02e6;
   const bool paper = arch.base_width == 64 && arch.embed_dim == 512;
   for (const GraphCase& c : cases) {
-    const std::string name = "graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch);
+    const std::string name = "graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch) + suffix;
     if (!std::regex_search(name, filter)) continue;
     const int n = c.batch;
     std::vector<float> x(size_t(n) * arch.input_frames * arch.input_bands);
@@ -72,7 +74,7 @@ void run_graph_benches(BenchReport& report, const std::regex& filter, const std:
     std::uniform_real_distribution<float> dist(-1.f, 1.f);
     for (float& v : x) v = dist(rng);
     RunOptions opt;
-    opt.backend = Backend::fast;
+    opt.backend = backend;
     opt.max_isa = isa;
     opt.threads = threads;
     const std::string net = c.net;
@@ -87,8 +89,11 @@ void run_graph_benches(BenchReport& report, const std::regex& filter, const std:
       const MelDecoder* mel = model->mel_decoder();
       if (!mel) continue;
       std::vector<float> u(size_t(n) * model->embed_dim(), 0.1f), dst(size_t(n) * mel->out_h() * mel->out_w());
-      const ExecContext ctx{threads, isa, ws.data() + model->workspace_bytes(n) / sizeof(float), model->scratch_floats()};
-      t = time_ms(repeat, [&] { mel->run(n, u.data(), dst.data(), ws.data(), &ctx); }, cpu_clock);
+      ExecContext ctx{threads, isa, ws.data() + model->workspace_bytes(n) / sizeof(float), model->scratch_floats()};
+      std::unique_ptr<OnednnRun> dnnl;  // Backend::onednn: the convolutions through oneDNN
+      if (backend == Backend::onednn) dnnl = std::make_unique<OnednnRun>(model->onednn_engine(), ctx, nullptr, 0);
+      const ExecContext* run_ctx = backend == Backend::reference ? nullptr : &ctx;
+      t = time_ms(repeat, [&] { mel->run(n, u.data(), dst.data(), ws.data(), run_ctx); }, cpu_clock);
       macs = macs_d1;
     } else {
       t = time_ms(repeat, [&] { model->run(x.data(), n, out, opt, ws); }, cpu_clock);
@@ -96,7 +101,7 @@ void run_graph_benches(BenchReport& report, const std::regex& filter, const std:
     }
     std::vector<double> per_phrase;
     for (double ms : t.samples) per_phrase.push_back(ms / n);
-    report.add({name, t.median / n, t.best / n, paper ? 2 * macs * n : 0, 0, n, "fast", threads, isa, per_phrase});
+    report.add({name, t.median / n, t.best / n, paper ? 2 * macs * n : 0, 0, n, backend_name(backend), threads, isa, per_phrase});
   }
 }
 

@@ -1,7 +1,10 @@
 // m2d-bench: every kernel variant on the paper graph's shapes (bench/shapes/*.txt) and the
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N]
-//             [--batch 1,8] [--model FILE] [--shapes DIR]
+//             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn]
+// --backend: the graph entries run on each backend listed (named graph/EP/bs8/onednn for one
+// that is not fast); onednn also adds every conv2d / ConvTranspose2d entry through oneDNN
+// (conv2d/E.s2.conv2/bs8/onednn), after m2d's own kernel entries, which always run.
 // Names paste back into --filter: conv2d/E.s2.conv2/bs8/conv2d_f32_nchw_gemm_avx512, graph/EP/bs8.
 // Graph entries report ms per phrase (the batch's time / batch).
 #include <omp.h>
@@ -20,6 +23,7 @@
 #include <vector>
 
 #include "bench/bench_graph.h"
+#include "bench/bench_onednn.h"
 #include "bench/bench_util.h"
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
@@ -27,6 +31,7 @@
 #include "kernels/linear/linear_pack.h"
 #include "kernels/cpu_features.h"
 #include "kernels/peak/fma_peak.h"
+#include "nets/exec.h"
 
 namespace m2d {
 namespace {
@@ -119,6 +124,8 @@ int main(int argc, char** argv) {
   app.add_option("--model", model_path, "weight file for the graph entries (default: random paper model)");
   app.add_option("--shapes", shapes_dir, "folder with the shape lists");
   bool cpu_clock = false;
+  std::string backends_text = "fast";
+  app.add_option("--backend", backends_text, "fast | reference | onednn, or a list: fast,onednn")->capture_default_str();
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
   CLI11_PARSE(app, argc, argv);
   try {
@@ -126,6 +133,16 @@ int main(int argc, char** argv) {
     if (!cpu_supports(isa))
       throw Error(Status::unsupported, std::string("--isa ") + isa_name(isa) + ": this CPU (or M2D_MAX_ISA) stops at " +
                                            isa_name(best_isa()));
+    std::vector<Backend> backends;
+    bool with_onednn = false;
+    {
+      std::stringstream ss(backends_text);
+      std::string item;
+      while (std::getline(ss, item, ',')) {
+        backends.push_back(parse_backend(item));  // onednn in a build without it: Error(unsupported)
+        with_onednn = with_onednn || backends.back() == Backend::onednn;
+      }
+    }
     std::vector<int> batches;
     {
       std::stringstream ss(batches_text);
@@ -216,8 +233,27 @@ int main(int argc, char** argv) {
         report.add({name, t.median, t.best, 2.0 * double(s.macs()), 0, 1, "", threads, isa});
       }
 
-    // ---- the graph ----
-    run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock);
+    // ---- the conv2d and ConvTranspose2d entries again, through oneDNN (bench_onednn.cpp) ----
+    if (with_onednn)
+      for (int batch : batches) {
+        for (const Conv2dLine& l : lines) {
+          Conv2dShape s = l.shape;
+          s.n = batch;
+          bench_onednn_conv2d(report, re, l.name, s, threads, repeat, cpu_clock, isa);
+        }
+        for (const auto& row : read_table(shapes_dir + "/decoder_conv_transpose2d.txt", 7)) {
+          const std::vector<int>& v = row.second;
+          const ConvTranspose2dShape s{batch, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+          double macs = 0;  // useful multiply-adds, as the m2d entry counts them
+          if (s.h == 1 && s.w == 1 && s.pad == 0) macs = double(batch) * s.c_in * s.c_out * s.k * s.k;
+          else
+            for (int ph = 0; ph < deconv_phase_count(deconv_geom(s)); ++ph) macs += double(deconv_phase_geom(deconv_geom(s), ph).macs());
+          bench_onednn_deconv2d(report, re, row.first, s, 2 * macs, threads, repeat, cpu_clock, isa);
+        }
+      }
+
+    // ---- the graph, on every backend asked for ----
+    for (Backend b : backends) run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b);
     report.finish();
   } catch (const Error& e) {
     std::fprintf(stderr, "m2d-bench: %s\n", e.what());

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstddef>
+#include <string>
 
 #include "kernels/cpu_features.h"
 #include "kernels/thread_split.h"
@@ -15,16 +16,28 @@
 
 namespace m2d {
 
+namespace onednn {
+class Engine;
+class Session;
+}  // namespace onednn
+
 enum class Backend : int {
   reference = 0,  // plain loops, one thread per chunk of the batch (the yardstick)
   fast = 1,       // packed weights, SIMD engines, every layer split across the threads
+  onednn = 2,     // the fast backend with the convolutions through oneDNN (-DM2D_WITH_ONEDNN=ON only)
 };
+
+// "reference" | "fast" | "onednn" (nets/backend.cpp). Throws Error(bad_argument) for another
+// name, Error(unsupported) for "onednn" in a build without oneDNN.
+Backend parse_backend(const std::string& name);
+const char* backend_name(Backend b);
 
 struct ExecContext {
   int threads = 1;
   Isa isa = Isa::scalar;      // the engine every fast layer uses (<= best_isa())
   float* scratch = nullptr;   // threads * scratch_stride floats, 64-byte aligned
   size_t scratch_stride = 0;  // floats per thread, a multiple of 16
+  onednn::Session* dnnl = nullptr;  // Backend::onednn: the run's session (nets/onednn_layers.h)
 };
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).

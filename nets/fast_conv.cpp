@@ -7,6 +7,7 @@
 
 #include "kernels/conv2d/conv2d_pack.h"
 #include "nets/layers.h"
+#include "nets/onednn_layers.h"
 
 namespace m2d {
 namespace {
@@ -35,6 +36,7 @@ void Conv2dLayer::pack_fast() {
 size_t Conv2dLayer::scratch_floats() const { return gemm_scratch_floats(conv2d_gemm_geom(shape)); }
 
 void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
+  if (onednn_run(ctx, *this, n, src, residual, dst)) return;  // Backend::onednn
   Conv2dShape s = shape;
   s.n = n;
   const GemmConvGeom g = conv2d_gemm_geom(s);
@@ -53,6 +55,7 @@ void Conv1dLayer::pack_fast() {
 size_t Conv1dLayer::scratch_floats() const { return gemm_scratch_floats(conv1d_geom(shape)); }
 
 void Conv1dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
+  if (onednn_run(ctx, *this, n, src, dst)) return;  // Backend::onednn
   Conv1dShape s = shape;
   s.n = n;
   const GemmConvGeom g = conv1d_geom(s);

@@ -7,6 +7,7 @@
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
 #include "kernels/linear/linear_pack.h"
 #include "nets/layers.h"
+#include "nets/onednn_layers.h"
 
 namespace m2d {
 namespace {
@@ -46,6 +47,7 @@ size_t ConvTranspose2dLayer::scratch_floats() const {
 }
 
 void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
+  if (onednn_run(ctx, *this, n, src, dst)) return;  // Backend::onednn
   if (deconv_is_linear(shape)) {
     const LinearShape s{n, shape.c_in, shape.c_out * shape.k * shape.k};
     const LinearArgs a{src, packed.data(), or_null(packed_bias), nullptr, dst, act};
@@ -75,6 +77,7 @@ size_t ConvTranspose1dLayer::scratch_floats() const {
 }
 
 void ConvTranspose1dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
+  if (onednn_run(ctx, *this, n, src, dst)) return;  // Backend::onednn
   DeconvGeom d = deconv_geom(shape);
   d.n = n;
   exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "common/error.h"
+#include "nets/onednn_layers.h"
 
 namespace m2d {
 
@@ -67,6 +68,7 @@ Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, con
   if (melody_) scratch_floats_ = std::max(scratch_floats_, melody_->scratch_floats());
   if (rhythm_) scratch_floats_ = std::max(scratch_floats_, rhythm_->scratch_floats());
   scratch_floats_ = (scratch_floats_ + 15) / 16 * 16;
+  dnnl_ = make_onednn_engine();
 }
 
 size_t Model::workspace_bytes(int n) const { return size_t(std::max(n, 0)) * size_t(sample_floats_) * sizeof(float); }
@@ -120,13 +122,19 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   shape_tensor(out.melody, opt.melody && melody_, {n, 1, melody_ ? melody_->out_w() : 0});
   shape_tensor(out.rhythm, opt.rhythm && rhythm_, {n, 1, rhythm_ ? rhythm_->out_w() : 0});
 
-  if (opt.backend == Backend::fast) {
+  if (opt.backend == Backend::fast || opt.backend == Backend::onednn) {
     // One chunk: every layer splits its own work between the threads (batch 1 uses them all).
     // The per-thread scratch comes on top of workspace_bytes(n): a workspace sized by
     // workspace_bytes(n, threads) is used as is, a smaller one grows once here.
-    ws.reserve(workspace_bytes(n, opt.threads));
+    // onednn: the primitives' scratchpad after that (its size known once they exist).
+    const bool dnnl = opt.backend == Backend::onednn;
+    if (dnnl && !dnnl_) throw Error(Status::unsupported, std::string("model run: ") + onednn_missing_message());
+    const size_t fast_bytes = workspace_bytes(n, opt.threads), dnnl_bytes = dnnl ? onednn_scratchpad_bytes(dnnl_.get()) : 0;
+    ws.reserve(fast_bytes + dnnl_bytes);
     const Isa isa = int(opt.max_isa) < int(best_isa()) ? opt.max_isa : best_isa();
-    const ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
+    ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
+    std::optional<OnednnRun> session;
+    if (dnnl) session.emplace(dnnl_.get(), ctx, ws.data() + fast_bytes / sizeof(float), dnnl_bytes);
     run_chunk(x, n, out, opt, 0, ws.data(), &ctx);
     return;
   }

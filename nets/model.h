@@ -48,7 +48,8 @@ struct RunOptions {
   bool rhythm = true;    // run D3 when the model has it
   // reference: the plain kernels, the batch split between threads. fast: packed weights and
   // SIMD engines (up to max_isa, capped by the CPU and M2D_MAX_ISA), every layer split between
-  // the threads, so that batch 1 keeps them all busy (nets/exec.h).
+  // the threads, so that batch 1 keeps them all busy (nets/exec.h). onednn: fast, with the
+  // convolutions through oneDNN (builds with -DM2D_WITH_ONEDNN=ON; others throw unsupported).
   Backend backend = Backend::fast;
   Isa max_isa = Isa::avx512;
 };
@@ -87,6 +88,8 @@ class Model {
   const Encoder& encoder() const { return encoder_; }
   const MelDecoder* mel_decoder() const { return mel_ ? &*mel_ : nullptr; }
   size_t scratch_floats() const { return scratch_floats_; }  // fast backend, per thread
+  // Backend::onednn's engine and primitive cache (null in a build without oneDNN; nets/onednn_layers.h).
+  const onednn::Engine* onednn_engine() const { return dnnl_.get(); }
 
   // Scratch a run of n phrases needs (any options, any thread count).
   size_t workspace_bytes(int n) const;
@@ -112,6 +115,7 @@ class Model {
   Predictor predictor_;
   int64_t sample_floats_ = 0;  // workspace per phrase
   size_t scratch_floats_ = 0;  // fast backend, per thread, a multiple of 16
+  std::shared_ptr<onednn::Engine> dnnl_;  // Backend::onednn: primitives created on first use, per (layer, n, threads)
 };
 
 // Throws Error(bad_argument) naming the field when an architecture can't be built (SPEC §2 sizes).

@@ -1,5 +1,5 @@
 // m2d-infer: run a model.
-//   m2d-infer --model FILE --input-tensor X.npy --output-dir DIR [--threads T]
+//   m2d-infer --model FILE --input-tensor X.npy --output-dir DIR [--threads T] [--backend fast|reference|onednn]
 //     X: float32 (or float64) [N, 1, input_frames, input_bands]. Writes logits.npy [N,K],
 //     u.npy [N,E], ft.npy [N,E,steps], and mel.npy [N,1,128,128], melody.npy [N,1,128],
 //     rhythm.npy [N,1,128] where the model has those decoders. DIR is created if missing.
@@ -36,6 +36,7 @@ namespace {
 struct TensorModeOptions {
   std::string model_path, input_path, output_dir;
   int threads = 1;
+  m2d::Backend backend = m2d::Backend::fast;
 };
 
 std::string shape_text(const std::vector<int64_t>& shape) {
@@ -97,6 +98,7 @@ int run_tensor_mode(const TensorModeOptions& o) {
 
   m2d::RunOptions options;
   options.threads = o.threads;
+  options.backend = o.backend;
   m2d::Workspace ws(model.workspace_bytes(n));
   m2d::Outputs out;
   model.run(src.data(), n, out, options, ws);
@@ -118,6 +120,9 @@ int main(int argc, char** argv) {
   app.add_option("--output-dir", tensor.output_dir, "folder for the output .npy files");
   app.add_option("--threads", tensor.threads, "threads (>= 1); results do not depend on it")
       ->check(CLI::Range(1, 1024));
+  std::string backend_text = "fast";
+  app.add_option("--backend", backend_text, "--input-tensor mode: fast | reference | onednn (builds with -DM2D_WITH_ONEDNN=ON)")
+      ->capture_default_str();
   // Audio mode (dance/batch.h); --model and --threads are shared with the tensor mode.
   m2d::PipelineOptions audio;
   std::vector<std::string> audio_files;
@@ -147,6 +152,7 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
   }
   try {
+    tensor.backend = m2d::parse_backend(backend_text);
     if (!manifest.empty()) {
       const std::vector<std::string> listed = m2d::read_manifest(manifest);
       audio_files.insert(audio_files.end(), listed.begin(), listed.end());
@@ -171,6 +177,8 @@ int main(int argc, char** argv) {
     }
     if (!audio_files.empty()) {
       if (!tensor.input_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give audio files or --input-tensor, not both");
+      if (tensor.backend != m2d::Backend::fast)
+        throw m2d::Error(m2d::Status::bad_argument, "--backend: the audio mode runs the fast backend; --backend is for --input-tensor");
       if (tensor.model_path.empty() || audio.library_dir.empty()) {
         const std::filesystem::path models = demo_models_dir(argv[0]);
         if (tensor.model_path.empty()) tensor.model_path = (models / "demo.m2dw").string();

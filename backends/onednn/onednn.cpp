@@ -1,0 +1,251 @@
+// oneDNN 2.x primitives for m2d's convolution layers (backends/onednn/onednn.h).
+#include "backends/onednn/onednn.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <cstring>
+#include <map>
+#include <mutex>
+#include <unordered_map>
+#include <oneapi/dnnl/dnnl.hpp>
+
+#include "common/error.h"
+
+namespace m2d::onednn {
+
+using dnnl::algorithm;
+using dnnl::memory;
+using tag = dnnl::memory::format_tag;
+
+int ConvSpec::out_h() const {
+  return transposed ? (h - 1) * stride - 2 * pad_y + kh : (h + 2 * pad_y - kh) / stride + 1;
+}
+int ConvSpec::out_w() const {
+  return transposed ? (w - 1) * stride - 2 * pad_x + kw : (w + 2 * pad_x - kw) / stride + 1;
+}
+
+namespace {
+
+// Everything that selects a primitive. The weights' address (with the layer's name) stands for
+// the layer: a Model is immutable, its weight buffers neither move nor change while it and its
+// Engine live (the contract of Session::conv).
+struct Key {
+  const float* weights;
+  std::string name;
+  std::array<int, 16> v;
+  bool operator<(const Key& o) const {
+    if (weights != o.weights) return weights < o.weights;
+    if (v != o.v) return v < o.v;
+    return name < o.name;
+  }
+};
+
+Key make_key(const std::string& name, const ConvSpec& s, int n, int threads, const float* weights) {
+  return Key{weights, name, {int(s.transposed), int(s.one_d), s.c_in, s.h, s.w, s.c_out, s.kh, s.kw, s.stride, s.pad_y,
+                             s.pad_x, int(s.has_bias), int(s.has_residual), int(s.act), n, threads}};
+}
+
+struct Entry {
+  dnnl::primitive prim;
+  memory::desc src_md, dst_md, scratch_md;
+  std::shared_ptr<memory> weights, bias;
+  bool residual_as_sum = false;  // false: a binary-add post-op reads the residual; true: copied into dst, sum post-op
+  size_t scratch_bytes = 0;
+  std::string impl;
+};
+
+memory::dims act_dims(const ConvSpec& s, int n, int c, int h, int w) {
+  return s.one_d ? memory::dims{n, c, w} : memory::dims{n, c, h, w};
+}
+
+}  // namespace
+
+struct Engine::Impl {
+  dnnl::engine eng{dnnl::engine::kind::cpu, 0};
+  mutable std::mutex mu;
+  std::map<Key, std::shared_ptr<const Entry>> cache;
+  // Reordered weights per layer and chosen layout, shared by that layer's entries.
+  std::multimap<std::pair<const float*, std::string>, std::pair<memory::desc, std::shared_ptr<memory>>> weights;
+  size_t most_scratch = 0;
+  std::map<std::string, std::string> impls;  // label -> implementation
+};
+
+Engine::Engine() : impl_(std::make_unique<Impl>()) {}
+Engine::~Engine() = default;
+
+size_t Engine::scratchpad_bytes() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  return impl_->most_scratch;
+}
+
+std::vector<std::string> Engine::implementations() const {
+  std::lock_guard<std::mutex> lock(impl_->mu);
+  std::vector<std::string> out;
+  for (const auto& [label, impl] : impl_->impls) out.push_back(label + ": " + impl);
+  return out;
+}
+
+struct Session::Impl {
+  dnnl::stream stream;
+  void* scratch = nullptr;
+  size_t scratch_bytes = 0;
+  std::vector<std::byte> own;  // when the caller's scratch is too small
+};
+
+namespace {
+
+dnnl::primitive_attr make_attr(const ConvSpec& s, const memory::desc& dst_md, bool residual_as_sum) {
+  dnnl::post_ops po;
+  if (s.has_residual) {
+    if (residual_as_sum) po.append_sum(1.f);
+    else po.append_binary(algorithm::binary_add, dst_md);
+  }
+  if (s.act == Activation::relu) po.append_eltwise(1.f, algorithm::eltwise_relu, 0.f, 0.f);
+  else if (s.act == Activation::sigmoid) po.append_eltwise(1.f, algorithm::eltwise_logistic, 0.f, 0.f);
+  dnnl::primitive_attr attr;
+  attr.set_post_ops(po);
+  attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+  return attr;
+}
+
+template <class Pd>
+bool is_reference(const Pd& pd) {
+  return std::strncmp(pd.impl_info_str(), "ref", 3) == 0;
+}
+
+std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, const std::string& label,
+                                    const ConvSpec& s, int n, const float* weights, const float* bias) {
+  const int oh = s.out_h(), ow = s.out_w();
+  if (n < 1 || s.c_in < 1 || s.c_out < 1 || s.w < 1 || s.h < 1 || oh < 1 || ow < 1 || s.stride < 1 ||
+      (s.one_d && (s.h != 1 || s.kh != 1 || s.pad_y != 0)))
+    throw Error(Status::bad_argument, "onednn: layer " + label + ": invalid geometry");
+  const tag act_tag = s.one_d ? tag::ncw : tag::nchw;
+  const memory::desc src_md(act_dims(s, n, s.c_in, s.h, s.w), memory::data_type::f32, act_tag);
+  const memory::desc dst_md(act_dims(s, n, s.c_out, oh, ow), memory::data_type::f32, act_tag);
+  // Logical weights dims are (out channels, in channels, spatial) for both kinds; the user's
+  // buffer is OIHW for a conv, IOHW (PyTorch's transposed layout) for a deconv.
+  const memory::dims wdims = s.one_d ? memory::dims{s.c_out, s.c_in, s.kw} : memory::dims{s.c_out, s.c_in, s.kh, s.kw};
+  const tag user_wtag = s.transposed ? (s.one_d ? tag::bac : tag::iohw) : (s.one_d ? tag::oiw : tag::oihw);
+  const memory::desc user_w_md(wdims, memory::data_type::f32, user_wtag);
+  const memory::desc any_w_md(wdims, memory::data_type::f32, tag::any);
+  const memory::desc bias_md = s.has_bias ? memory::desc({s.c_out}, memory::data_type::f32, tag::a) : memory::desc();
+  const memory::dims strides = s.one_d ? memory::dims{s.stride} : memory::dims{s.stride, s.stride};
+  const memory::dims pads = s.one_d ? memory::dims{s.pad_x} : memory::dims{s.pad_y, s.pad_x};
+
+  auto entry = std::make_shared<Entry>();
+  entry->src_md = src_md;
+  entry->dst_md = dst_md;
+  memory::desc chosen_w;
+  try {
+    // A binary-add post-op reads the residual where it is; where oneDNN has only a reference
+    // implementation for that, the residual is copied into dst and added by a sum post-op.
+    for (bool as_sum : {false, true}) {
+      if (as_sum && !s.has_residual) break;
+      const dnnl::primitive_attr attr = make_attr(s, dst_md, as_sum);
+      if (s.transposed) {
+        const dnnl::deconvolution_forward::desc d(dnnl::prop_kind::forward_inference, algorithm::deconvolution_direct,
+                                                  src_md, any_w_md, bias_md, dst_md, strides, pads, pads);
+        const dnnl::deconvolution_forward::primitive_desc pd(d, attr, e.eng);
+        if (!as_sum && s.has_residual && is_reference(pd)) continue;
+        entry->prim = dnnl::deconvolution_forward(pd);
+        chosen_w = pd.weights_desc();
+        entry->scratch_md = pd.scratchpad_desc();
+        entry->impl = pd.impl_info_str();
+      } else {
+        const dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, algorithm::convolution_direct,
+                                                src_md, any_w_md, bias_md, dst_md, strides, pads, pads);
+        const dnnl::convolution_forward::primitive_desc pd(d, attr, e.eng);
+        if (!as_sum && s.has_residual && is_reference(pd)) continue;
+        entry->prim = dnnl::convolution_forward(pd);
+        chosen_w = pd.weights_desc();
+        entry->scratch_md = pd.scratchpad_desc();
+        entry->impl = pd.impl_info_str();
+      }
+      entry->residual_as_sum = as_sum;
+      break;
+    }
+    entry->scratch_bytes = entry->scratch_md.get_size();
+    // Weights reordered once per chosen layout (a copy even when the layout is the user's).
+    for (auto [it, end] = e.weights.equal_range({weights, name}); it != end; ++it)
+      if (it->second.first == chosen_w) entry->weights = it->second.second;
+    dnnl::stream stream(e.eng);
+    if (!entry->weights) {
+      memory user_w(user_w_md, e.eng, const_cast<float*>(weights));
+      entry->weights = std::make_shared<memory>(chosen_w, e.eng);
+      dnnl::reorder(user_w, *entry->weights).execute(stream, user_w, *entry->weights);
+      e.weights.emplace(std::make_pair(weights, name), std::make_pair(chosen_w, entry->weights));
+    }
+    if (s.has_bias) {
+      entry->bias = std::make_shared<memory>(bias_md, e.eng);
+      std::memcpy(entry->bias->get_data_handle(), bias, sizeof(float) * size_t(s.c_out));
+    }
+    stream.wait();
+  } catch (const dnnl::error& err) {
+    throw Error(Status::unsupported, "onednn: layer " + label + " (batch " + std::to_string(n) +
+                                         "): oneDNN rejected it: " + err.what());
+  }
+  return entry;
+}
+
+}  // namespace
+
+Session::Session(const Engine& engine, int threads, void* scratch, size_t scratch_bytes)
+    : engine_(engine), threads_(std::max(threads, 1)), saved_threads_(omp_get_max_threads()),
+      impl_(std::make_unique<Impl>()) {
+  // oneDNN's OpenMP runtime runs every primitive on omp_get_max_threads() threads of the calling
+  // thread: set for this thread only, restored by the destructor.
+  omp_set_num_threads(threads_);
+  impl_->stream = dnnl::stream(engine.impl_->eng);
+  impl_->scratch = scratch;
+  impl_->scratch_bytes = scratch ? scratch_bytes : 0;
+}
+
+Session::~Session() { omp_set_num_threads(saved_threads_); }
+
+void Session::conv(const std::string& name, const ConvSpec& s, int n, const float* weights, const float* bias,
+                   const float* src, const float* residual, float* dst) {
+  Engine::Impl& e = *engine_.impl_;
+  const Key key = make_key(name, s, n, threads_, weights);
+  std::shared_ptr<const Entry> entry;
+  {
+    std::lock_guard<std::mutex> lock(e.mu);
+    auto it = e.cache.find(key);
+    if (it != e.cache.end()) {
+      entry = it->second;
+    } else {
+      const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_);
+      entry = create(e, name, label, s, n, weights, bias);
+      e.cache.emplace(key, entry);
+      e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
+      e.impls[label] = entry->impl + (s.has_residual ? (entry->residual_as_sum ? " +sum" : " +binary_add") : "");
+    }
+  }
+  void* scratch = impl_->scratch;
+  if (entry->scratch_bytes > impl_->scratch_bytes) {
+    if (impl_->own.size() < entry->scratch_bytes) impl_->own.resize(entry->scratch_bytes);
+    scratch = impl_->own.data();
+  }
+  try {
+    memory src_m(entry->src_md, e.eng, const_cast<float*>(src));
+    memory dst_m(entry->dst_md, e.eng, dst);
+    std::unordered_map<int, memory> args{{DNNL_ARG_SRC, src_m}, {DNNL_ARG_WEIGHTS, *entry->weights}, {DNNL_ARG_DST, dst_m}};
+    if (entry->scratch_bytes > 0) args.emplace(DNNL_ARG_SCRATCHPAD, memory(entry->scratch_md, e.eng, scratch));
+    if (entry->bias) args.emplace(DNNL_ARG_BIAS, *entry->bias);
+    if (s.has_residual) {
+      if (entry->residual_as_sum) {
+        if (residual != dst) std::memcpy(dst, residual, entry->dst_md.get_size());
+      } else {
+        args.emplace(DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1,
+                     memory(entry->dst_md, e.eng, const_cast<float*>(residual)));
+      }
+    }
+    entry->prim.execute(impl_->stream, args);
+    impl_->stream.wait();
+  } catch (const dnnl::error& err) {
+    throw Error(Status::internal, "onednn: layer " + name + " (batch " + std::to_string(n) + "): " + err.what());
+  }
+}
+
+}  // namespace m2d::onednn

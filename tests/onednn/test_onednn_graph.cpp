@@ -1,0 +1,111 @@
+// The whole small-configuration graph through the oneDNN backend against the reference backend
+// (rel. error <= 1e-4 after ~60 layers), batch 1 and 3, 1 and 2 threads; a second run of the same
+// Model reuses the cached primitives and gives the same bits; two threads running one Model at
+// once (each its own session) both get the right answer.
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "backends/onednn/onednn.h"
+#include "nets/model.h"
+#include "nets/weight_file.h"
+#include "tests/kernels/kernel_test_util.h"
+
+using namespace m2d;
+using namespace m2d_test;
+
+namespace {
+
+constexpr double kGraphRelTolerance = 1e-4;
+
+std::map<std::string, std::vector<float>> random_tensors(const ModelConfig& cfg) {
+  std::map<std::string, std::vector<float>> t;
+  uint32_t seed = 11;
+  for (const TensorSpec& spec : expected_tensors(cfg)) {
+    int64_t count = 1, fan_in = 1;
+    for (int64_t d : spec.shape) count *= d;
+    for (size_t i = 1; i < spec.shape.size(); ++i) fan_in *= spec.shape[i];
+    const std::string tail = ".running_var";
+    const bool var = spec.name.size() > tail.size() && spec.name.compare(spec.name.size() - tail.size(), tail.size(), tail) == 0;
+    const float a = spec.shape.size() >= 2 ? 1.7f / std::sqrt(float(fan_in)) : 0.5f;
+    t[spec.name] = var ? random_floats(size_t(count), ++seed, 0.5f, 1.5f) : random_floats(size_t(count), ++seed, -a, a);
+  }
+  return t;
+}
+
+void check_all(const Outputs& got, const Outputs& want) {
+  const std::pair<const char*, const Tensor Outputs::*> all[] = {{"u", &Outputs::u},         {"ft", &Outputs::ft},
+                                                                {"logits", &Outputs::logits}, {"mel", &Outputs::mel},
+                                                                {"melody", &Outputs::melody}, {"rhythm", &Outputs::rhythm}};
+  for (const auto& [what, member] : all) {
+    CAPTURE(what);
+    const Tensor& g = got.*member;
+    const Tensor& w = want.*member;
+    REQUIRE(g.shape == w.shape);
+    REQUIRE(!w.data.empty());
+    CHECK(max_rel_error(g.data.data(), w.data.data(), w.data.size()) <= kGraphRelTolerance);
+  }
+}
+
+}  // namespace
+
+TEST_SUITE("onednn") {
+TEST_CASE("onednn backend: the whole small graph matches the reference backend") {
+  const ModelConfig cfg = small_model_config(16);
+  REQUIRE(cfg.arch.has_decoder_mel);
+  const auto tensors = random_tensors(cfg);
+  const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
+  const Model model(cfg.arch, read);
+  for (int n : {1, 3}) {
+    const auto x = random_floats(size_t(n) * cfg.arch.input_frames * cfg.arch.input_bands, 300u + uint32_t(n));
+    RunOptions ref;
+    ref.backend = Backend::reference;
+    Outputs want;
+    model.run(x.data(), n, want, ref);
+    for (int threads : {1, 2}) {
+      RunOptions opt;
+      opt.backend = Backend::onednn;
+      opt.threads = threads;
+      Outputs got, again;
+      Workspace ws(model.workspace_bytes(n));
+      model.run(x.data(), n, got, opt, ws);
+      model.run(x.data(), n, again, opt, ws);  // cached primitives, scratchpad now in ws
+      CAPTURE(n);
+      CAPTURE(threads);
+      check_all(got, want);
+      CHECK(again.u.data == got.u.data);
+      CHECK(again.mel.data == got.mel.data);
+    }
+  }
+  MESSAGE(model.onednn_engine()->implementations().size() << " primitives cached");
+}
+
+TEST_CASE("onednn backend: two sessions on two threads share one Model") {
+  const ModelConfig cfg = small_model_config(16);
+  const auto tensors = random_tensors(cfg);
+  const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
+  const Model model(cfg.arch, read);
+  const int n = 2;
+  const auto x = random_floats(size_t(n) * cfg.arch.input_frames * cfg.arch.input_bands, 77u);
+  RunOptions ref;
+  ref.backend = Backend::reference;
+  Outputs want;
+  model.run(x.data(), n, want, ref);
+  Outputs got[2];
+  std::thread threads[2];
+  for (int t = 0; t < 2; ++t)
+    threads[t] = std::thread([&, t] {
+      RunOptions opt;
+      opt.backend = Backend::onednn;
+      opt.threads = 1;
+      Workspace ws(model.workspace_bytes(n));
+      for (int rep = 0; rep < 3; ++rep) model.run(x.data(), n, got[t], opt, ws);
+    });
+  for (std::thread& th : threads) th.join();
+  for (const Outputs& g : got) check_all(g, want);
+}
+}
