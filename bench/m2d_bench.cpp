@@ -24,6 +24,7 @@
 
 #include "bench/bench_graph.h"
 #include "bench/bench_onednn.h"
+#include "bench/bench_small.h"
 #include "bench/bench_util.h"
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
@@ -232,6 +233,9 @@ int main(int argc, char** argv) {
         }, cpu_clock);
         report.add({name, t.median, t.best, 2.0 * double(s.macs()), 0, 1, "", threads, isa});
       }
+
+    // ---- the narrow transposed convolution, pools, means, softmax, gate (bench_small.cpp) ----
+    run_small_benches(report, re, shapes_dir, isa, threads, repeat, cpu_clock, batches);
 
     // ---- the conv2d and ConvTranspose2d entries again, through oneDNN (bench_onednn.cpp) ----
     if (with_onednn)

@@ -1,10 +1,12 @@
 // The fast backend of the transposed convolutions (ConvTranspose2dLayer, ConvTranspose1dLayer):
 // stride^2 phase convolutions on the GEMM engine (kernels/conv_transpose2d/conv_transpose2d_pack.h),
-// and D1's 1x1-input first layer as a linear layer.
+// D1's 1x1-input first layer as a linear layer, and layers with c_out < 8 (D1's last, 64 -> 1)
+// on the direct narrow kernel (kernels/conv_transpose2d/deconv_narrow.h).
 #include <algorithm>
 #include <vector>
 
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
+#include "kernels/conv_transpose2d/deconv_narrow.h"
 #include "kernels/linear/linear_pack.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
@@ -35,6 +37,11 @@ void ConvTranspose2dLayer::pack_fast() {
   }
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
+  if (deconv_narrow_applies(d)) {
+    packed.assign(deconv_narrow_packed_floats(d), 0.f);
+    deconv_narrow_pack(d, weights.data(), packed.data());
+    return;
+  }
   packed.assign(deconv_packed_floats(d), 0.f);
   deconv_pack(d, weights.data(), packed.data());
 }
@@ -43,7 +50,7 @@ size_t ConvTranspose2dLayer::scratch_floats() const {
   if (deconv_is_linear(shape)) return 0;
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
-  return deconv_scratch_floats(d);
+  return deconv_narrow_applies(d) ? deconv_narrow_scratch_floats(d) : deconv_scratch_floats(d);
 }
 
 void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
@@ -56,6 +63,12 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
   }
   DeconvGeom d = deconv_geom(shape);
   d.n = n;
+  if (deconv_narrow_applies(d)) {
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {
+      deconv_narrow_f32(ctx.isa, d, src, packed.data(), or_null(bias), dst, act, t, scratch);
+    });
+    return;
+  }
   exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {
     deconv_f32_phases(ctx.isa, d, src, packed.data(), or_null(bias), dst, act, t, scratch);
   });

@@ -1,33 +1,31 @@
-// The fast backend of the pools and means: for now the reference kernel on each thread's share
-// of the planes (rows).
+// The fast backend of the pools and means: the SIMD twins (kernels/maxpool2d/maxpool2d_fast.h,
+// kernels/mean/mean_fast.h) on each thread's share of the planes (rows); the means are tiny
+// (E's 512 x 4 x 4 per phrase), so they run on one thread without a parallel region.
 #include <algorithm>
 #include <vector>
 
+#include "kernels/maxpool2d/maxpool2d_fast.h"
+#include "kernels/mean/mean_fast.h"
 #include "nets/layers.h"
 
 namespace m2d {
 
-// ---- pools: the reference kernel on each thread's share of the planes (rows) ----
+// ---- pools ----
 
 void Maxpool2dLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
-  const int64_t planes = int64_t(n) * shape.c;
-  const int64_t in_plane = int64_t(shape.h) * shape.w, out_plane = int64_t(shape.out_h()) * shape.out_w();
-  exec_parallel(ctx, [&](const ThreadSplit& t, float*) {
-    const IndexRange r = split_range(planes, t);
-    if (r.size() <= 0) return;
-    Maxpool2dShape s = shape;
-    s.n = 1;
-    s.c = int(r.size());
-    fn(s, Maxpool2dArgs{src + r.begin * in_plane, dst + r.begin * out_plane});
-  });
+  Maxpool2dShape s = shape;
+  s.n = n;
+  exec_parallel(ctx, [&](const ThreadSplit& t, float*) { maxpool2d_f32(ctx.isa, s, Maxpool2dArgs{src, dst}, t); });
 }
 
+// Rows this short or fewer run on the calling thread: a parallel region costs more (m2d-bench
+// mean/E.width_mean/bs8: 0.02 ms on one thread, docs/notes/issue-3.md).
+constexpr int64_t kMeanSerialFloats = int64_t(1) << 18;
+
 void MeanLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {
-  const int64_t rows = int64_t(n) * rows_per_sample;
-  exec_parallel(ctx, [&](const ThreadSplit& t, float*) {
-    const IndexRange r = split_range(rows, t);
-    if (r.size() > 0) fn(MeanShape{r.size(), len}, MeanArgs{src + r.begin * len, dst + r.begin});
-  });
+  const MeanShape s{int64_t(n) * rows_per_sample, len};
+  if (s.rows * s.len <= kMeanSerialFloats) return mean_f32_lastaxis(ctx.isa, s, MeanArgs{src, dst}, ThreadSplit{});
+  exec_parallel(ctx, [&](const ThreadSplit& t, float*) { mean_f32_lastaxis(ctx.isa, s, MeanArgs{src, dst}, t); });
 }
 
 }  // namespace m2d

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "kernels/eltwise/eltwise.h"
+#include "kernels/gate/gate.h"
 
 namespace m2d {
 
@@ -31,13 +32,20 @@ void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecC
   float* h = ws + 2 * slot;   // [n][E]
   float* gate = ws + 3 * slot;
   float* squeezed = hidden;   // [n][S]: hidden is free once h is computed
+  // The SE linears (E x S and S x E, S = 16) and the gate are too small for a parallel region:
+  // the fast backend runs them on the calling thread (docs/notes/issue-3.md, graph's section).
+  ExecContext one;
+  if (ctx) one = *ctx, one.threads = 1;
+  const ExecContext* small = ctx ? &one : nullptr;
+  const int64_t count = int64_t(n) * input_.shape.out;
   input_.run(n, u, nullptr, x, ctx);
   for (const ResAtt& blk : blocks_) {
     blk.fc1.run(n, x, nullptr, hidden, ctx);
     blk.fc2.run(n, hidden, nullptr, h, ctx);
-    blk.se_down.run(n, h, nullptr, squeezed, ctx);
-    blk.se_up.run(n, squeezed, nullptr, gate, ctx);
-    gate_f32_ref(int64_t(n) * input_.shape.out, shortcut_ ? x : nullptr, h, gate, x);
+    blk.se_down.run(n, h, nullptr, squeezed, small);
+    blk.se_up.run(n, squeezed, nullptr, gate, small);
+    if (ctx) gate_f32(ctx->isa, count, shortcut_ ? x : nullptr, h, gate, x);
+    else gate_f32_ref(count, shortcut_ ? x : nullptr, h, gate, x);
   }
   output_.run(n, x, nullptr, logits, ctx);
 }

@@ -1,0 +1,124 @@
+// m2d-bench: the narrow transposed convolution and the small kernels (bench_small.h). Timed as
+// the graph runs them: one `omp parallel num_threads(T)` region per call, each thread its share.
+#include "bench/bench_small.h"
+
+#include <omp.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "common/error.h"
+#include "kernels/conv_transpose2d/deconv_narrow.h"
+#include "kernels/gate/gate.h"
+#include "kernels/maxpool2d/maxpool2d_fast.h"
+#include "kernels/mean/mean_fast.h"
+#include "kernels/softmax/softmax.h"
+
+namespace m2d {
+namespace {
+
+template <class Body>
+Timing time_parallel(int threads, int repeat, bool cpu_clock, Body&& body) {
+  return time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+    body(ThreadSplit{omp_get_thread_num(), omp_get_num_threads()});
+  }, cpu_clock);
+}
+
+}  // namespace
+
+void run_small_benches(BenchReport& report, const std::regex& filter, const std::string& shapes_dir, Isa isa,
+                       int threads, int repeat, bool cpu_clock, const std::vector<int>& batches) {
+  const std::string tail = std::string("_") + isa_name(isa);
+  // ---- D1 layers with c_out < 8 on the direct kernel (the phase entries above time the GEMM) ----
+  const std::string path = shapes_dir + "/decoder_conv_transpose2d.txt";
+  std::ifstream in(path);
+  if (!in) throw Error(Status::io_error, path + ": cannot open (pass --shapes DIR)");
+  std::string text;
+  while (std::getline(in, text)) {
+    if (text.empty() || text[0] == '#') continue;
+    std::istringstream f(text);
+    std::string layer;
+    int v[7];
+    if (!(f >> layer >> v[0] >> v[1] >> v[2] >> v[3] >> v[4] >> v[5] >> v[6]))
+      throw Error(Status::bad_file, path + ": expected a name and 7 integers in '" + text + "'");
+    for (int batch : batches) {
+      const ConvTranspose2dShape s{batch, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
+      const DeconvGeom d = deconv_geom(s);
+      const std::string name = "conv_transpose2d/" + layer + "/bs" + std::to_string(batch) + "/deconv_narrow_f32" + tail;
+      if (!deconv_narrow_applies(d) || (s.h == 1 && s.w == 1) || !std::regex_search(name, filter)) continue;
+      BenchBuffer w = bench_buffer(size_t(s.c_in) * s.c_out * s.k * s.k, -0.05f);
+      BenchBuffer src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
+      BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.out_h() * s.out_w());
+      BenchBuffer packed = bench_buffer(deconv_narrow_packed_floats(d));
+      deconv_narrow_pack(d, w.get(), packed.get());
+      const size_t stride = (deconv_narrow_scratch_floats(d) + 15) / 16 * 16;
+      BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+      const Timing t = time_parallel(threads, repeat, cpu_clock, [&](const ThreadSplit& split) {
+        deconv_narrow_f32(isa, d, src.get(), packed.get(), bias.get(), dst.get(), Activation::none, split,
+                          scratch.get() + stride * size_t(split.index));
+      });
+      // Useful multiply-adds, as the phase entries count them (cropped border taps excluded).
+      double macs = 0;
+      for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
+      report.add({name, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+    }
+  }
+
+  // ---- the paper graph's small layers (E: stem 64 x 128 x 128 -> pool; conv6 512 x 4 x 4; P: 512, K 1101) ----
+  for (int batch : batches) {
+    const std::string bs = "/bs" + std::to_string(batch) + "/";
+    {
+      const Maxpool2dShape s{batch, 64, 64, 64, 3, 2, 1};
+      const std::string name = "maxpool2d/E.pool" + bs + "maxpool2d_f32_3x3s2" + tail;
+      if (std::regex_search(name, filter)) {
+        BenchBuffer src = bench_buffer(size_t(batch) * s.c * s.h * s.w, 0.1f);
+        BenchBuffer dst = bench_buffer(size_t(batch) * s.c * s.out_h() * s.out_w());
+        const Timing t = time_parallel(threads, repeat, cpu_clock,
+                                       [&](const ThreadSplit& sp) { maxpool2d_f32(isa, s, {src.get(), dst.get()}, sp); });
+        report.add({name, t.median, t.best, 0, 0, 1, "", threads, isa});
+        const std::string ref = "maxpool2d/E.pool" + bs + "maxpool2d_f32_nchw_ref";
+        const Timing r = time_parallel(threads, repeat, cpu_clock, [&](const ThreadSplit& sp) {
+          maxpool2d_f32_planes_ref(s, {src.get(), dst.get()}, sp);
+        });
+        report.add({ref, r.median, r.best, 0, 0, 1, "", threads, isa});
+      }
+    }
+    const struct { const char* name; int64_t rows, len; } means[] = {{"E.width_mean", 512 * 4, 4}, {"E.step_mean", 512, 4}};
+    for (const auto& m : means) {
+      const std::string name = std::string("mean/") + m.name + bs + "mean_f32_lastaxis" + tail;
+      if (!std::regex_search(name, filter)) continue;
+      const MeanShape s{m.rows * batch, m.len};
+      BenchBuffer src = bench_buffer(size_t(s.rows * s.len), 0.1f), dst = bench_buffer(size_t(s.rows));
+      const Timing t = time_parallel(threads, repeat, cpu_clock,
+                                     [&](const ThreadSplit& sp) { mean_f32_lastaxis(isa, s, {src.get(), dst.get()}, sp); });
+      report.add({name, t.median, t.best, double(s.rows * s.len), 0, 1, "", threads, isa});
+    }
+    {
+      const std::string name = "softmax/P.probs" + bs + "softmax_f32" + tail;
+      if (std::regex_search(name, filter)) {
+        const int64_t cols = 1101;
+        BenchBuffer src = bench_buffer(size_t(batch * cols), -1.f), dst = bench_buffer(size_t(batch * cols));
+        const Timing t = time_parallel(threads, repeat, cpu_clock, [&](const ThreadSplit& sp) {
+          softmax_f32(isa, batch, cols, src.get(), dst.get(), sp);
+        });
+        report.add({name, t.median, t.best, 0, 0, 1, "", threads, isa});
+        const Timing r = time_ms(repeat, [&] { softmax_f32_rows_ref(batch, cols, src.get(), dst.get(), ThreadSplit{}); }, cpu_clock);
+        report.add({"softmax/P.probs" + bs + "softmax_f32_ref", r.median, r.best, 0, 0, 1, "", 1, isa});
+      }
+    }
+    {
+      const std::string name = "gate/P.gate" + bs + "gate_f32" + tail;
+      if (std::regex_search(name, filter)) {
+        const int64_t count = 512 * int64_t(batch);
+        BenchBuffer x = bench_buffer(size_t(count), 0.1f), h = bench_buffer(size_t(count), 0.2f),
+                    g = bench_buffer(size_t(count), 0.5f);
+        // One thread, as P runs it (a parallel region costs more than 512 x batch multiply-adds).
+        const Timing t = time_ms(repeat, [&] { gate_f32(isa, count, x.get(), h.get(), g.get(), x.get()); }, cpu_clock);
+        report.add({name, t.median, t.best, 2.0 * double(count), 0, 1, "", 1, isa});
+      }
+    }
+  }
+}
+
+}  // namespace m2d
