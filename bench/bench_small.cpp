@@ -45,6 +45,30 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
     for (int batch : batches) {
       const ConvTranspose2dShape s{batch, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
       const DeconvGeom d = deconv_geom(s);
+      if (!deconv_narrow_applies(d) && !(s.h == 1 && s.w == 1) && batch > 1) {
+        // The phase GEMM image by image (experiment: a phase's strided writes stay in L2/L3).
+        const std::string pname = "conv_transpose2d/" + layer + "/bs" + std::to_string(batch) + "/deconv_f32_phases_per_image" + tail;
+        if (!std::regex_search(pname, filter)) continue;
+        BenchBuffer w = bench_buffer(size_t(s.c_in) * s.c_out * s.k * s.k, -0.05f);
+        BenchBuffer src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
+        BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.out_h() * s.out_w());
+        DeconvGeom one = d;
+        one.n = 1;
+        BenchBuffer packed = bench_buffer(deconv_packed_floats(one));
+        deconv_pack(one, w.get(), packed.get());
+        const size_t stride = (deconv_scratch_floats(one) + 15) / 16 * 16;
+        BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+        const int64_t in_img = int64_t(s.c_in) * s.h * s.w, out_img = int64_t(s.c_out) * s.out_h() * s.out_w();
+        const Timing t = time_parallel(threads, repeat, cpu_clock, [&](const ThreadSplit& split) {
+          for (int img = 0; img < batch; ++img)
+            deconv_f32_phases(isa, one, src.get() + img * in_img, packed.get(), bias.get(), dst.get() + img * out_img,
+                              Activation::relu, split, scratch.get() + stride * size_t(split.index));
+        });
+        double macs = 0;
+        for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
+        report.add({pname, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+        continue;
+      }
       const std::string name = "conv_transpose2d/" + layer + "/bs" + std::to_string(batch) + "/deconv_narrow_f32" + tail;
       if (!deconv_narrow_applies(d) || (s.h == 1 && s.w == 1) || !std::regex_search(name, filter)) continue;
       BenchBuffer w = bench_buffer(size_t(s.c_in) * s.c_out * s.k * s.k, -0.05f);

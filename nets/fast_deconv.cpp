@@ -20,6 +20,13 @@ const float* or_null(const std::vector<float>& v) { return v.empty() ? nullptr :
 // is a linear layer [c_in] -> [c_out * k * k] (its weights already [c_in][c_out*k*k]).
 bool deconv_is_linear(const ConvTranspose2dShape& s) { return s.h == 1 && s.w == 1 && s.pad == 0; }
 
+// Several phases, several images, and one image's phase at least 8 column panels (256 output
+// pixels) so that each image keeps both threads busy: D1.3 and D1.5 of the paper graph
+// (m2d-bench deconv_f32_phases_per_image: D1.5 bs8 33.6 -> 29.3 ms, D1.3 25.3 -> 23.6 ms, 1 thread).
+bool deconv_phases_per_image(const DeconvGeom& d) {
+  return d.n > 1 && deconv_phase_count(d) > 1 && deconv_phase_geom(d, 0).cols() / d.n >= 8 * 32;
+}
+
 }  // namespace
 
 // ---- conv_transpose2d ----
@@ -66,6 +73,20 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
   if (deconv_narrow_applies(d)) {
     exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {
       deconv_narrow_f32(ctx.isa, d, src, packed.data(), or_null(bias), dst, act, t, scratch);
+    });
+    return;
+  }
+  if (deconv_phases_per_image(d)) {
+    // Image by image: the stride^2 phases write interleaved pixels of the same cache lines, so
+    // over the whole batch (D1.5 at batch 8: 16 MB) each line would come from memory once per
+    // phase; one image's output (2 MB) stays in L2/L3 between its phases. Same sums, same bits.
+    DeconvGeom one = d;
+    one.n = 1;
+    const int64_t in_img = int64_t(d.c_in) * d.h * d.w, out_img = int64_t(d.c_out) * d.out_h() * d.out_w();
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {
+      for (int img = 0; img < n; ++img)
+        deconv_f32_phases(ctx.isa, one, src + img * in_img, packed.data(), or_null(bias), dst + img * out_img, act, t,
+                          scratch);
     });
     return;
   }
