@@ -154,7 +154,7 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
   const int64_t k_total = g.k(), plane_out = int64_t(g.out_h) * g.out_w;
   float* bbuf = scratch;
-  float* cpanel = scratch + kGemmKc * kGemmNr;
+  float* cpanel = scratch + std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc) * kGemmNr;  // after B (gemm_scratch_floats)
   const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
                          g.out_h == g.h && g.out_w == g.w;
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)

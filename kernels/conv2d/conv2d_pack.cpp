@@ -28,7 +28,7 @@ size_t gemm_packed_floats(int c_out, int64_t k) {
 
 size_t gemm_scratch_floats(const GemmConvGeom& g) {
   const size_t rows = size_t((g.c_out + kGemmMr - 1) / kGemmMr) * kGemmMr;
-  return size_t(kGemmKc) * kGemmNr + rows * kGemmNr;
+  return size_t(std::min<int64_t>(std::max<int64_t>(g.k(), 1), kGemmKc)) * kGemmNr + rows * kGemmNr;
 }
 
 void gemm_pack_oihw(int c_out, int64_t k, const float* oihw, float* packed) {

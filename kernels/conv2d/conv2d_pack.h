@@ -24,7 +24,11 @@ namespace m2d {
 
 constexpr int kGemmMr = 8;     // output channels per micro-tile: 8 broadcasts per k
 constexpr int kGemmNr = 32;    // output columns per micro-tile: 2 zmm (4 ymm)
-constexpr int kGemmKc = 512;   // K chunk: B chunk 512 x 32 x 4 B = 64 KiB; 512 beat 128, 256, 1024 (docs/notes/issue-3.md)
+// K chunk: the B panel of a whole K (<= 4608 x 32 x 4 B = 576 KiB, in L2) is packed once, so each
+// row block runs its whole K with the tile in registers and reads A strictly in memory order
+// (the next row block's A follows), which the prefetchers stream from DRAM; 512 (B in L1/L2)
+// lost on the big-weight layers once weights are cold (docs/notes/issue-3.md, conv engine).
+constexpr int kGemmKc = 4608;
 
 // One implicit-GEMM convolution. src [n][c_in][h][w]; the GEMM's output grid is
 // [n][c_out][out_h][out_w], and element (img, oc, oy, ox) lands at

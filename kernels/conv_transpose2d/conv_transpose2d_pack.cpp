@@ -7,6 +7,8 @@
 // engine), weight kk = r + (T-1-t')*s. The phase has ceil((out - a) / s) outputs.
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
 
+#include <algorithm>
+
 #include <string>
 
 #include "common/error.h"
@@ -95,7 +97,11 @@ void deconv_pack(const DeconvGeom& d, const float* w, float* packed) {
   }
 }
 
-size_t deconv_scratch_floats(const DeconvGeom& d) { return gemm_scratch_floats(deconv_phase_geom(d, 0)); }
+size_t deconv_scratch_floats(const DeconvGeom& d) {
+  size_t most = 0;  // the B buffer follows each phase's K, so take the largest
+  for (int ph = 0; ph < deconv_phase_count(d); ++ph) most = std::max(most, gemm_scratch_floats(deconv_phase_geom(d, ph)));
+  return most;
+}
 
 void deconv_f32_phases(Isa isa, const DeconvGeom& d, const float* src, const float* packed, const float* bias,
                        float* dst, Activation act, const ThreadSplit& t, float* scratch) {
