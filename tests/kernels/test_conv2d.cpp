@@ -35,7 +35,7 @@ std::vector<Case> edge_cases() {
   // c_out around the 8-row block, out_w around the 16-lane half and 32-column panel.
   for (int c_out : {1, 7, 8, 9, 17})
     for (int w : {15, 16, 17, 33}) cases.push_back({{1, 3, 5, w, c_out, 1, 1, 1, 0}, c_out % 2 == 1, Activation::relu});
-  // 3x3 pad 1 stride 1 and 2, K past one chunk (c_in 30 -> K 270 > 256), images folded in panels.
+  // 3x3 pad 1 stride 1 and 2, images folded in panels.
   for (int stride : {1, 2})
     for (int hw : {4, 8, 9, 16}) {
       cases.push_back({{3, 30, hw, hw, 12, 3, 3, stride, 1}, true, Activation::relu});
@@ -47,8 +47,12 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 6, 10, 7, 9, 3, 3, 1, 0}, true, Activation::sigmoid});
   cases.push_back({{2, 300, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 64, 32, 32, 64, 1, 1, 1, 0}, true, Activation::relu});
-  // Narrow panels (<= 16 columns: the 16-column microkernels) with K past one chunk, and odd and
-  // even block counts; a stride-2 projection on a 32x32 plane (the prefetching path).
+  // K past one chunk (kGemmKc = 4608: the partial sums go through the panel buffer), wide and
+  // narrow panels.
+  cases.push_back({{2, 4700, 4, 4, 9, 1, 1, 1, 0}, true, Activation::relu});
+  cases.push_back({{1, 520, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
+  // Narrow panels (<= 16 columns: the 16-column microkernels), odd and even block counts; a
+  // stride-2 projection on a 32x32 plane (the prefetching path).
   cases.push_back({{1, 600, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
