@@ -48,6 +48,30 @@ void AtomicFile::commit() {
   committed_ = true;
 }
 
+void AtomicFileSet::add(const std::string& path, const void* data, size_t bytes) {
+  try {
+    auto f = std::make_unique<AtomicFile>(path);
+    f->write(data, bytes);
+    f->flush();
+    files_.push_back(std::move(f));
+  } catch (...) {
+    files_.clear();  // the destructors remove the temporaries written so far
+    throw;
+  }
+}
+
+void AtomicFileSet::commit() {
+  std::vector<std::unique_ptr<AtomicFile>> files = std::move(files_);
+  files_.clear();
+  size_t done = 0;
+  try {
+    for (; done < files.size(); ++done) files[done]->commit();
+  } catch (...) {
+    for (size_t i = 0; i < done; ++i) std::remove(files[i]->path().c_str());
+    throw;  // `files` going out of scope removes the temporaries not yet renamed
+  }
+}
+
 void write_file_atomic(const std::string& path, const void* data, size_t bytes) {
   AtomicFile f(path);
   f.write(data, bytes);

@@ -5,7 +5,9 @@
 
 #include <cstddef>
 #include <cstdio>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace m2d {
 
@@ -32,6 +34,27 @@ class AtomicFile {
   std::string path_, tmp_path_;
   std::FILE* file_ = nullptr;
   bool committed_ = false;
+};
+
+// Outputs that belong together (one song's json, svg, html, ...): all of them or none. add()
+// writes one file's content to its temporary beside `path` and flushes it (fsync), so that a full
+// disk shows there; commit() renames them all into place once every one is complete. An
+// exception from add() or commit(), or a set destroyed before commit(), removes every temporary.
+// If a rename fails midway (rare: the data are on disk already), the files this commit already
+// renamed are removed too, so no new output of the set stays (a file they replaced is gone).
+class AtomicFileSet {
+ public:
+  AtomicFileSet() = default;
+  AtomicFileSet(const AtomicFileSet&) = delete;
+  AtomicFileSet& operator=(const AtomicFileSet&) = delete;
+
+  void add(const std::string& path, const void* data, size_t bytes);  // throws Error(io_error)
+  void add(const std::string& path, const std::string& text) { add(path, text.data(), text.size()); }
+  void commit();  // throws Error(io_error); the set is empty afterwards either way
+  size_t size() const { return files_.size(); }
+
+ private:
+  std::vector<std::unique_ptr<AtomicFile>> files_;
 };
 
 // Convenience: the whole content at once.

@@ -186,15 +186,25 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
   std::filesystem::create_directories(options_.out_dir, ec);
   if (ec) throw Error(Status::io_error, options_.out_dir + ": cannot create the output folder: " + ec.message());
   const std::string base = (std::filesystem::path(options_.out_dir) / song).string();
-  write_file_atomic(base + ".json", choreography_to_json(c));
-  r.written.push_back(base + ".json");
+  // A song's outputs are a set (docs/errors.md): each is rendered and written to its temporary
+  // and flushed, and only when all are complete are they renamed into place; any failure (a full
+  // disk, a render error) leaves no new output of this song.
+  AtomicFileSet outputs;
+  auto add = [&](const std::string& p, const std::string& content) {
+    outputs.add(p, content);
+    r.written.push_back(p);
+  };
+  add(base + ".json", choreography_to_json(c));
   if (options_.write_motion || !options_.html_path.empty()) {
     const Motion motion = assemble_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
     if (options_.write_motion) {
-      write_motion_bvh(base + ".bvh", motion, library_);
-      write_motion_npy(base + ".joints.npy", motion);
-      write_motion_2d_npy(base + ".2d.npy", motion);
-      r.written.insert(r.written.end(), {base + ".bvh", base + ".joints.npy", base + ".2d.npy"});
+      if (library_.skeleton() != "coco13")
+        throw Error(Status::unsupported, base + ".bvh: BVH output knows the coco13 skeleton only, library has '" +
+                                             library_.skeleton() + "'");
+      add(base + ".bvh", motion_to_bvh(motion, coco13_joint_names(), coco13_parents()));
+      add(base + ".joints.npy", npy_serialize_f32(motion.positions.data(), {motion.frames, motion.joints, 3}));
+      const std::vector<float> p2 = project_2d(motion);
+      add(base + ".2d.npy", npy_serialize_f32(p2.data(), {motion.frames, motion.joints, 2}));
     }
     if (!options_.html_path.empty()) {
       const std::string p = per_song_path(options_.html_path, song, several);
@@ -203,8 +213,7 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
       vi.embed_audio = options_.embed_audio;
       vi.audio_href = std::filesystem::relative(std::filesystem::absolute(path),
                                                 std::filesystem::absolute(p).parent_path()).string();
-      write_file_atomic(p, render_viewer_html(c, library_, motion, vi));
-      r.written.push_back(p);
+      add(p, render_viewer_html(c, library_, motion, vi));
     }
   }
   if (!options_.plot_path.empty()) {
@@ -214,9 +223,9 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
     ti.envelope_hop = hop / static_cast<double>(a.sample_rate);
     for (size_t i = 1; i < sp.fragments.size(); ++i) ti.fragments.push_back(sp.fragments[i].start);
     const std::string p = per_song_path(options_.plot_path, song, several);
-    write_file_atomic(p, render_timeline_svg(c, library_, ti));
-    r.written.push_back(p);
+    add(p, render_timeline_svg(c, library_, ti));
   }
+  outputs.commit();
   r.choreography = std::move(c);
   return r;
 }

@@ -697,8 +697,7 @@ def _(ctx):
         return Expect([ctx.tool("infer"), "--help"], OK, note="skipped: no tmpfs")
     argv, out = infer_audio(ctx, [good_song(ctx)], out_dir=d, extra=["--html", os.path.join(d, "v.html")])
     return Expect(argv, PARTIAL, [r"m2d-infer: .*v\.html: write failed: No space left on device"],
-                  absent=outputs_of(d, ["good.json", "v.html"]), no_tmp=[d], prefix=False,
-                  xfail="dance/pipeline.cpp commits good.json before v.html fails: the failed song's JSON stays")
+                  absent=outputs_of(d, ["good.json", "v.html"]), no_tmp=[d], prefix=False)
 
 
 @case("batch-one-bad-song", "output", "infer", "good, empty, NaN, good songs in one batch")
