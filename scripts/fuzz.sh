@@ -1,16 +1,17 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer target of a fuzz build for N seconds each, one after another, and prints
 # executions and coverage per target. Usage: scripts/fuzz.sh [BUILD_DIR] [SECONDS] [TARGET...]
-#   BUILD_DIR  a build configured with CC=clang CXX=clang++ -DM2D_BUILD_FUZZERS=ON (default build-fuzz)
+#   BUILD_DIR  a build configured with CC=clang CXX=clang++ -DM2D_BUILD_FUZZERS=ON (default build-san,
+#              the sanitizer build of `make check-asan`, which holds the fuzz targets too)
 #   SECONDS    per target (default 20; the closing campaign of issue 10 used 600)
-#   TARGET     e.g. npy weight_file (default: every build-fuzz/fuzz/fuzz_* executable)
+#   TARGET     e.g. npy weight_file (default: every BUILD_DIR/fuzz/fuzz_* executable)
 # The committed seeds in fuzz/corpus/<target>/ are only read; what a run discovers goes to
 # BUILD_DIR/fuzz-corpus/<target>/ (kept between runs), crashes to BUILD_DIR/fuzz-artifacts/.
 # Exit status: 0 when every target ran clean, 1 when one found a crash, leak, timeout or a
 # sanitizer report (the reproducer's path is printed).
 set -uo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-build=${1:-build-fuzz}
+build=${1:-build-san}
 seconds=${2:-20}
 shift 2 2>/dev/null || shift $#
 targets=("$@")
