@@ -7,18 +7,14 @@
 #include <cmath>
 
 #include "kernels/linear/linear_pack.h"
+#include "kernels/softmax/vexp_avx512.h"
 
 namespace m2d {
 namespace {
 
 inline __m512 activate(__m512 v, Activation act) {
   if (act == Activation::relu) return _mm512_max_ps(v, _mm512_setzero_ps());
-  if (act == Activation::sigmoid) {
-    alignas(64) float t[16];
-    _mm512_store_ps(t, v);
-    for (float& x : t) x = 1.f / (1.f + std::exp(-x));
-    return _mm512_load_ps(t);
-  }
+  if (act == Activation::sigmoid) return vmath512::sigmoid(v);  // SE's gate (a few ulps from std::exp's)
   return v;
 }
 
