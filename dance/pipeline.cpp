@@ -86,7 +86,9 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
     transition_ = file->read_f32("transition");
     validate_transition(transition_, k, o.model_path);
   }
-  model_ = std::make_shared<const Model>(file);
+  // E + P only, one resident copy of the weights (the choreography runs neither the decoders
+  // nor the reference backend; docs/notes/issue-8.md).
+  model_ = std::make_shared<const Model>(file, LoadOptions::deploy());
 }
 
 Pipeline::~Pipeline() = default;

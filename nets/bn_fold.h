@@ -25,4 +25,14 @@ void fold_batchnorm(const std::string& what, std::vector<float>& weights, std::v
                     int64_t outer, int64_t channels, int64_t inner, const BatchNormTensors& bn,
                     float eps = kBatchNormEps);
 
+// The first half of fold_batchnorm: validates, folds the bias (filled in when empty) and returns
+// the per-channel scale gamma / sqrt(var + eps) in double. fold_batchnorm is this, then
+// W'[o][c][i] = float(double(W[o][c][i]) * scale[c]); a layer that keeps its weights unfolded in
+// 16 bits applies the same product when it widens them (kernels/eltwise/widen.h), bit for bit.
+std::vector<double> fold_batchnorm_bias(const std::string& what, std::vector<float>& bias, int64_t channels,
+                                        const BatchNormTensors& bn, float eps = kBatchNormEps);
+// The second half: W'[o][c][i] = float(double(W[o][c][i]) * scale[c]).
+void scale_weights(std::vector<float>& weights, int64_t outer, int64_t channels, int64_t inner,
+                   const std::vector<double>& scale);
+
 }  // namespace m2d

@@ -19,7 +19,7 @@ constexpr int kSeqLayers = 5;                               // embed * {1, 1/2, 
 
 }  // namespace
 
-MelDecoder::MelDecoder(const ArchConfig& arch, const TensorReader& read) {
+MelDecoder::MelDecoder(const ArchConfig& arch, const TensorSource& read) {
   int c_in = arch.embed_dim, h = 1, w = 1;
   for (int j = 0; j < 8; ++j) {
     const bool last = (j == 7);
@@ -50,7 +50,7 @@ void MelDecoder::run(int n, const float* u, float* dst, float* ws, const ExecCon
 }
 
 SeqDecoder::SeqDecoder(const ArchConfig& arch, int steps, const std::string& prefix, Activation final_act,
-                       const TensorReader& read) {
+                       const TensorSource& read) {
   int c_in = arch.embed_dim, w = steps;
   for (int j = 0; j < kSeqLayers; ++j) {
     const int c_out = arch.embed_dim >> j;

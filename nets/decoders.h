@@ -15,7 +15,7 @@ namespace m2d {
 // D1: u as [n][E][1][1] -> ConvTranspose2d x 8 -> [n][1][128][128] (no final activation).
 class MelDecoder {
  public:
-  MelDecoder(const ArchConfig& arch, const TensorReader& read);
+  MelDecoder(const ArchConfig& arch, const TensorSource& read);
   int out_h() const { return layers_.back().shape.out_h(); }
   int out_w() const { return layers_.back().shape.out_w(); }
   int64_t workspace_floats() const { return 2 * act_floats_; }  // per sample
@@ -33,7 +33,7 @@ class MelDecoder {
 class SeqDecoder {
  public:
   SeqDecoder(const ArchConfig& arch, int steps, const std::string& prefix, Activation final_act,
-             const TensorReader& read);
+             const TensorSource& read);
   int out_w() const { return out_.shape.out_w(); }
   int64_t workspace_floats() const { return 2 * act_floats_; }
   void run(int n, const float* ft, float* dst, float* ws, const ExecContext* ctx = nullptr) const;

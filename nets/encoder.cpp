@@ -13,15 +13,17 @@ int64_t round16(int64_t floats) { return (floats + 15) / 16 * 16; }
 
 }  // namespace
 
-Encoder::Encoder(const ArchConfig& arch, const TensorReader& read) {
+Encoder::Encoder(const ArchConfig& arch, const TensorSource& read) {
   const int b = arch.base_width;
   const int frames = arch.input_frames, bands = arch.input_bands;
   stem_ = load_conv2d(read, "encoder.conv1", Conv2dShape{0, 1, frames, bands, b, 7, 7, 2, 3}, false,
                       "encoder.bn1", Activation::relu);
-  int64_t largest = stem_.out_floats();
+  // Slot sizes (run()): io = the stem, the pool, every block output and projected shortcut;
+  // mid = conv1 outputs and conv6's; inner = conv2 outputs.
+  int64_t io = stem_.out_floats(), mid = 0, inner = 0;
   pool_.shape = Maxpool2dShape{0, b, stem_.shape.out_h(), stem_.shape.out_w(), 3, 2, 1};
   int h = pool_.shape.out_h(), w = pool_.shape.out_w(), c_in = b;
-  largest = std::max(largest, int64_t(c_in) * h * w);
+  io = std::max(io, int64_t(c_in) * h * w);
   for (int s = 0; s < 4; ++s) {
     const int planes = b << s, c_out = planes * arch.expansion;
     for (int i = 0; i < arch.blocks[size_t(s)]; ++i) {
@@ -42,7 +44,10 @@ Encoder::Encoder(const ArchConfig& arch, const TensorReader& read) {
                                      false, p + "downsample.1", Activation::none);
       else if (c_in != c_out || stride != 1)
         throw Error(Status::internal, p + ": identity shortcut across a shape change");
-      largest = std::max({largest, blk.conv1.out_floats(), blk.conv2.out_floats(), blk.conv3.out_floats()});
+      io = std::max(io, blk.conv3.out_floats());
+      mid = std::max(mid, blk.conv1.out_floats());
+      if (blk.has_downsample) io = std::max(io, blk.downsample.out_floats());
+      inner = std::max(inner, blk.conv2.out_floats());
       blocks_.push_back(std::move(blk));
       c_in = c_out;
       h = oh;
@@ -51,34 +56,45 @@ Encoder::Encoder(const ArchConfig& arch, const TensorReader& read) {
   }
   conv6_ = load_conv2d(read, "encoder.conv6", Conv2dShape{0, c_in, h, w, arch.embed_dim, 1, 1, 1, 0}, true, "",
                        Activation::none);
-  largest = std::max(largest, conv6_.out_floats());
+  mid = std::max(mid, conv6_.out_floats());
   width_mean_ = MeanLayer{int64_t(arch.embed_dim) * conv6_.shape.out_h(), conv6_.shape.out_w()};
   step_mean_ = MeanLayer{arch.embed_dim, conv6_.shape.out_h()};
-  act_floats_ = round16(largest);
+  io_floats_ = round16(io);
+  mid_floats_ = round16(mid);
+  inner_floats_ = round16(inner);
+}
+
+size_t Encoder::widen_floats(size_t budget) const {
+  size_t most = std::max(stem_.widen_floats(budget), conv6_.widen_floats(budget));
+  for (const Bottleneck& b : blocks_) {
+    most = std::max({most, b.conv1.widen_floats(budget), b.conv2.widen_floats(budget), b.conv3.widen_floats(budget)});
+    if (b.has_downsample) most = std::max(most, b.downsample.widen_floats(budget));
+  }
+  return most;
 }
 
 void Encoder::run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const {
-  // Five buffers of n activations each: the block input and output ping-pong, two inner
-  // activations, and the projected shortcut.
-  const int64_t slot = n * act_floats_;
+  // Four buffers of n activations each, each sized for what it holds: the block input and
+  // output ping-pong (io; the stem writes into `next` before the pool), t1 (conv1's output)
+  // and t2 (conv2's output). A projecting block writes its shortcut into `next` first and its
+  // output over its own input (free once conv1 and the projection have read it).
   float* cur = ws;
-  float* next = ws + slot;
-  float* t1 = ws + 2 * slot;
-  float* t2 = ws + 3 * slot;
-  float* shortcut = ws + 4 * slot;
+  float* next = cur + n * io_floats_;
+  float* t1 = next + n * io_floats_;
+  float* t2 = t1 + n * mid_floats_;
 
-  stem_.run(n, x, nullptr, t1, ctx);
-  pool_.run(n, t1, cur, ctx);
+  stem_.run(n, x, nullptr, next, ctx);
+  pool_.run(n, next, cur, ctx);
   for (const Bottleneck& blk : blocks_) {
+    if (blk.has_downsample) blk.downsample.run(n, cur, nullptr, next, ctx);
     blk.conv1.run(n, cur, nullptr, t1, ctx);
     blk.conv2.run(n, t1, nullptr, t2, ctx);
-    const float* res = cur;
     if (blk.has_downsample) {
-      blk.downsample.run(n, cur, nullptr, shortcut, ctx);
-      res = shortcut;
+      blk.conv3.run(n, t2, next, cur, ctx);  // residual: the shortcut in next; output over the input
+    } else {
+      blk.conv3.run(n, t2, cur, next, ctx);
+      std::swap(cur, next);
     }
-    blk.conv3.run(n, t2, res, next, ctx);
-    std::swap(cur, next);
   }
   conv6_.run(n, cur, nullptr, t1, ctx);
   width_mean_.run(n, t1, ft, ctx);

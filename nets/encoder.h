@@ -13,16 +13,17 @@ namespace m2d {
 
 class Encoder {
  public:
-  Encoder(const ArchConfig& arch, const TensorReader& read);
+  Encoder(const ArchConfig& arch, const TensorSource& read);
 
   int embed_dim() const { return conv6_.shape.c_out; }
   int steps() const { return conv6_.shape.out_h(); }  // f_t's time steps: input_frames / 32
   // Scratch floats per sample; run() takes n times this (any n).
-  int64_t workspace_floats() const { return 5 * act_floats_; }
+  int64_t workspace_floats() const { return 2 * io_floats_ + mid_floats_ + inner_floats_; }
   // x [n][1][input_frames][input_bands] -> ft [n][E][steps], u [n][E].
   // ws: n * workspace_floats() floats, 64-byte aligned. Threads: none.
   void run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx = nullptr) const;
   size_t scratch_floats() const;  // per thread, fast backend (nets/fast_plan.cpp)
+  size_t widen_floats(size_t budget) const;  // 16-bit weight scratch per run (0: none; Conv2dLayer)
 
  private:
   struct Bottleneck {
@@ -36,7 +37,8 @@ class Encoder {
   Conv2dLayer conv6_;
   MeanLayer width_mean_;    // [E][T'][F'] -> f_t [E][T']
   MeanLayer step_mean_;     // f_t [E][T'] -> u [E]
-  int64_t act_floats_ = 0;  // the largest activation of the trunk, per sample, rounded to 16
+  // run()'s activation slots, per sample, rounded to 16 floats.
+  int64_t io_floats_ = 0, mid_floats_ = 0, inner_floats_ = 0;
 };
 
 }  // namespace m2d

@@ -38,6 +38,10 @@ struct ExecContext {
   float* scratch = nullptr;   // threads * scratch_stride floats, 64-byte aligned
   size_t scratch_stride = 0;  // floats per thread, a multiple of 16
   onednn::Session* dnnl = nullptr;  // Backend::onednn: the run's session (nets/onednn_layers.h)
+  // One layer's weights widened from 16 bits (nets/layers.h HalfPanels), shared by the threads;
+  // null when the model has no 16-bit weights.
+  float* weights = nullptr;
+  size_t weights_floats = 0;
 };
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).

@@ -33,6 +33,21 @@ void Conv2dLayer::pack_fast() {
   gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
 }
 
+void Conv2dLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
+  const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
+  std::vector<float> tmp(gemm_packed_floats(shape.c_out, k), 0.f);
+  gemm_pack_oihw(shape.c_out, k, weights.data(), tmp.data());
+  half.shape = WidenShape{(shape.c_out + kGemmMr - 1) / kGemmMr, k, kGemmMr, type};
+  half.assign(name, tmp, bn_scale);
+}
+
+size_t Conv2dLayer::widen_floats(size_t budget) const {
+  if (half.empty()) return 0;
+  const size_t panel = size_t(half.shape.rows) * size_t(half.shape.width);
+  const size_t panels = std::min(size_t(half.shape.blocks), std::max<size_t>(1, budget / panel));
+  return panels * panel;
+}
+
 size_t Conv2dLayer::scratch_floats() const { return gemm_scratch_floats(conv2d_gemm_geom(shape)); }
 
 void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
@@ -40,6 +55,25 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   Conv2dShape s = shape;
   s.n = n;
   const GemmConvGeom g = conv2d_gemm_geom(s);
+  if (!half.empty()) {
+    // 16-bit weights: widened (and BN-scaled) into the context's weight scratch, as many whole
+    // 8-channel panels at a time as it holds; each chunk is the same GEMM on a slice of the
+    // output channels (dst, bias and residual offset by its first channel, dst_img unchanged),
+    // so every output element is computed exactly as in one pass.
+    const int64_t panel_floats = half.shape.rows * half.shape.width;
+    const int64_t per = std::max<int64_t>(1, int64_t(ctx.weights_floats) / panel_floats);
+    for (int64_t b0 = 0; b0 < half.shape.blocks; b0 += per) {
+      const int64_t b1 = std::min(half.shape.blocks, b0 + per);
+      const int oc0 = int(b0) * kGemmMr;
+      GemmConvGeom gc = g;
+      gc.c_out = std::min(shape.c_out, int(b1) * kGemmMr) - oc0;
+      const int64_t at = int64_t(oc0) * g.dst_ch;
+      const GemmConvArgs a{src, half.widen(ctx, b0, b1), bias.empty() ? nullptr : bias.data() + oc0,
+                           residual ? residual + at : nullptr, dst + at, act};
+      exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, gc, a, t, scratch); });
+    }
+    return;
+  }
   const GemmConvArgs a{src, packed.data(), or_null(bias), residual, dst, act};
   exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
 }

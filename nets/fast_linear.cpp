@@ -20,9 +20,18 @@ void LinearLayer::pack_fast() {
   linear_pack_out_in(shape.in, shape.out, weights.data(), packed.data());
 }
 
+void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
+  std::vector<float> tmp(linear_packed_floats(shape.in, shape.out), 0.f);
+  linear_pack_out_in(shape.in, shape.out, weights.data(), tmp.data());
+  half.shape = WidenShape{(shape.out + kLinearNr - 1) / kLinearNr, shape.in, kLinearNr, type};
+  half.assign(name, tmp, bn_scale);
+}
+
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
-  const LinearArgs a{src, packed.data(), or_null(bias), residual, dst, act};
+  // 16-bit weights: widened (and BN-scaled) into the context's weight scratch first.
+  const float* w = half.empty() ? packed.data() : half.widen(ctx);
+  const LinearArgs a{src, w, or_null(bias), residual, dst, act};
   exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
 }
 

@@ -1,6 +1,12 @@
 // Layer loading (read, fold BN, choose the kernel) and the single call site of every kernel.
-// Every kernel chosen here is the reference; issue 3 adds the dispatch to fast variants.
+// Every kernel chosen here is the reference; the fast backend's packing is in nets/fast_*.cpp.
 #include "nets/layers.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "common/error.h"
+#include "nets/weight_file.h"
 
 namespace m2d {
 
@@ -61,8 +67,64 @@ void MeanLayer::run(int n, const float* src, float* dst, const ExecContext* ctx)
   fn(MeanShape{n * rows_per_sample, len}, MeanArgs{src, dst});
 }
 
-Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const Conv2dShape& shape,
+namespace {
+
+// Which storage a weight gets: 16-bit panels for the fast backend when the source stores it in
+// 16 bits and the storage allows it.
+bool half_weight(const TensorSource& src, const std::string& weight, HalfType& type) {
+  return src.storage.fast && src.storage.half && src.stored_half && src.stored_half(weight, type);
+}
+
+void drop(std::vector<float>& v) { std::vector<float>().swap(v); }
+
+// After packing: the reference's copy goes unless the storage keeps it.
+template <class Layer>
+void finish(Layer& l, const WeightStorage& storage) {
+  if (storage.fast && l.half.empty()) l.pack_fast();
+  if (!storage.reference) drop(l.weights);
+}
+
+}  // namespace
+
+void HalfPanels::assign(const std::string& what, const std::vector<float>& packed, const std::vector<double>& bn_scale) {
+  if (int64_t(packed.size()) != shape.floats())
+    throw Error(Status::internal, what + ": " + std::to_string(packed.size()) + " packed weights, the panels hold " +
+                                      std::to_string(shape.floats()));
+  bits.resize(packed.size());
+  for (size_t i = 0; i < packed.size(); ++i) {
+    bits[i] = shape.type == HalfType::f16 ? f32_to_f16(packed[i]) : f32_to_bf16(packed[i]);
+    const float back = half_to_f32_ref(bits[i], shape.type);
+    if (!(back == packed[i]) && !(std::isnan(back) && std::isnan(packed[i])))
+      throw Error(Status::internal, what + ": packed weight " + std::to_string(i) + " = " + std::to_string(packed[i]) +
+                                        " is not a 16-bit value");
+  }
+  scale.clear();
+  if (!bn_scale.empty()) {
+    scale.assign(size_t(shape.blocks) * size_t(shape.width), 1.0);
+    std::copy(bn_scale.begin(), bn_scale.end(), scale.begin());
+  }
+}
+
+const float* HalfPanels::widen(const ExecContext& ctx, int64_t b0, int64_t b1) const {
+  WidenShape part = shape;
+  part.blocks = b1 - b0;
+  if (!ctx.weights || ctx.weights_floats < size_t(part.floats()) || b0 < 0 || b1 > shape.blocks || b0 >= b1)
+    throw Error(Status::internal, "16-bit weights: the context's weight scratch holds " +
+                                      std::to_string(ctx.weights_floats) + " floats, panels [" + std::to_string(b0) +
+                                      ", " + std::to_string(b1) + ") need " + std::to_string(part.floats()));
+  float* dst = ctx.weights;
+  const uint16_t* src = bits.data() + b0 * shape.rows * shape.width;
+  const double* sc = scale.empty() ? nullptr : scale.data() + b0 * shape.width;
+  exec_parallel(ctx, [&](const ThreadSplit& t, float*) {
+    const IndexRange r = split_range(part.blocks, t);
+    widen_panels(ctx.isa, part, src, sc, dst, r.begin, r.end);
+  });
+  return dst;
+}
+
+Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const Conv2dShape& shape,
                         bool has_bias, const std::string& bn_prefix, Activation act) {
+  const TensorReader& read = src.read;
   Conv2dLayer l;
   l.name = name;
   l.shape = shape;
@@ -70,17 +132,20 @@ Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const
   l.act = act;
   l.weights = read(name + ".weight", {shape.c_out, shape.c_in, shape.kh, shape.kw});
   if (has_bias) l.bias = read(name + ".bias", {shape.c_out});
-  if (!bn_prefix.empty())
-    fold_batchnorm(name, l.weights, l.bias, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw,
-                   read_batchnorm(read, bn_prefix, shape.c_out));
+  std::vector<double> scale;
+  if (!bn_prefix.empty()) scale = fold_batchnorm_bias(name, l.bias, shape.c_out, read_batchnorm(read, bn_prefix, shape.c_out));
+  HalfType type;
+  if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
+  if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;
-  l.pack_fast();
+  finish(l, src.storage);
   return l;
 }
 
-ConvTranspose2dLayer load_conv_transpose2d(const TensorReader& read, const std::string& name,
+ConvTranspose2dLayer load_conv_transpose2d(const TensorSource& src, const std::string& name,
                                            const ConvTranspose2dShape& shape, bool has_bias,
                                            const std::string& bn_prefix, Activation act) {
+  const TensorReader& read = src.read;
   ConvTranspose2dLayer l;
   l.name = name;
   l.shape = shape;
@@ -92,12 +157,14 @@ ConvTranspose2dLayer load_conv_transpose2d(const TensorReader& read, const std::
     fold_batchnorm(name, l.weights, l.bias, shape.c_in, shape.c_out, int64_t(shape.k) * shape.k,
                    read_batchnorm(read, bn_prefix, shape.c_out));
   l.fn = conv_transpose2d_f32_nchw_ref;
-  l.pack_fast();
+  if (src.storage.fast) l.pack_fast();
+  if (!src.storage.reference) drop(l.weights);
   return l;
 }
 
-ConvTranspose1dLayer load_conv_transpose1d(const TensorReader& read, const std::string& name,
+ConvTranspose1dLayer load_conv_transpose1d(const TensorSource& src, const std::string& name,
                                            const ConvTranspose1dShape& shape, Activation act) {
+  const TensorReader& read = src.read;
   ConvTranspose1dLayer l;
   l.name = name;
   l.shape = shape;
@@ -106,11 +173,13 @@ ConvTranspose1dLayer load_conv_transpose1d(const TensorReader& read, const std::
   l.weights = read(name + ".weight", {shape.c_in, shape.c_out, shape.k});
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv_transpose1d_f32_ncw_ref;
-  l.pack_fast();
+  if (src.storage.fast) l.pack_fast();
+  if (!src.storage.reference) drop(l.weights);
   return l;
 }
 
-Conv1dLayer load_conv1d(const TensorReader& read, const std::string& name, const Conv1dShape& shape, Activation act) {
+Conv1dLayer load_conv1d(const TensorSource& src, const std::string& name, const Conv1dShape& shape, Activation act) {
+  const TensorReader& read = src.read;
   Conv1dLayer l;
   l.name = name;
   l.shape = shape;
@@ -119,12 +188,14 @@ Conv1dLayer load_conv1d(const TensorReader& read, const std::string& name, const
   l.weights = read(name + ".weight", {shape.c_out, shape.c_in, shape.k});
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv1d_f32_ncw_ref;
-  l.pack_fast();
+  if (src.storage.fast) l.pack_fast();
+  if (!src.storage.reference) drop(l.weights);
   return l;
 }
 
-LinearLayer load_linear(const TensorReader& read, const std::string& name, const LinearShape& shape,
+LinearLayer load_linear(const TensorSource& src, const std::string& name, const LinearShape& shape,
                         const std::string& bn_prefix, Activation act) {
+  const TensorReader& read = src.read;
   LinearLayer l;
   l.name = name;
   l.shape = shape;
@@ -132,10 +203,13 @@ LinearLayer load_linear(const TensorReader& read, const std::string& name, const
   l.act = act;
   l.weights = read(name + ".weight", {shape.out, shape.in});
   l.bias = read(name + ".bias", {shape.out});
-  if (!bn_prefix.empty())
-    fold_batchnorm(name, l.weights, l.bias, 1, shape.out, shape.in, read_batchnorm(read, bn_prefix, shape.out));
+  std::vector<double> scale;
+  if (!bn_prefix.empty()) scale = fold_batchnorm_bias(name, l.bias, shape.out, read_batchnorm(read, bn_prefix, shape.out));
+  HalfType type;
+  if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);
+  if (!scale.empty()) scale_weights(l.weights, 1, shape.out, shape.in, scale);
   l.fn = linear_f32_ref;
-  l.pack_fast();
+  finish(l, src.storage);
   return l;
 }
 

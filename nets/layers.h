@@ -13,6 +13,7 @@
 #include "kernels/conv2d/conv2d.h"
 #include "kernels/conv_transpose1d/conv_transpose1d.h"
 #include "kernels/conv_transpose2d/conv_transpose2d.h"
+#include "kernels/eltwise/widen.h"
 #include "kernels/linear/linear.h"
 #include "kernels/maxpool2d/maxpool2d.h"
 #include "kernels/mean/mean.h"
@@ -25,7 +26,41 @@ namespace m2d {
 // `shape`; throws Error(bad_file) naming the source and the tensor otherwise.
 using TensorReader = std::function<std::vector<float>(const std::string& name, const std::vector<int64_t>& shape)>;
 
+// How the layers keep their weights (docs/notes/issue-8.md, "footprint").
+struct WeightStorage {
+  bool reference = true;  // keep `weights` (folded fp32, what the reference backend reads)
+  bool fast = true;       // pack them for the fast backend (`packed`, or `half`)
+  // A conv2d / linear weight stored as fp16 or bf16 stays 16-bit in the fast backend's packed
+  // copy (`half`), unfolded, with the BatchNorm scale kept aside; run_fast widens it per call
+  // into the context's weight scratch (bit-identical to widening and folding at load).
+  bool half = true;
+};
+
+// Where the loaders get their tensors. stored_half, when set, tells which tensors the source
+// stores as fp16/bf16 (read still returns them widened to fp32).
+struct TensorSource {
+  TensorReader read;
+  std::function<bool(const std::string& name, HalfType& type)> stored_half;
+  WeightStorage storage;
+};
+
 BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& prefix, int channels);
+
+// A layer's weights packed in 16 bits as the GEMM engines lay them out ([blocks][rows][width],
+// kernels/eltwise/widen.h), with the BatchNorm scale per packed channel (empty: none).
+struct HalfPanels {
+  WidenShape shape{};
+  std::vector<uint16_t> bits;
+  std::vector<double> scale;  // [blocks * width], 1 on padding channels
+  bool empty() const { return bits.empty(); }
+  // From panels packed in fp32 whose values are all `shape.type` values (throws Error(internal)
+  // naming `what` otherwise); channels = the layer's real output channels.
+  void assign(const std::string& what, const std::vector<float>& packed, const std::vector<double>& bn_scale);
+  // Widens panels [b0, b1) into ctx.weights (ctx.weights_floats >= their floats), split across
+  // the threads; returns ctx.weights (panel b0 first).
+  const float* widen(const ExecContext& ctx, int64_t b0, int64_t b1) const;
+  const float* widen(const ExecContext& ctx) const { return widen(ctx, 0, shape.blocks); }
+};
 
 struct Conv2dLayer {
   std::string name;     // the weight's tensor prefix, e.g. "encoder.stages.2.1.conv2"
@@ -38,9 +73,16 @@ struct Conv2dLayer {
   // ctx: null runs `fn` (the reference); otherwise the fast backend (nets/fast_layers.cpp).
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's copy of the weights (conv2d_pack.h gemm8 layout)
+  HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
   void pack_fast();
+  // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).
+  void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
   size_t scratch_floats() const;  // per thread, fast backend
+  // Weight scratch per run for a budget of `budget` floats: the layer is widened and run in chunks
+  // of whole 8-channel panels that fit the budget (at least one panel), so a large layer does not
+  // size the scratch. 0 for fp32 weights.
+  size_t widen_floats(size_t budget) const;
   int64_t out_floats() const { return int64_t(shape.c_out) * shape.out_h() * shape.out_w(); }  // per sample
 };
 
@@ -101,8 +143,11 @@ struct LinearLayer {
   LinearFn fn = nullptr;
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's weights (linear_pack.h column panels)
+  HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
   void pack_fast();
+  void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
+  size_t widen_floats() const { return size_t(half.shape.floats()); }
 };
 
 struct Maxpool2dLayer {
@@ -122,16 +167,16 @@ struct MeanLayer {
 };
 
 // Loaders: read "<name>.weight" (and "<name>.bias" when has_bias), fold the BatchNorm at
-// `bn_prefix` when it is not empty, and pick the kernel. `shape` carries the geometry.
-Conv2dLayer load_conv2d(const TensorReader& read, const std::string& name, const Conv2dShape& shape,
+// `bn_prefix` when it is not empty, pick the kernel and keep the weights as src.storage says.
+Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const Conv2dShape& shape,
                         bool has_bias, const std::string& bn_prefix, Activation act);
-ConvTranspose2dLayer load_conv_transpose2d(const TensorReader& read, const std::string& name,
+ConvTranspose2dLayer load_conv_transpose2d(const TensorSource& src, const std::string& name,
                                            const ConvTranspose2dShape& shape, bool has_bias,
                                            const std::string& bn_prefix, Activation act);
-ConvTranspose1dLayer load_conv_transpose1d(const TensorReader& read, const std::string& name,
+ConvTranspose1dLayer load_conv_transpose1d(const TensorSource& src, const std::string& name,
                                            const ConvTranspose1dShape& shape, Activation act);
-Conv1dLayer load_conv1d(const TensorReader& read, const std::string& name, const Conv1dShape& shape, Activation act);
-LinearLayer load_linear(const TensorReader& read, const std::string& name, const LinearShape& shape,
+Conv1dLayer load_conv1d(const TensorSource& src, const std::string& name, const Conv1dShape& shape, Activation act);
+LinearLayer load_linear(const TensorSource& src, const std::string& name, const LinearShape& shape,
                         const std::string& bn_prefix, Activation act);
 
 }  // namespace m2d

@@ -1,6 +1,7 @@
 #include "nets/model.h"
 
 #include <algorithm>
+#include <mutex>
 #include <string>
 
 #include "common/error.h"
@@ -43,22 +44,41 @@ void validate_arch(const ArchConfig& a) {
 
 void Workspace::reserve(size_t bytes) {
   if (bytes <= bytes_) return;
+  // The old buffer goes first: growing never holds both (the contents are scratch, not kept).
+  std::vector<float>().swap(storage_);
   storage_.assign((bytes + kAlign) / sizeof(float) + 1, 0.f);
   const uintptr_t p = reinterpret_cast<uintptr_t>(storage_.data());
   aligned_ = reinterpret_cast<float*>((p + kAlign - 1) / kAlign * kAlign);
   bytes_ = bytes;
 }
 
-Model::Model(const ArchConfig& arch, const TensorReader& read) : Model(nullptr, arch, read) {}
+struct Model::Twin {
+  std::once_flag once;
+  std::unique_ptr<const Model> model;
+};
 
-Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorReader& read)
+Model::Model(const ArchConfig& arch, const TensorReader& read)
+    : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}}, LoadOptions{}) {}
+
+Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorSource& src,
+             const LoadOptions& options)
     : file_(std::move(file)),
       arch_(validated(arch)),
-      encoder_(arch_, read),
-      predictor_(arch_, read) {
-  if (arch_.has_decoder_mel) mel_.emplace(arch_, read);
-  if (arch_.has_decoder_melody) melody_.emplace(arch_, encoder_.steps(), "decoder_melody", Activation::none, read);
-  if (arch_.has_decoder_rhythm) rhythm_.emplace(arch_, encoder_.steps(), "decoder_rhythm", Activation::sigmoid, read);
+      encoder_(arch_, src),
+      predictor_(arch_, src),
+      options_(options),
+      twin_(std::make_shared<Twin>()) {
+  if (!options_.storage.reference && !options_.storage.fast)
+    throw Error(Status::bad_argument, "Model: LoadOptions keep neither the reference nor the fast weights");
+  if (arch_.has_decoder_mel && options_.mel) mel_.emplace(arch_, src);
+  if (arch_.has_decoder_melody && options_.melody)
+    melody_.emplace(arch_, encoder_.steps(), "decoder_melody", Activation::none, src);
+  if (arch_.has_decoder_rhythm && options_.rhythm)
+    rhythm_.emplace(arch_, encoder_.steps(), "decoder_rhythm", Activation::sigmoid, src);
+  // The linear layers widen whole (P's largest is hidden x E); a convolution larger than that
+  // (or than LoadOptions::widen_budget) is widened and run in chunks of output channels.
+  const size_t p_widen = predictor_.widen_floats();
+  widen_floats_ = (std::max(encoder_.widen_floats(std::max(p_widen, options_.widen_budget)), p_widen) + 15) / 16 * 16;
   sample_floats_ = std::max(encoder_.workspace_floats(), predictor_.workspace_floats());
   if (mel_) sample_floats_ = std::max(sample_floats_, mel_->workspace_floats());
   if (melody_) sample_floats_ = std::max(sample_floats_, melody_->workspace_floats());
@@ -74,7 +94,20 @@ Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, con
 size_t Model::workspace_bytes(int n) const { return size_t(std::max(n, 0)) * size_t(sample_floats_) * sizeof(float); }
 
 size_t Model::workspace_bytes(int n, int threads) const {
-  return workspace_bytes(n) + size_t(std::max(threads, 1)) * scratch_floats_ * sizeof(float);
+  return workspace_bytes(n) + (size_t(std::max(threads, 1)) * scratch_floats_ + widen_floats_) * sizeof(float);
+}
+
+const Model& Model::reference_twin() const {
+  if (!file_)
+    throw Error(Status::bad_argument, "model run: the reference backend needs reference weights, and this model "
+                                      "has neither them nor a file to build them from");
+  std::call_once(twin_->once, [&] {
+    LoadOptions o = options_;
+    o.storage.reference = true;
+    o.storage.fast = false;
+    twin_->model = std::make_unique<const Model>(file_, o);
+  });
+  return *twin_->model;
 }
 
 namespace {
@@ -114,6 +147,13 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
     throw Error(Status::bad_argument, "model run: workspace has " + std::to_string(ws.bytes()) +
                                           " bytes, a batch of " + std::to_string(n) + " needs " +
                                           std::to_string(workspace_bytes(n)) + " (Model::workspace_bytes)");
+  if (opt.backend == Backend::reference && !options_.storage.reference) return reference_twin().run(x, n, out, opt, ws);
+  if (opt.backend == Backend::onednn && !options_.storage.reference)
+    throw Error(Status::bad_argument, "model run: Backend::onednn reads the fp32 weights, and this model was "
+                                      "loaded without them (LoadOptions::storage.reference)");
+  if (opt.backend != Backend::reference && !options_.storage.fast)
+    throw Error(Status::bad_argument, "model run: this model was loaded without the fast backend's weights "
+                                      "(LoadOptions::storage.fast)");
   const int64_t e = embed_dim(), steps = encoder_.steps();
   shape_tensor(out.logits, opt.logits, {n, num_classes()});
   shape_tensor(out.u, true, {n, e});
@@ -133,6 +173,10 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
     ws.reserve(fast_bytes + dnnl_bytes);
     const Isa isa = int(opt.max_isa) < int(best_isa()) ? opt.max_isa : best_isa();
     ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
+    if (widen_floats_) {  // after the per-thread scratch, inside workspace_bytes(n, threads)
+      ctx.weights = ctx.scratch + size_t(opt.threads) * scratch_floats_;
+      ctx.weights_floats = widen_floats_;
+    }
     std::optional<OnednnRun> session;
     if (dnnl) session.emplace(dnnl_.get(), ctx, ws.data() + fast_bytes / sizeof(float), dnnl_bytes);
     run_chunk(x, n, out, opt, 0, ws.data(), &ctx);

@@ -59,7 +59,7 @@ class Workspace {
  public:
   Workspace() = default;
   explicit Workspace(size_t bytes) { reserve(bytes); }
-  void reserve(size_t bytes);  // grows only
+  void reserve(size_t bytes);  // grows only; growing discards the contents
   size_t bytes() const { return bytes_; }
   float* data() { return aligned_; }
 
@@ -69,10 +69,33 @@ class Workspace {
   size_t bytes_ = 0;
 };
 
+// What a Model loads from a file and how it keeps the weights (docs/notes/issue-8.md).
+struct LoadOptions {
+  // Decoders to load when the file has them (E and P are always loaded). A decoder not loaded
+  // is as absent: has_mel() is false and run() leaves its output empty.
+  bool mel = true, melody = true, rhythm = true;
+  // Default: both backends' copies, 16-bit weights kept 16-bit for the fast backend.
+  WeightStorage storage;
+  // 16-bit weights: the widening scratch's size in floats (at least P's largest layer; a larger
+  // convolution is widened and run in chunks of output channels that fit). Tests lower it.
+  size_t widen_budget = size_t(1) << 19;
+  // E + P, the fast backend's copy only (one resident copy of the weights): what a
+  // choreography needs. A reference run then builds the reference weights once, on first use.
+  static LoadOptions deploy() {
+    LoadOptions o;
+    o.mel = o.melody = o.rhythm = false;
+    o.storage.reference = false;
+    return o;
+  }
+};
+
 class Model {
  public:
-  // Reads every tensor from the file (validated by WeightFile::open), folds BN.
-  explicit Model(std::shared_ptr<const WeightFile> file);
+  // Reads the tensors `options` asks for from the file (validated by WeightFile::open), folds
+  // BN. A mapped file's pages are given back (WeightFile::release) as each tensor is copied.
+  // With storage.reference false, the first run on Backend::reference builds a reference
+  // twin from the file (thread-safe, once); with storage.fast false, a fast run throws.
+  explicit Model(std::shared_ptr<const WeightFile> file, const LoadOptions& options = {});
   // From any tensor source (tests, converters); the reader names its source in messages.
   Model(const ArchConfig& arch, const TensorReader& read);
 
@@ -88,6 +111,10 @@ class Model {
   const Encoder& encoder() const { return encoder_; }
   const MelDecoder* mel_decoder() const { return mel_ ? &*mel_ : nullptr; }
   size_t scratch_floats() const { return scratch_floats_; }  // fast backend, per thread
+  // The fast backend's widening scratch for 16-bit weights (one per run, the largest layer's);
+  // 0 when every weight is kept in fp32.
+  size_t widen_floats() const { return widen_floats_; }
+  const LoadOptions& load_options() const { return options_; }
   // Backend::onednn's engine and primitive cache (null in a build without oneDNN; nets/onednn_layers.h).
   const onednn::Engine* onednn_engine() const { return dnnl_.get(); }
 
@@ -103,7 +130,9 @@ class Model {
   void run(const float* x, int n, Outputs& out, const RunOptions& options = {}) const;
 
  private:
-  Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorReader& read);
+  Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorSource& src,
+        const LoadOptions& options);
+  const Model& reference_twin() const;
   void run_chunk(const float* x, int n, Outputs& out, const RunOptions& options, int64_t first, float* ws,
                  const ExecContext* ctx = nullptr) const;
 
@@ -115,6 +144,10 @@ class Model {
   Predictor predictor_;
   int64_t sample_floats_ = 0;  // workspace per phrase
   size_t scratch_floats_ = 0;  // fast backend, per thread, a multiple of 16
+  size_t widen_floats_ = 0;    // fast backend, per run, a multiple of 16
+  LoadOptions options_;
+  struct Twin;                 // the reference weights built on demand (storage.reference off)
+  std::shared_ptr<Twin> twin_;
   std::shared_ptr<onednn::Engine> dnnl_;  // Backend::onednn: primitives created on first use, per (layer, n, threads)
 };
 

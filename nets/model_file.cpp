@@ -1,5 +1,10 @@
 // Model from a weight file. Kept apart from model.cpp so that code building a Model from another
 // tensor source (tests, converters) does not link the file reader.
+#include <cstdlib>
+#if defined(__linux__)
+#include <malloc.h>  // malloc_trim (glibc)
+#endif
+
 #include "common/error.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
@@ -14,6 +19,7 @@ std::string shape_text(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
+// Reads a tensor as fp32, then gives the file's pages back: the model keeps its own copy.
 TensorReader file_reader(const WeightFile& file) {
   return [&file](const std::string& name, const std::vector<int64_t>& shape) {
     const TensorInfo* info = file.find(name);
@@ -21,8 +27,23 @@ TensorReader file_reader(const WeightFile& file) {
     if (info->shape != shape)
       throw Error(Status::bad_file, file.path() + ": tensor '" + name + "': shape " + shape_text(info->shape) +
                                         ", expected " + shape_text(shape) + " from m2d.arch.*");
-    return file.read_f32(name);
+    std::vector<float> values = file.read_f32(name);
+    file.release(name);
+    return values;
   };
+}
+
+TensorSource file_source(const WeightFile& file, const LoadOptions& options) {
+  TensorSource src;
+  src.read = file_reader(file);
+  src.stored_half = [&file](const std::string& name, HalfType& type) {
+    const TensorInfo* info = file.find(name);
+    if (!info || info->dtype == DType::f32) return false;
+    type = info->dtype == DType::f16 ? HalfType::f16 : HalfType::bf16;
+    return true;
+  };
+  src.storage = options.storage;
+  return src;
 }
 
 const WeightFile& deref(const std::shared_ptr<const WeightFile>& file) {
@@ -32,7 +53,13 @@ const WeightFile& deref(const std::shared_ptr<const WeightFile>& file) {
 
 }  // namespace
 
-Model::Model(std::shared_ptr<const WeightFile> file)
-    : Model(file, deref(file).config().arch, file_reader(deref(file))) {}
+Model::Model(std::shared_ptr<const WeightFile> file, const LoadOptions& options)
+    : Model(file, deref(file).config().arch, file_source(deref(file), options), options) {
+#if defined(__GLIBC__)
+  // Loading freed a layer's worth of temporaries per layer (fp32 copy, packing buffer); hand the
+  // free pages back so that the resident set is the weights kept, not the load's high-water mark.
+  malloc_trim(0);
+#endif
+}
 
 }  // namespace m2d

@@ -8,7 +8,7 @@
 
 namespace m2d {
 
-Predictor::Predictor(const ArchConfig& arch, const TensorReader& read) {
+Predictor::Predictor(const ArchConfig& arch, const TensorSource& read) {
   const int e = arch.embed_dim, hid = arch.predictor_hidden, se = arch.se_width;
   input_ = load_linear(read, "predictor.input", LinearShape{0, e, e}, "", Activation::none);
   for (int r = 0; r < arch.resatt_blocks; ++r) {
@@ -23,6 +23,13 @@ Predictor::Predictor(const ArchConfig& arch, const TensorReader& read) {
   output_ = load_linear(read, "predictor.output", LinearShape{0, e, arch.num_classes}, "", Activation::none);
   shortcut_ = arch.resatt_shortcut;
   width_ = (std::max({e, hid, se}) + 15) / 16 * 16;
+}
+
+size_t Predictor::widen_floats() const {
+  size_t most = std::max(input_.widen_floats(), output_.widen_floats());
+  for (const ResAtt& b : blocks_)
+    most = std::max({most, b.fc1.widen_floats(), b.fc2.widen_floats(), b.se_down.widen_floats(), b.se_up.widen_floats()});
+  return most;
 }
 
 void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecContext* ctx) const {

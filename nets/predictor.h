@@ -12,9 +12,10 @@ namespace m2d {
 
 class Predictor {
  public:
-  Predictor(const ArchConfig& arch, const TensorReader& read);
+  Predictor(const ArchConfig& arch, const TensorSource& read);
   int num_classes() const { return output_.shape.out; }
   int64_t workspace_floats() const { return 4 * width_; }  // per sample
+  size_t widen_floats() const;  // the largest 16-bit layer's weights, per run (0: none)
   // u [n][E] -> logits [n][K]; ws: n * workspace_floats(). Threads: none.
   void run(int n, const float* u, float* logits, float* ws, const ExecContext* ctx = nullptr) const;
 

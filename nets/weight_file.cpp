@@ -282,8 +282,9 @@ const uint8_t* map_file(const std::string& path, WeightFile::LoadMode mode, uint
                                       " bytes, file has " + std::to_string(size));
   }
   if (mode == WeightFile::LoadMode::map) {
-    // MAP_POPULATE: the checksum reads every page anyway; one prefault pass beats 40k faults
-    void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+    // No MAP_POPULATE: the checksum walks the file once and drops each chunk's pages behind it
+    // (checksum_and_release), so the mapping never holds the whole file in this process's RSS.
+    void* p = ::mmap(nullptr, size_t(size), PROT_READ, MAP_PRIVATE, fd, 0);
     if (p == MAP_FAILED) sys_fail(path, "cannot map");
     return static_cast<const uint8_t*>(p);
   }
@@ -311,6 +312,25 @@ const uint8_t* map_file(const std::string& path, WeightFile::LoadMode mode, uint
 }  // namespace
 
 struct WeightFile::Impl {
+  // XXH64 of the first `bytes` bytes. A mapped file drops each 8 MiB chunk's pages once hashed:
+  // they stay in the page cache (shared, not this process's RSS) and fault back in when a
+  // tensor is read.
+  static uint64_t checksum_and_release(const WeightFile& w, size_t bytes) {
+    if (!w.mapped_) return XXH64(w.map_, bytes, 0);
+    XXH64_state_t* st = XXH64_createState();
+    if (!st) throw Error(Status::out_of_memory, w.path_ + ": cannot allocate the checksum state");
+    XXH64_reset(st, 0);
+    constexpr size_t kChunk = size_t(8) << 20;
+    for (size_t at = 0; at < bytes; at += kChunk) {
+      const size_t len = std::min(kChunk, bytes - at);
+      XXH64_update(st, w.map_ + at, len);
+      w.release_range(at, len);
+    }
+    const uint64_t h = XXH64_digest(st);
+    XXH64_freeState(st);
+    return h;
+  }
+
   static void parse(WeightFile& w) {
     const std::string& path = w.path_;
     const uint8_t* m = w.map_;
@@ -379,7 +399,7 @@ struct WeightFile::Impl {
                                         ", expected 'M2DW_END' (truncated and padded, or overwritten)");
     }
     const uint64_t stored = load<uint64_t>(trailer);
-    const uint64_t computed = XXH64(m, size_t(size - m2dw::kTrailerBytes), 0);
+    const uint64_t computed = checksum_and_release(w, size_t(size - m2dw::kTrailerBytes));
     if (stored != computed) {
       throw Error(Status::bad_file, path + ": checksum mismatch: the trailer says " + hex(stored) + ", the bytes [0, " +
                                         hex(size - m2dw::kTrailerBytes) + ") hash to " + hex(computed) +
@@ -561,14 +581,43 @@ struct WeightFile::Impl {
   }
 };
 
+namespace {
+const TensorInfo& require_tensor(const WeightFile& w, const std::string& name);
+}  // namespace
+
 std::shared_ptr<const WeightFile> WeightFile::open(const std::string& path) { return open(path, LoadMode::map); }
 
 std::shared_ptr<const WeightFile> WeightFile::open(const std::string& path, LoadMode mode) {
   std::shared_ptr<WeightFile> w(new WeightFile());
   w->path_ = path;
   w->map_ = map_file(path, mode, w->file_bytes_);
+  w->mapped_ = mode == LoadMode::map;
   Impl::parse(*w);
+  w->release_all();
   return w;
+}
+
+void WeightFile::release_range(uint64_t offset, uint64_t bytes) const {
+  // Only a file mapping: MADV_DONTNEED on the anonymous copy would zero it.
+  if (!mapped_ || bytes == 0 || offset >= file_bytes_) return;
+  const uint64_t page = uint64_t(::sysconf(_SC_PAGESIZE));
+  const uint64_t begin = offset / page * page, end = std::min(file_bytes_, offset + bytes);
+  ::madvise(const_cast<uint8_t*>(map_) + begin, size_t(end - begin), MADV_DONTNEED);
+}
+
+void WeightFile::release(const std::string& name) const {
+  if (const TensorInfo* t = find(name)) release_range(data_offset_ + t->offset, t->bytes);
+}
+
+void WeightFile::release_all() const { release_range(0, file_bytes_); }
+
+const uint16_t* WeightFile::half_view(const std::string& name) const {
+  const TensorInfo& t = require_tensor(*this, name);
+  if (t.dtype != DType::f16 && t.dtype != DType::bf16) {
+    throw Error(Status::bad_argument, path_ + ": tensor " + quoted(name) + " is stored as " + dtype_name(t.dtype) +
+                                          "; half_view needs f16 or bf16 (use read_f32)");
+  }
+  return reinterpret_cast<const uint16_t*>(map_ + data_offset_ + t.offset);
 }
 
 WeightFile::~WeightFile() {
@@ -583,7 +632,7 @@ const TensorInfo* WeightFile::find(const std::string& name) const {
 }
 
 namespace {
-const TensorInfo& require(const WeightFile& w, const std::string& name) {
+const TensorInfo& require_tensor(const WeightFile& w, const std::string& name) {
   const TensorInfo* t = w.find(name);
   if (!t) throw Error(Status::bad_file, w.path() + ": no tensor " + quoted(name) + " in the file");
   return *t;
@@ -591,7 +640,7 @@ const TensorInfo& require(const WeightFile& w, const std::string& name) {
 }  // namespace
 
 std::vector<float> WeightFile::read_f32(const std::string& name) const {
-  const TensorInfo& t = require(*this, name);
+  const TensorInfo& t = require_tensor(*this, name);
   const uint8_t* src = map_ + data_offset_ + t.offset;
   std::vector<float> out(size_t(t.numel()));
   if (t.dtype == DType::f32) {
@@ -604,7 +653,7 @@ std::vector<float> WeightFile::read_f32(const std::string& name) const {
 }
 
 const float* WeightFile::f32_view(const std::string& name) const {
-  const TensorInfo& t = require(*this, name);
+  const TensorInfo& t = require_tensor(*this, name);
   if (t.dtype != DType::f32) {
     throw Error(Status::bad_argument, path_ + ": tensor " + quoted(name) + " is stored as " + dtype_name(t.dtype) +
                                           "; f32_view needs f32 (use read_f32)");

@@ -85,6 +85,16 @@ class WeightFile {
   std::vector<float> read_f32(const std::string& name) const;
   // Zero-copy view into the mapping; only for f32 tensors (throws otherwise).
   const float* f32_view(const std::string& name) const;
+  // Zero-copy view of an f16 or bf16 tensor's 16-bit values (throws for f32).
+  const uint16_t* half_view(const std::string& name) const;
+  // Footprint: a mapped file (LoadMode::map) gives the pages of a tensor (or of the whole file)
+  // back to the page cache: they leave this process's RSS and fault back in, unchanged, on the
+  // next access. open() ends with release_all() (the checksum read every page); a Model calls
+  // release() on each tensor once it holds its own copy. No effect for LoadMode::copy. Views
+  // stay valid. Safe from several threads (it changes no byte).
+  void release(const std::string& name) const;
+  void release_all() const;
+  void release_range(uint64_t offset, uint64_t bytes) const;  // bytes from the file's start
   bool has_transition() const { return find("transition") != nullptr; }
   uint32_t version() const { return version_; }
   uint64_t file_bytes() const { return file_bytes_; }
@@ -107,6 +117,7 @@ class WeightFile {
   std::vector<TensorInfo> tensors_;
   uint32_t version_ = 0;
   const uint8_t* map_ = nullptr;
+  bool mapped_ = false;  // LoadMode::map (release_* may drop pages)
   uint64_t file_bytes_ = 0;
   uint64_t data_offset_ = 0;
   uint64_t checksum_ = 0;

@@ -77,7 +77,11 @@ std::filesystem::path demo_models_dir(const char* argv0) {
 }
 
 int run_tensor_mode(const TensorModeOptions& o) {
-  const m2d::Model model(m2d::WeightFile::open(o.model_path));
+  // Every network (the outputs are written where the model has them), the fast backend's
+  // weights only: one resident copy (docs/notes/issue-8.md).
+  m2d::LoadOptions load;
+  load.storage.reference = o.backend != m2d::Backend::fast;  // reference and onednn read the fp32 weights
+  const m2d::Model model(m2d::WeightFile::open(o.model_path), load);
   const m2d::ArchConfig& arch = model.arch();
   const m2d::NpyArray x = m2d::npy_read(o.input_path);
   if (x.dtype != m2d::NpyDtype::f32 && x.dtype != m2d::NpyDtype::f64)

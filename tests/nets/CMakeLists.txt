@@ -1,4 +1,6 @@
 m2d_test(test_nets SOURCES test_reference_kernels.cpp test_bn_fold.cpp test_model.cpp)
+# Load options and weight storage (issue 8): what is loaded and kept never changes a result.
+m2d_test(test_footprint SOURCES test_footprint.cpp)
 
 # The graph against the PyTorch oracle (tools/parity.py): random models, max relative error per
 # output <= 1e-4 and the same top-1 dance phrase. The paper configuration takes ~10 s per phrase
