@@ -3,6 +3,7 @@
 #include "kernels/conv_transpose2d/deconv_narrow.h"
 
 #include <algorithm>
+#include <cstring>
 
 #include "kernels/eltwise/eltwise.h"
 
@@ -35,9 +36,26 @@ int deconv_narrow_phase_outs(const DeconvGeom& d, int b) {
   return out > b ? (out - b + d.sx - 1) / d.sx : 0;
 }
 
+int deconv_narrow_row_slots(const DeconvGeom& d) { return (d.ky + d.sy - 1) / d.sy + 1; }
+int deconv_narrow_row_stride(const DeconvGeom& d) { return (d.w + 15) / 16 * 16 + 16; }
+
 size_t deconv_narrow_scratch_floats(const DeconvGeom& d) {
   const size_t qpad = size_t(deconv_narrow_phase_outs(d, 0) + 63) / 64 * 64;
-  return size_t(d.c_out) * d.sx * qpad;
+  return size_t(d.c_out) * d.sx * qpad + size_t(deconv_narrow_row_slots(d)) * d.c_in * deconv_narrow_row_stride(d);
+}
+
+const float* deconv_narrow_load_row(const DeconvGeom& d, const float* src, int img, int iy, float* ring, int64_t* tags) {
+  const int slots = deconv_narrow_row_slots(d), stride = deconv_narrow_row_stride(d);
+  const int slot = iy % slots;
+  float* rows = ring + int64_t(slot) * d.c_in * stride;
+  const int64_t tag = int64_t(img) * d.h + iy;
+  if (tags[slot] != tag) {
+    const int64_t plane = int64_t(d.h) * d.w;
+    const float* from = src + int64_t(img) * d.c_in * plane + int64_t(iy) * d.w;
+    for (int ci = 0; ci < d.c_in; ++ci) std::memcpy(rows + int64_t(ci) * stride, from + ci * plane, sizeof(float) * d.w);
+    tags[slot] = tag;
+  }
+  return rows;
 }
 
 int deconv_narrow_ytaps(const DeconvGeom& d, int oy, DeconvNarrowTap* taps) {

@@ -1,9 +1,11 @@
 // Direct narrow transposed convolution, AVX2 + FMA (deconv_narrow.h): the AVX-512 engine's loop
-// on 8-lane vectors (vmaskmovps loads, unpack + vperm2f128 interleave for sx = 2).
+// on 8-lane vectors (vmaskmovps loads, unpack + vperm2f128 interleave for sx = 2); fewer
+// accumulators (16 ymm registers: at most 8, sometimes 14 for c_out 5..7).
 // Checked against conv_transpose2d_f32_nchw_ref (tests/kernels/test_conv_transpose.cpp).
 #include <immintrin.h>
 
 #include <algorithm>
+#include <type_traits>
 
 #include "kernels/conv_transpose2d/deconv_narrow.h"
 #include "kernels/eltwise/eltwise.h"
@@ -12,65 +14,70 @@ namespace m2d {
 namespace {
 
 struct RowArgs {
-  const float* src_img;
-  int64_t plane;
+  const float* rows[16];  // per y tap: its input row of channel 0 (the ring slot)
+  int64_t ci_stride;      // floats from one channel's row to the next
   int c_in, w, kx_dim;
   const DeconvNarrowTap* yt;
   int ny;
-  const DeconvNarrowTap* xt;
-  int nx;
-  const float* packed;
+  const DeconvNarrowTap* xt[2];  // the x taps of the NB phases this pass computes
+  int nx[2];
+  const float* packed;  // [ky][kx][c_in][C]
 };
 
-template <int C, int V, int P>
+// out[(b * C + co) * qpad + q0 + lane], lanes [0, 8V), for the NB x-phases b of one output row.
+// c_in is the outer loop: a channel's input rows are reused by every tap and phase while in L1.
+// NX > 0: every phase has NX x taps, known at compile time (the tap loops unroll and the
+// accumulators stay in registers); NX = 0: r.nx at run time.
+template <int C, int V, int P, int NB, int NX>
 void block(const RowArgs& r, int q0, float* out, int64_t qpad) {
-  __m256 acc[P][C][V];
+  __m256 acc[P][NB][C][V];
   for (int p = 0; p < P; ++p)
-    for (int c = 0; c < C; ++c)
-      for (int v = 0; v < V; ++v) acc[p][c][v] = _mm256_setzero_ps();
+    for (int b = 0; b < NB; ++b)
+      for (int c = 0; c < C; ++c)
+        for (int v = 0; v < V; ++v) acc[p][b][c][v] = _mm256_setzero_ps();
   const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256i width = _mm256_set1_epi32(r.w);
-  for (int ty = 0; ty < r.ny; ++ty) {
-    const float* row = r.src_img + int64_t(r.yt[ty].off) * r.w;
-    for (int tx = 0; tx < r.nx; ++tx) {
-      const int base = q0 + r.xt[tx].off;
-      __m256i m[V];
+  const __m256i width = _mm256_set1_epi32(r.w), minus1 = _mm256_set1_epi32(-1);
+  __m256i masks[NB][16][V];
+  const float* wk[16][NB][16];  // [ty][b][tx]: the tap's weights, [c_in][C]
+  for (int b = 0; b < NB; ++b)
+    for (int tx = 0; tx < (NX ? NX : r.nx[b]); ++tx) {
       for (int v = 0; v < V; ++v) {
-        const __m256i idx = _mm256_add_epi32(_mm256_set1_epi32(base + 8 * v), iota);
-        m[v] = _mm256_and_si256(_mm256_cmpgt_epi32(idx, _mm256_set1_epi32(-1)), _mm256_cmpgt_epi32(width, idx));
+        const __m256i idx = _mm256_add_epi32(_mm256_set1_epi32(q0 + r.xt[b][tx].off + 8 * v), iota);
+        masks[b][tx][v] = _mm256_and_si256(_mm256_cmpgt_epi32(idx, minus1), _mm256_cmpgt_epi32(width, idx));
       }
-      const float* wk = r.packed + (int64_t(r.yt[ty].k) * r.kx_dim + r.xt[tx].k) * r.c_in * C;
-      const float* s = row + base;
-      int ci = 0;
-      for (; ci + P <= r.c_in; ci += P) {
-#pragma GCC unroll 2
-        for (int p = 0; p < P; ++p) {
-          const float* sp = s + int64_t(ci + p) * r.plane;
+      for (int ty = 0; ty < r.ny; ++ty)
+        wk[ty][b][tx] = r.packed + (int64_t(r.yt[ty].k) * r.kx_dim + r.xt[b][tx].k) * r.c_in * C;
+    }
+  const auto step = [&](int ci, auto chain) {  // chain: std::integral_constant, so acc stays in registers
+    constexpr int p = decltype(chain)::value;
+    for (int ty = 0; ty < r.ny; ++ty) {
+      const float* row = r.rows[ty] + int64_t(ci) * r.ci_stride + q0;
+      for (int b = 0; b < NB; ++b)
+        for (int tx = 0; tx < (NX ? NX : r.nx[b]); ++tx) {
+          const float* s = row + r.xt[b][tx].off;
           __m256 x[V];
-          for (int v = 0; v < V; ++v) x[v] = _mm256_maskload_ps(sp + 8 * v, m[v]);
+          for (int v = 0; v < V; ++v) x[v] = _mm256_maskload_ps(s + 8 * v, masks[b][tx][v]);
+          const float* w = wk[ty][b][tx] + ci * C;
           for (int c = 0; c < C; ++c) {
-            const __m256 wv = _mm256_broadcast_ss(wk + (ci + p) * C + c);
-            for (int v = 0; v < V; ++v) acc[p][c][v] = _mm256_fmadd_ps(wv, x[v], acc[p][c][v]);
+            const __m256 wv = _mm256_broadcast_ss(w + c);
+            for (int v = 0; v < V; ++v) acc[p][b][c][v] = _mm256_fmadd_ps(wv, x[v], acc[p][b][c][v]);
           }
         }
-      }
-      for (; ci < r.c_in; ++ci) {
-        const float* sp = s + int64_t(ci) * r.plane;
-        __m256 x[V];
-        for (int v = 0; v < V; ++v) x[v] = _mm256_maskload_ps(sp + 8 * v, m[v]);
-        for (int c = 0; c < C; ++c) {
-          const __m256 wv = _mm256_broadcast_ss(wk + ci * C + c);
-          for (int v = 0; v < V; ++v) acc[0][c][v] = _mm256_fmadd_ps(wv, x[v], acc[0][c][v]);
-        }
-      }
     }
+  };
+  int ci = 0;
+  for (; ci + P <= r.c_in; ci += P) {
+    step(ci, std::integral_constant<int, 0>{});
+    if (P == 2) step(ci + 1, std::integral_constant<int, P - 1>{});
   }
-  for (int c = 0; c < C; ++c)
-    for (int v = 0; v < V; ++v) {
-      __m256 sum = acc[0][c][v];
-      for (int p = 1; p < P; ++p) sum = _mm256_add_ps(sum, acc[p][c][v]);
-      _mm256_store_ps(out + c * qpad + q0 + 8 * v, sum);
-    }
+  for (; ci < r.c_in; ++ci) step(ci, std::integral_constant<int, 0>{});
+  for (int b = 0; b < NB; ++b)
+    for (int c = 0; c < C; ++c)
+      for (int v = 0; v < V; ++v) {
+        __m256 sum = acc[0][b][c][v];
+        for (int p = 1; p < P; ++p) sum = _mm256_add_ps(sum, acc[p][b][c][v]);
+        _mm256_store_ps(out + (b * C + c) * qpad + q0 + 8 * v, sum);
+      }
 }
 
 inline __m256i first_lanes(int n) {
@@ -86,20 +93,35 @@ template <int C, int V, int P>
 void run(const DeconvGeom& d, const float* src, const float* packed, const float* bias, float* dst, Activation act,
          const ThreadSplit& t, float* rowbuf) {
   const int oh = d.out_h(), ow = d.out_w();
-  const int64_t plane = int64_t(d.h) * d.w;
   const int64_t qpad = (deconv_narrow_phase_outs(d, 0) + 63) / 64 * 64;
   const IndexRange rows = split_range(int64_t(d.n) * oh, t);
+  float* ring = rowbuf + C * d.sx * qpad;
+  const int64_t ring_stride = deconv_narrow_row_stride(d);
+  int64_t tags[17];
+  for (int64_t& tag : tags) tag = -1;
   DeconvNarrowTap yt[16], xt[16][16];
   int nx[16], outs[16];
   for (int b = 0; b < d.sx; ++b) nx[b] = deconv_narrow_xtaps(d, b, xt[b]), outs[b] = deconv_narrow_phase_outs(d, b);
   for (int64_t row = rows.begin; row < rows.end; ++row) {
     const int img = int(row / oh), oy = int(row % oh);
-    RowArgs r{src + int64_t(img) * d.c_in * plane, plane, d.c_in, d.w, d.kx, yt, deconv_narrow_ytaps(d, oy, yt),
-              nullptr, 0, packed};
-    for (int b = 0; b < d.sx; ++b) {
-      r.xt = xt[b];
-      r.nx = nx[b];
-      for (int q0 = 0; q0 < outs[b]; q0 += 8 * V) block<C, V, P>(r, q0, rowbuf + b * C * qpad, qpad);
+    RowArgs r{{}, ring_stride, d.c_in, d.w, d.kx, yt, deconv_narrow_ytaps(d, oy, yt), {xt[0], xt[0]}, {nx[0], 0}, packed};
+    for (int ty = 0; ty < r.ny; ++ty) r.rows[ty] = deconv_narrow_load_row(d, src, img, yt[ty].off, ring, tags);
+    if (d.sx == 2) {  // both x-phases in one pass over c_in
+      r.xt[1] = xt[1];
+      r.nx[1] = nx[1];
+      for (int q0 = 0; q0 < outs[0]; q0 += 8 * V) {
+        if (nx[0] == 2 && nx[1] == 2) block<C, V, P, 2, 2>(r, q0, rowbuf, qpad);  // k4 s2
+        else block<C, V, P, 2, 0>(r, q0, rowbuf, qpad);
+      }
+    } else {
+      for (int b = 0; b < d.sx; ++b) {
+        r.xt[0] = xt[b];
+        r.nx[0] = nx[b];
+        for (int q0 = 0; q0 < outs[b]; q0 += 8 * V) {
+          if (nx[b] == 3) block<C, V, P, 1, 3>(r, q0, rowbuf + b * C * qpad, qpad);  // k3 s1
+          else block<C, V, P, 1, 0>(r, q0, rowbuf + b * C * qpad, qpad);
+        }
+      }
     }
     const bool vec_act = act != Activation::sigmoid;
     for (int c = 0; c < C; ++c) {
@@ -135,10 +157,10 @@ void run(const DeconvGeom& d, const float* src, const float* packed, const float
 void deconv_narrow_f32_avx2(const DeconvGeom& d, const float* src, const float* packed, const float* bias,
                             float* dst, Activation act, const ThreadSplit& t, float* scratch) {
   switch (d.c_out) {
-    case 1: return run<1, 4, 2>(d, src, packed, bias, dst, act, t, scratch);
-    case 2: return run<2, 2, 2>(d, src, packed, bias, dst, act, t, scratch);
-    case 3: return run<3, 1, 2>(d, src, packed, bias, dst, act, t, scratch);
-    case 4: return run<4, 1, 2>(d, src, packed, bias, dst, act, t, scratch);
+    case 1: return run<1, 2, 2>(d, src, packed, bias, dst, act, t, scratch);  // P x NB x C x V <= 8 ymm
+    case 2: return run<2, 1, 2>(d, src, packed, bias, dst, act, t, scratch);
+    case 3: return run<3, 1, 1>(d, src, packed, bias, dst, act, t, scratch);
+    case 4: return run<4, 1, 1>(d, src, packed, bias, dst, act, t, scratch);
     case 5: return run<5, 1, 1>(d, src, packed, bias, dst, act, t, scratch);
     case 6: return run<6, 1, 1>(d, src, packed, bias, dst, act, t, scratch);
     default: return run<7, 1, 1>(d, src, packed, bias, dst, act, t, scratch);

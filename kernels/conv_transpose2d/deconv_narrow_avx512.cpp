@@ -16,8 +16,8 @@ namespace m2d {
 namespace {
 
 struct RowArgs {
-  const float* src_img;  // [c_in][h][w]
-  int64_t plane;
+  const float* rows[16];  // per y tap: its input row of channel 0 (the ring slot)
+  int64_t ci_stride;      // floats from one channel's row to the next
   int c_in, w, kx_dim;
   const DeconvNarrowTap* yt;
   int ny;
@@ -27,9 +27,10 @@ struct RowArgs {
 };
 
 // out[(b * C + co) * qpad + q0 + lane], lanes [0, 16V), for the NB x-phases b of one output row.
-// c_in is the outer loop (a c_in's rows are reused by every tap while in L1: the planes are
-// 4 KiB multiples apart and would alias if every tap swept all of c_in).
-template <int C, int V, int P, int NB>
+// c_in is the outer loop: a channel's input rows are reused by every tap and phase while in L1.
+// NX > 0: every phase has NX x taps, known at compile time (the tap loops unroll and the
+// accumulators stay in registers); NX = 0: r.nx at run time.
+template <int C, int V, int P, int NB, int NX>
 void block(const RowArgs& r, int q0, float* out, int64_t qpad) {
   __m512 acc[P][NB][C][V];
   for (int p = 0; p < P; ++p)
@@ -41,7 +42,7 @@ void block(const RowArgs& r, int q0, float* out, int64_t qpad) {
   __mmask16 masks[NB][16][V];
   const float* wk[16][NB][16];  // [ty][b][tx]: the tap's weights, [c_in][C]
   for (int b = 0; b < NB; ++b)
-    for (int tx = 0; tx < r.nx[b]; ++tx) {
+    for (int tx = 0; tx < (NX ? NX : r.nx[b]); ++tx) {
       for (int v = 0; v < V; ++v) {
         const __m512i idx = _mm512_add_epi32(_mm512_set1_epi32(q0 + r.xt[b][tx].off + 16 * v), iota);
         masks[b][tx][v] = _mm512_cmpge_epi32_mask(idx, _mm512_setzero_si512()) & _mm512_cmplt_epi32_mask(idx, width);
@@ -51,11 +52,10 @@ void block(const RowArgs& r, int q0, float* out, int64_t qpad) {
     }
   const auto step = [&](int ci, auto chain) {  // chain: std::integral_constant, so acc stays in registers
     constexpr int p = decltype(chain)::value;
-    const float* plane = r.src_img + int64_t(ci) * r.plane + q0;
     for (int ty = 0; ty < r.ny; ++ty) {
-      const float* row = plane + int64_t(r.yt[ty].off) * r.w;
+      const float* row = r.rows[ty] + int64_t(ci) * r.ci_stride + q0;
       for (int b = 0; b < NB; ++b)
-        for (int tx = 0; tx < r.nx[b]; ++tx) {
+        for (int tx = 0; tx < (NX ? NX : r.nx[b]); ++tx) {
           const float* s = row + r.xt[b][tx].off;
           __m512 x[V];
           for (int v = 0; v < V; ++v) x[v] = _mm512_maskz_loadu_ps(masks[b][tx][v], s + 16 * v);
@@ -93,9 +93,12 @@ template <int C, int V, int P>
 void run(const DeconvGeom& d, const float* src, const float* packed, const float* bias, float* dst, Activation act,
          const ThreadSplit& t, float* rowbuf) {
   const int oh = d.out_h(), ow = d.out_w();
-  const int64_t plane = int64_t(d.h) * d.w;
   const int64_t qpad = (deconv_narrow_phase_outs(d, 0) + 63) / 64 * 64;
   const IndexRange rows = split_range(int64_t(d.n) * oh, t);
+  float* ring = rowbuf + C * d.sx * qpad;
+  const int64_t ring_stride = deconv_narrow_row_stride(d);
+  int64_t tags[17];
+  for (int64_t& tag : tags) tag = -1;
   DeconvNarrowTap yt[16], xt[16][16];
   int nx[16], outs[16];
   for (int b = 0; b < d.sx; ++b) nx[b] = deconv_narrow_xtaps(d, b, xt[b]), outs[b] = deconv_narrow_phase_outs(d, b);
@@ -103,17 +106,23 @@ void run(const DeconvGeom& d, const float* src, const float* packed, const float
   const __m512i hi_idx = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
   for (int64_t row = rows.begin; row < rows.end; ++row) {
     const int img = int(row / oh), oy = int(row % oh);
-    RowArgs r{src + int64_t(img) * d.c_in * plane, plane, d.c_in, d.w, d.kx, yt, deconv_narrow_ytaps(d, oy, yt),
-              {xt[0], xt[0]}, {nx[0], 0}, packed};
+    RowArgs r{{}, ring_stride, d.c_in, d.w, d.kx, yt, deconv_narrow_ytaps(d, oy, yt), {xt[0], xt[0]}, {nx[0], 0}, packed};
+    for (int ty = 0; ty < r.ny; ++ty) r.rows[ty] = deconv_narrow_load_row(d, src, img, yt[ty].off, ring, tags);
     if (d.sx == 2) {  // both x-phases in one pass over c_in
       r.xt[1] = xt[1];
       r.nx[1] = nx[1];
-      for (int q0 = 0; q0 < outs[0]; q0 += 16 * V) block<C, V, P, 2>(r, q0, rowbuf, qpad);
+      for (int q0 = 0; q0 < outs[0]; q0 += 16 * V) {
+        if (nx[0] == 2 && nx[1] == 2) block<C, V, P, 2, 2>(r, q0, rowbuf, qpad);  // k4 s2
+        else block<C, V, P, 2, 0>(r, q0, rowbuf, qpad);
+      }
     } else {
       for (int b = 0; b < d.sx; ++b) {
         r.xt[0] = xt[b];
         r.nx[0] = nx[b];
-        for (int q0 = 0; q0 < outs[b]; q0 += 16 * V) block<C, V, P, 1>(r, q0, rowbuf + b * C * qpad, qpad);
+        for (int q0 = 0; q0 < outs[b]; q0 += 16 * V) {
+          if (nx[b] == 3) block<C, V, P, 1, 3>(r, q0, rowbuf + b * C * qpad, qpad);  // k3 s1
+          else block<C, V, P, 1, 0>(r, q0, rowbuf + b * C * qpad, qpad);
+        }
       }
     }
     const bool vec_act = act != Activation::sigmoid;
