@@ -158,8 +158,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
                          g.out_h == g.h && g.out_w == g.w;
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
-  // is prefetched a slice per row block, and the epilogue's dst/residual lines during the last
-  // chunk, so the multiply hides the strided src reads (docs/notes/issue-3.md, conv engine).
+  // is prefetched a slice per row block, so the multiply hides the strided src reads; each row
+  // block's epilogue runs as soon as its last chunk is done (docs/notes/issue-3.md, conv engine).
   GemmSegment seg_buf[2][kGemmNr];
   GemmSegment* segs = seg_buf[0];
   GemmSegment* next_segs = seg_buf[1];
@@ -195,13 +195,14 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
       for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
         const int64_t i = b - share.row_blocks.begin;
         micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
+        // The last chunk finishes this block: its epilogue runs now, while the tile is in L1.
+        if (last_chunk) epilogue(g, a, segs, nseg, b, b + 1, cpanel + i * kGemmMr * kGemmNr);
         if (prefetch && nk1 > nk0)
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
                           nk0 + (nk1 - nk0) * (i + 1) / nblocks);
-        // if (last_chunk) gemm_prefetch_out(g, a, segs, nseg, b);
       }
     }
-    epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
+    if (k_total == 0) epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
     std::swap(segs, next_segs);
     nseg = next_nseg;
   }

@@ -116,21 +116,6 @@ void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment*
   }
 }
 
-void gemm_prefetch_out(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg, int64_t b) {
-  for (int r = 0; r < kGemmMr; ++r) {
-    const int oc = int(b) * kGemmMr + r;
-    if (oc >= g.c_out) return;
-    for (int i = 0; i < nseg; ++i) {
-      const GemmSegment& s = segs[i];
-      const int64_t at = s.img * g.dst_img + oc * g.dst_ch + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row +
-                         int64_t(s.ox0) * g.x_step + g.x_off;
-      const int64_t last = at + int64_t(s.lane1 - s.lane0 - 1) * g.x_step;
-      if (a.residual) prefetch_span(a.residual + at, a.residual + last, 0);
-      prefetch_span(a.dst + at, a.dst + last, 1);
-    }
-  }
-}
-
 void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float*) {
   const GemmShare share = gemm_share(g, t);
   const int64_t k_total = g.k(), total = g.cols(), plane = int64_t(g.out_h) * g.out_w;

@@ -81,11 +81,10 @@ int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs);
 
 // Software prefetch (no effect on results): the src lines pack_b will read for rows [k0, k1) of
 // the panel with these segments (the next B chunk, fetched while the current one is multiplied:
-// the 4 KiB-strided channel rows defeat the hardware prefetcher), and the dst/residual lines the
-// epilogue touches for row block b. The engines spread these calls over their row-block loop.
+// the 4 KiB-strided channel rows defeat the hardware prefetcher). The engines spread these calls
+// over their row-block loop. (Prefetching the epilogue's dst/residual lines measured 5-20% slower.)
 void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
                      int64_t k0, int64_t k1);
-void gemm_prefetch_out(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg, int64_t b);
 
 // The engines, one per ISA (only call one that cpu_supports()).
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
