@@ -17,6 +17,9 @@
 
 #include <cmath>
 #include <cstdio>
+#if defined(__linux__)
+#include <malloc.h>  // mallopt (glibc)
+#endif
 #include <filesystem>
 #include <memory>
 #include <new>
@@ -117,6 +120,13 @@ int run_tensor_mode(const TensorModeOptions& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+#if defined(__GLIBC__)
+  // Footprint (docs/notes/issue-8.md): glibc raises its mmap threshold to the size of every
+  // large buffer freed (up to 32 MiB), after which a song's analysis buffers come from the heap
+  // and stay resident once freed. A fixed 1 MiB threshold hands them back: fp16 paper model,
+  // 3-minute song: 141 -> 119 MiB peak RSS. A process-wide policy, so the tool sets it, not the library.
+  mallopt(M_MMAP_THRESHOLD, 1 << 20);
+#endif
   CLI::App app{"m2d-infer: run an m2d model"};
   TensorModeOptions tensor;
   app.add_option("--model", tensor.model_path, "weight file (.m2dw); audio mode default: the bundled demo.m2dw");
