@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstring>
 #include <map>
 #include <mutex>
@@ -51,7 +52,7 @@ struct Entry {
   dnnl::primitive prim;
   memory::desc src_md, dst_md, scratch_md;
   std::shared_ptr<memory> weights, bias;
-  bool residual_as_sum = false;  // false: a binary-add post-op reads the residual; true: copied into dst, sum post-op
+  ResidualMode residual = ResidualMode::separate;
   size_t scratch_bytes = 0;
   std::string impl;
 };
@@ -63,6 +64,7 @@ memory::dims act_dims(const ConvSpec& s, int n, int c, int h, int w) {
 }  // namespace
 
 struct Engine::Impl {
+  ResidualMode residual = ResidualMode::separate;
   dnnl::engine eng{dnnl::engine::kind::cpu, 0};
   mutable std::mutex mu;
   std::map<Key, std::shared_ptr<const Entry>> cache;
@@ -72,7 +74,7 @@ struct Engine::Impl {
   std::map<std::string, std::string> impls;  // label -> implementation
 };
 
-Engine::Engine() : impl_(std::make_unique<Impl>()) {}
+Engine::Engine(ResidualMode residual) : impl_(std::make_unique<Impl>()) { impl_->residual = residual; }
 Engine::~Engine() = default;
 
 size_t Engine::scratchpad_bytes() const {
@@ -96,23 +98,20 @@ struct Session::Impl {
 
 namespace {
 
-dnnl::primitive_attr make_attr(const ConvSpec& s, const memory::desc& dst_md, bool residual_as_sum) {
+dnnl::primitive_attr make_attr(const ConvSpec& s, const memory::desc& dst_md, ResidualMode mode) {
   dnnl::post_ops po;
   if (s.has_residual) {
-    if (residual_as_sum) po.append_sum(1.f);
-    else po.append_binary(algorithm::binary_add, dst_md);
+    if (mode == ResidualMode::sum) po.append_sum(1.f);
+    else if (mode == ResidualMode::binary) po.append_binary(algorithm::binary_add, dst_md);
   }
-  if (s.act == Activation::relu) po.append_eltwise(1.f, algorithm::eltwise_relu, 0.f, 0.f);
+  if (s.has_residual && mode == ResidualMode::separate) {
+    // bias only: the residual and the activation come in the pass after the primitive
+  } else if (s.act == Activation::relu) po.append_eltwise(1.f, algorithm::eltwise_relu, 0.f, 0.f);
   else if (s.act == Activation::sigmoid) po.append_eltwise(1.f, algorithm::eltwise_logistic, 0.f, 0.f);
   dnnl::primitive_attr attr;
   attr.set_post_ops(po);
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
   return attr;
-}
-
-template <class Pd>
-bool is_reference(const Pd& pd) {
-  return std::strncmp(pd.impl_info_str(), "ref", 3) == 0;
 }
 
 std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, const std::string& label,
@@ -139,16 +138,13 @@ std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, co
   entry->dst_md = dst_md;
   memory::desc chosen_w;
   try {
-    // A binary-add post-op reads the residual where it is; where oneDNN has only a reference
-    // implementation for that, the residual is copied into dst and added by a sum post-op.
-    for (bool as_sum : {false, true}) {
-      if (as_sum && !s.has_residual) break;
-      const dnnl::primitive_attr attr = make_attr(s, dst_md, as_sum);
+    // The engine's residual mode; a fused mode oneDNN refuses falls back to separate.
+    for (ResidualMode mode : {e.residual, ResidualMode::separate}) try {
+      const dnnl::primitive_attr attr = make_attr(s, dst_md, mode);
       if (s.transposed) {
         const dnnl::deconvolution_forward::desc d(dnnl::prop_kind::forward_inference, algorithm::deconvolution_direct,
                                                   src_md, any_w_md, bias_md, dst_md, strides, pads, pads);
         const dnnl::deconvolution_forward::primitive_desc pd(d, attr, e.eng);
-        if (!as_sum && s.has_residual && is_reference(pd)) continue;
         entry->prim = dnnl::deconvolution_forward(pd);
         chosen_w = pd.weights_desc();
         entry->scratch_md = pd.scratchpad_desc();
@@ -157,14 +153,15 @@ std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, co
         const dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, algorithm::convolution_direct,
                                                 src_md, any_w_md, bias_md, dst_md, strides, pads, pads);
         const dnnl::convolution_forward::primitive_desc pd(d, attr, e.eng);
-        if (!as_sum && s.has_residual && is_reference(pd)) continue;
         entry->prim = dnnl::convolution_forward(pd);
         chosen_w = pd.weights_desc();
         entry->scratch_md = pd.scratchpad_desc();
         entry->impl = pd.impl_info_str();
       }
-      entry->residual_as_sum = as_sum;
+      entry->residual = mode;
       break;
+    } catch (const dnnl::error&) {
+      if (mode == ResidualMode::separate || !s.has_residual) throw;
     }
     entry->scratch_bytes = entry->scratch_md.get_size();
     // Weights reordered once per chosen layout (a copy even when the layout is the user's).
@@ -187,6 +184,16 @@ std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, co
                                          "): oneDNN rejected it: " + err.what());
   }
   return entry;
+}
+
+// dst = act(dst + residual), split across the run's threads.
+void add_residual(float* dst, const float* residual, size_t count, Activation act, int threads) {
+  const int64_t total = int64_t(count);
+#pragma omp parallel for num_threads(threads) schedule(static)
+  for (int64_t i = 0; i < total; ++i) {
+    const float v = dst[i] + residual[i];
+    dst[i] = act == Activation::relu ? (v > 0.f ? v : 0.f) : act == Activation::sigmoid ? 1.f / (1.f + std::exp(-v)) : v;
+  }
 }
 
 }  // namespace
@@ -219,7 +226,8 @@ void Session::conv(const std::string& name, const ConvSpec& s, int n, const floa
       entry = create(e, name, label, s, n, weights, bias);
       e.cache.emplace(key, entry);
       e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
-      e.impls[label] = entry->impl + (s.has_residual ? (entry->residual_as_sum ? " +sum" : " +binary_add") : "");
+      const char* how[] = {" +residual pass", " +sum", " +binary_add"};
+      e.impls[label] = entry->impl + (s.has_residual ? how[int(entry->residual)] : "");
     }
   }
   void* scratch = impl_->scratch;
@@ -233,16 +241,14 @@ void Session::conv(const std::string& name, const ConvSpec& s, int n, const floa
     std::unordered_map<int, memory> args{{DNNL_ARG_SRC, src_m}, {DNNL_ARG_WEIGHTS, *entry->weights}, {DNNL_ARG_DST, dst_m}};
     if (entry->scratch_bytes > 0) args.emplace(DNNL_ARG_SCRATCHPAD, memory(entry->scratch_md, e.eng, scratch));
     if (entry->bias) args.emplace(DNNL_ARG_BIAS, *entry->bias);
-    if (s.has_residual) {
-      if (entry->residual_as_sum) {
-        if (residual != dst) std::memcpy(dst, residual, entry->dst_md.get_size());
-      } else {
-        args.emplace(DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1,
-                     memory(entry->dst_md, e.eng, const_cast<float*>(residual)));
-      }
-    }
+    if (s.has_residual && entry->residual == ResidualMode::sum && residual != dst)
+      std::memcpy(dst, residual, entry->dst_md.get_size());
+    if (s.has_residual && entry->residual == ResidualMode::binary)
+      args.emplace(DNNL_ARG_ATTR_MULTIPLE_POST_OP(0) | DNNL_ARG_SRC_1,
+                   memory(entry->dst_md, e.eng, const_cast<float*>(residual)));
     entry->prim.execute(impl_->stream, args);
     impl_->stream.wait();
+    if (s.has_residual && entry->residual == ResidualMode::separate) add_residual(dst, residual, entry->dst_md.get_size() / sizeof(float), s.act, threads_);
   } catch (const dnnl::error& err) {
     throw Error(Status::internal, "onednn: layer " + name + " (batch " + std::to_string(n) + "): " + err.what());
   }

@@ -40,9 +40,16 @@ struct ConvSpec {
   int out_w() const;
 };
 
+// How a residual is added. separate (the default): the primitive adds the bias only, then one
+// pass over dst adds the residual and applies the activation. sum / binary: oneDNN post-ops
+// (the residual copied into dst then a sum post-op; or a binary-add post-op reading it in
+// place): fused, but with plain NCHW oneDNN 2.6 picks x64:gemm:jit, whose residual post-ops
+// measured 2-180x slower than the convolution (docs/notes/issue-3.md, "oneDNN backend").
+enum class ResidualMode { separate, sum, binary };
+
 class Engine {
  public:
-  Engine();
+  explicit Engine(ResidualMode residual = ResidualMode::separate);
   ~Engine();
   Engine(const Engine&) = delete;
   Engine& operator=(const Engine&) = delete;

@@ -183,6 +183,40 @@ TEST_CASE("conv1d and conv_transpose1d (D2/D3 shapes, stride and padding tails)"
   }
 }
 
+TEST_CASE("the residual modes (separate pass, sum post-op, binary post-op) agree with the reference") {
+  // Stage-0 and stage-3 bottleneck ends: 1x1 with bias, residual and ReLU; and a strided 3x3.
+  const Conv2dShape shapes[] = {{0, 64, 16, 16, 256, 1, 1, 1, 0}, {0, 512, 4, 4, 2048, 1, 1, 1, 0}, {0, 32, 9, 9, 48, 3, 3, 2, 1}};
+  uint32_t seed = 300;
+  for (onednn::ResidualMode mode : {onednn::ResidualMode::separate, onednn::ResidualMode::sum, onednn::ResidualMode::binary}) {
+    onednn::Engine engine(mode);
+    ExecContext ctx;
+    ctx.threads = 2;
+    OnednnRun run(&engine, ctx, nullptr, 0);
+    std::vector<Conv2dLayer> layers(std::size(shapes));
+    for (size_t i = 0; i < std::size(shapes); ++i) {
+      Conv2dLayer& l = layers[i];
+      l.name = "res." + std::to_string(i);
+      l.shape = shapes[i];
+      const int64_t k = int64_t(l.shape.c_in) * l.shape.kh * l.shape.kw;
+      l.weights = random_floats(size_t(l.shape.c_out * k), ++seed, -1.f / std::sqrt(float(k)), 1.f / std::sqrt(float(k)));
+      l.bias = random_floats(size_t(l.shape.c_out), ++seed);
+      l.act = Activation::relu;
+      const int n = 2;
+      Conv2dShape s = l.shape;
+      s.n = n;
+      const auto src = random_floats(size_t(n) * s.c_in * s.h * s.w, ++seed);
+      const size_t out = size_t(n) * l.out_floats();
+      const auto res = random_floats(out, ++seed);
+      std::vector<float> want(out), got(out, -7.f);
+      conv2d_f32_nchw_ref(s, {src.data(), l.weights.data(), l.bias.data(), res.data(), want.data(), l.act});
+      l.run(n, src.data(), res.data(), got.data(), &ctx);
+      CAPTURE(int(mode));
+      CAPTURE(l.name);
+      CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
+    }
+  }
+}
+
 TEST_CASE("a layer the fp32 weights of which were dropped is refused by name") {
   Dnnl d(1);
   Conv2dLayer l;
