@@ -194,6 +194,11 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
       pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
       for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
         const int64_t i = b - share.row_blocks.begin;
+        if (last_chunk && a.residual) {  // the next block's residual, one step ahead of its epilogue
+          if (b + 1 < share.row_blocks.end) gemm_prefetch_residual(g, a, segs, nseg, b + 1, b + 2);
+          else if (has_next_panel) gemm_prefetch_residual(g, a, next_segs, next_nseg, share.row_blocks.begin, share.row_blocks.begin + 1);
+          if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + 1);
+        }
         micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
         // The last chunk finishes this block: its epilogue runs now, while the tile is in L1.
         if (last_chunk) epilogue(g, a, segs, nseg, b, b + 1, cpanel + i * kGemmMr * kGemmNr);

@@ -271,6 +271,12 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
         const int64_t i = b - share.row_blocks.begin;
         const float* ab = a.packed + (b * k_total + k0) * kGemmMr;
+        if (last_chunk && a.residual) {  // the residual of the blocks after these, one step ahead
+          const int64_t step = narrow ? 2 : 1, nb = b + step;
+          if (nb < share.row_blocks.end) gemm_prefetch_residual(g, a, segs, nseg, nb, std::min(nb + step, share.row_blocks.end));
+          else if (has_next_panel) gemm_prefetch_residual(g, a, next_segs, next_nseg, share.row_blocks.begin, share.row_blocks.begin + 1);
+          if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
+        }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
         if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
         else if (b + 1 < share.row_blocks.end)

@@ -76,10 +76,12 @@ int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs) 
 
 namespace {
 
-inline void prefetch_span(const float* first, const float* last, int rw) {
+// hint 0: into L2 (prefetcht2: src rows for the next chunk, which would evict the current B from
+// L1), 3: into L1 (prefetcht0: what the next row block's epilogue reads).
+inline void prefetch_span(const float* first, const float* last, int hint) {
   const uintptr_t end = reinterpret_cast<uintptr_t>(last);
   for (uintptr_t at = reinterpret_cast<uintptr_t>(first) & ~uintptr_t(63); at <= end; at += 64) {
-    if (rw) __builtin_prefetch(reinterpret_cast<const void*>(at), 1, 3);
+    if (hint == 3) __builtin_prefetch(reinterpret_cast<const void*>(at), 0, 3);
     else __builtin_prefetch(reinterpret_cast<const void*>(at), 0, 1);
   }
 }
@@ -114,6 +116,22 @@ void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment*
     kx = 0;
     if (++ky == g.kh) ky = 0, ++ic;
   }
+}
+
+void gemm_prefetch_residual(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
+                            int64_t block0, int64_t block1) {
+  if (!a.residual) return;
+  for (int64_t b = block0; b < block1; ++b)
+    for (int r = 0; r < kGemmMr; ++r) {
+      const int oc = int(b) * kGemmMr + r;
+      if (oc >= g.c_out) return;
+      for (int i = 0; i < nseg; ++i) {
+        const GemmSegment& s = segs[i];
+        const int64_t at = s.img * g.dst_img + oc * g.dst_ch + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row +
+                           int64_t(s.ox0) * g.x_step + g.x_off;
+        prefetch_span(a.residual + at, a.residual + at + int64_t(s.lane1 - s.lane0 - 1) * g.x_step, 3);
+      }
+    }
 }
 
 void gemm_conv_f32_scalar(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float*) {

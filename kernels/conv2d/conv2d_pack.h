@@ -82,9 +82,14 @@ int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs);
 // Software prefetch (no effect on results): the src lines pack_b will read for rows [k0, k1) of
 // the panel with these segments (the next B chunk, fetched while the current one is multiplied:
 // the 4 KiB-strided channel rows defeat the hardware prefetcher). The engines spread these calls
-// over their row-block loop. (Prefetching the epilogue's dst/residual lines measured 5-20% slower.)
+// over their row-block loop.
 void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
                      int64_t k0, int64_t k1);
+// The residual lines (if any) of row blocks [block0, block1): issued one row block ahead of the
+// epilogue. In the graph the residual was written several layers earlier and comes from L3/DRAM:
+// 75% of the epilogue's time was that load (perf, graph/EP/bs8).
+void gemm_prefetch_residual(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
+                            int64_t block0, int64_t block1);
 
 // The engines, one per ISA (only call one that cpu_supports()).
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch);
