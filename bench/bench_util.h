@@ -46,6 +46,23 @@ Timing time_ms(int repeat, Body&& body, bool cpu_clock = false) {
   return {ms[size_t(repeat / 2)], ms.front(), samples};
 }
 
+// time_ms with an untimed step before each run (warm-up included), e.g. a cache flush.
+template <class Prep, class Body>
+Timing time_ms_prepared(int repeat, Prep&& prep, Body&& body, bool cpu_clock = false) {
+  prep();
+  body();
+  std::vector<double> ms(static_cast<size_t>(repeat));
+  for (double& t : ms) {
+    prep();
+    const double t0 = now_ms(cpu_clock);
+    body();
+    t = now_ms(cpu_clock) - t0;
+  }
+  std::vector<double> samples = ms;
+  std::sort(ms.begin(), ms.end());
+  return {ms[size_t(repeat / 2)], ms.front(), samples};
+}
+
 struct BenchRow {
   std::string name;
   double ms;        // median; per phrase for graph/ entries
@@ -106,6 +123,22 @@ inline BenchBuffer bench_buffer(size_t floats, float value = 0.f) {
   return b;
 }
 
+// Evicts every cache level: writes then reads a buffer larger than this host's L3 (Zen 5: 32 MiB
+// per CCD). Used untimed before the "cold" conv2d entries, which see what the graph sees at
+// batch 1: weights streamed from DRAM (E holds 98 MB of fp32 weights, read once per phrase).
+class CacheFlusher {
+ public:
+  explicit CacheFlusher(size_t bytes = size_t(96) << 20) : floats_(bytes / sizeof(float)), buf_(bench_buffer(floats_)) {}
+  void flush() {
+    float* p = buf_.get();
+    for (size_t i = 0; i < floats_; i += 16) p[i] += 1.f;
+  }
+
+ private:
+  size_t floats_;
+  BenchBuffer buf_;
+};
+
 // One conv2d layer (bias + ReLU epilogue; the residual adds one stream, measured in the graph).
 class BenchConv2d {
  public:
@@ -116,11 +149,20 @@ class BenchConv2d {
         bias_(bench_buffer(size_t(s.c_out), 0.01f)) {
     const size_t k = size_t(s.c_in) * s.kh * s.kw;
     BenchBuffer oihw = bench_buffer(size_t(s.c_out) * k, -0.05f);
-    packed_ = bench_buffer(conv2d_packed_floats(v, s));
+    packed_floats_ = conv2d_packed_floats(v, s);
+    packed_ = bench_buffer(packed_floats_);
     conv2d_pack(v, s, oihw.get(), packed_.get());
     scratch_stride_ = (conv2d_scratch_floats(v, s) + 15) / 16 * 16;
     scratch_ = bench_buffer(scratch_stride_ * size_t(threads) + 16);
   }
+  // Brings src (the previous layer's output in the graph, cached there) back after a flush.
+  void warm_src() {
+    const float* p = src_.get();
+    float sum = 0;
+    for (size_t i = 0; i < src_floats_; i += 16) sum += p[i];
+    sink_ = sum;
+  }
+  size_t weight_bytes() const { return packed_floats_ * sizeof(float); }
   void run() {
     const Conv2dArgs a{src_.get(), packed_.get(), bias_.get(), nullptr, dst_.get(), Activation::relu};
 #pragma omp parallel num_threads(threads_)
@@ -135,7 +177,9 @@ class BenchConv2d {
   Conv2dShape s_;
   int threads_;
   BenchBuffer src_, dst_, bias_, packed_, scratch_;
-  size_t scratch_stride_ = 0;
+  size_t scratch_stride_ = 0, packed_floats_ = 0;
+  size_t src_floats_ = size_t(s_.n) * s_.c_in * s_.h * s_.w;
+  volatile float sink_ = 0;
 };
 
 }  // namespace m2d

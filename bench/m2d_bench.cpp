@@ -1,7 +1,8 @@
 // m2d-bench: every kernel variant on the paper graph's shapes (bench/shapes/*.txt) and the
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N]
-//             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn]
+//             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
+// --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
 // --backend: the graph entries run on each backend listed (named graph/EP/bs8/onednn for one
 // that is not fast); onednn also adds every conv2d / ConvTranspose2d entry through oneDNN
 // (conv2d/E.s2.conv2/bs8/onednn), after m2d's own kernel entries, which always run.
@@ -16,6 +17,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
@@ -124,7 +126,8 @@ int main(int argc, char** argv) {
   app.add_option("--batch", batches_text, "batch sizes for the kernel entries, comma-separated");
   app.add_option("--model", model_path, "weight file for the graph entries (default: random paper model)");
   app.add_option("--shapes", shapes_dir, "folder with the shape lists");
-  bool cpu_clock = false;
+  bool cpu_clock = false, cold = false;
+  app.add_flag("--cold", cold, "conv2d entries also with flushed caches (weights from DRAM), and per-phrase sums");
   std::string backends_text = "fast";
   app.add_option("--backend", backends_text, "fast | reference | onednn, or a list: fast,onednn")->capture_default_str();
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
@@ -161,19 +164,39 @@ int main(int argc, char** argv) {
     report.add({std::string("peak/fma/") + isa_name(isa), 0, 0, 0, peak, 1, "", threads, isa});
 
     // ---- conv2d on every encoder shape, every variant of the chosen ISA ----
+    // With --cold each entry runs again after a cache flush (src re-read, as the graph's previous
+    // layer leaves it cached; weights from DRAM), and conv2d-sum/E/bsN[/cold] adds the medians x
+    // the layer counts per phrase: the per-layer figure that graph/EP/bsN should be compared with.
     const auto lines = read_conv2d_shapes(shapes_dir + "/encoder_conv2d.txt");
+    std::unique_ptr<CacheFlusher> flusher;
+    if (cold) flusher = std::make_unique<CacheFlusher>();
     for (int batch : batches)
-      for (const Conv2dLine& l : lines)
-        for (const Conv2dVariant& v : conv2d_variants()) {
-          if (v.isa != isa || !cpu_supports(v.isa)) continue;
+      for (const Conv2dVariant& v : conv2d_variants()) {
+        if (v.isa != isa || !cpu_supports(v.isa)) continue;
+        double sum_warm = 0, sum_cold = 0, sum_flops = 0;
+        size_t matched = 0;
+        for (const Conv2dLine& l : lines) {
           const std::string name = "conv2d/" + l.name + "/bs" + std::to_string(batch) + "/" + v.name;
           if (!std::regex_search(name, re)) continue;
+          ++matched;
           Conv2dShape s = l.shape;
           s.n = batch;
           BenchConv2d bench(v, s, threads);
           const Timing t = time_ms(repeat, [&] { bench.run(); }, cpu_clock);
           report.add({name, t.median, t.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
+          sum_warm += t.median * l.count;
+          sum_flops += double(s.macs()) * 2 * l.count;
+          if (!cold) continue;
+          const Timing tc = time_ms_prepared(repeat, [&] { flusher->flush(); bench.warm_src(); }, [&] { bench.run(); },
+                                             cpu_clock);
+          report.add({name + "/cold", tc.median, tc.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
+          sum_cold += tc.median * l.count;
         }
+        if (matched != lines.size()) continue;
+        const std::string sum = "conv2d-sum/E/bs" + std::to_string(batch) + "/" + v.name;
+        report.add({sum, sum_warm / batch, sum_warm / batch, sum_flops, 0, batch, v.name, threads, isa});
+        if (cold) report.add({sum + "/cold", sum_cold / batch, sum_cold / batch, sum_flops, 0, batch, v.name, threads, isa});
+      }
 
     // ---- ConvTranspose2d of D1 (phases on the GEMM engine; the 1x1-input layer as linear) ----
     for (int batch : batches)
