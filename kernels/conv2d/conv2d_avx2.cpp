@@ -140,6 +140,11 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
           const int l0 = s.lane0 - 8 * q;
           const __m256i m = lane_mask8(l0, s.lane1 - 8 * q);
           __m256 v = _mm256_add_ps(_mm256_load_ps(crow + 8 * q), bias);
+          if (l0 <= 0 && s.lane1 - 8 * q >= 8) {  // the whole quarter: plain load/store (maskmov is slow)
+            if (a.residual) v = _mm256_add_ps(v, _mm256_loadu_ps(a.residual + (at - l0)));
+            _mm256_storeu_ps(a.dst + (at - l0), activate(v, a.act));
+            continue;
+          }
           if (a.residual) v = _mm256_add_ps(v, _mm256_maskload_ps(a.residual + (at - l0), m));
           _mm256_maskstore_ps(a.dst + (at - l0), m, activate(v, a.act));
         }

@@ -210,7 +210,10 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
         const int64_t at = s.img * g.dst_img + oc * g.dst_ch + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row +
                            int64_t(s.ox0) * g.x_step + g.x_off;  // dst index of lane l0
         __m512 v = _mm512_add_ps(_mm512_load_ps(crow + 16 * half), bias);
-        if (g.x_step == 1) {
+        if (g.x_step == 1 && m == 0xffff) {  // the whole half: plain load/store (measured faster than masked)
+          if (a.residual) v = _mm512_add_ps(v, _mm512_loadu_ps(a.residual + at));
+          _mm512_storeu_ps(a.dst + at, activate(v, a.act));
+        } else if (g.x_step == 1) {
           if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, a.residual + (at - l0)));
           _mm512_mask_storeu_ps(a.dst + (at - l0), m, activate(v, a.act));
         } else {
