@@ -21,6 +21,9 @@ inline __m256i lane_mask8(int lo, int hi) {
                           _mm256_cmpgt_epi32(_mm256_set1_epi32(hi), lane));
 }
 
+// A prefetch distance in floats (2 KiB): A is read in memory order, see conv2d_avx512.cpp.
+constexpr int kPrefetchA = 512;
+
 // c [4 rows, stride 32][16] (+)= a [kc][8 stride, 4 used] x b [kc][32 stride, 16 used].
 void micro_4x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
   __m256 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b;
@@ -32,6 +35,7 @@ void micro_4x16(int64_t kc, const float* a, const float* b, float* c, bool init)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
     const __m256 b0 = _mm256_load_ps(b), b1 = _mm256_load_ps(b + 8);
 #define M2D_FMA(r)                                 \
   {                                                \

@@ -22,6 +22,11 @@ inline __mmask16 lane_mask(int lo, int hi) {  // lanes [lo, hi) of 16, hi > lo
   return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
 
+// A is read once per panel in memory order (row block after row block, whole K): prefetch it this
+// many floats (2 KiB, ~64 k steps) ahead, so batch-1 layers stream their cold weights from DRAM.
+// Running past the end of A only prefetches (no fault, no effect on results).
+constexpr int kPrefetchA = 512;
+
 // c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
 void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
   __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
@@ -34,6 +39,7 @@ void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
     const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
 #define M2D_FMA(r)                                 \
   {                                                \
@@ -65,6 +71,8 @@ void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, f
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), _MM_HINT_T0);
     const __m512 bv = _mm512_load_ps(b);
 #define M2D_FMA(r)                                                 \
   x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
@@ -91,6 +99,7 @@ void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
     const __m512 bv = _mm512_load_ps(b);
 #define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
     M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
