@@ -164,21 +164,24 @@ std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, co
       if (mode == ResidualMode::separate || !s.has_residual) throw;
     }
     entry->scratch_bytes = entry->scratch_md.get_size();
-    // Weights reordered once per chosen layout (a copy even when the layout is the user's).
+    // Weights reordered once per chosen layout. When oneDNN keeps the user's layout (its gemm
+    // convolutions on NCHW do), the layer's own buffer is used in place: no second copy of the
+    // weights, no reorder (the layer outlives the Engine's use of it: Session::conv's contract).
     for (auto [it, end] = e.weights.equal_range({weights, name}); it != end; ++it)
       if (it->second.first == chosen_w) entry->weights = it->second.second;
-    dnnl::stream stream(e.eng);
     if (!entry->weights) {
       memory user_w(user_w_md, e.eng, const_cast<float*>(weights));
-      entry->weights = std::make_shared<memory>(chosen_w, e.eng);
-      dnnl::reorder(user_w, *entry->weights).execute(stream, user_w, *entry->weights);
+      if (chosen_w == user_w_md) {
+        entry->weights = std::make_shared<memory>(user_w);
+      } else {
+        dnnl::stream stream(e.eng);
+        entry->weights = std::make_shared<memory>(chosen_w, e.eng);
+        dnnl::reorder(user_w, *entry->weights).execute(stream, user_w, *entry->weights);
+        stream.wait();
+      }
       e.weights.emplace(std::make_pair(weights, name), std::make_pair(chosen_w, entry->weights));
     }
-    if (s.has_bias) {
-      entry->bias = std::make_shared<memory>(bias_md, e.eng);
-      std::memcpy(entry->bias->get_data_handle(), bias, sizeof(float) * size_t(s.c_out));
-    }
-    stream.wait();
+    if (s.has_bias) entry->bias = std::make_shared<memory>(bias_md, e.eng, const_cast<float*>(bias));
   } catch (const dnnl::error& err) {
     throw Error(Status::unsupported, "onednn: layer " + label + " (batch " + std::to_string(n) +
                                          "): oneDNN rejected it: " + err.what());

@@ -7,8 +7,8 @@
 //  - Engine: one per Model. The CPU engine and a cache of primitives, one per (layer weights,
 //    geometry, batch n, thread count), created on first use: oneDNN convolution primitives fix
 //    the batch and (OpenMP runtime) the thread count at creation. Each entry holds the weights
-//    reordered once into the layout oneDNN chose (format `any`); entries of the same layer with
-//    the same chosen layout share one copy. The cache is guarded by a mutex (held for the lookup,
+//    in the layout oneDNN chose (format `any`): the layer's own buffer when that is the plain
+//    layout (no copy), else a copy reordered once, shared by the layer's entries of that layout. The cache is guarded by a mutex (held for the lookup,
 //    and for the creation on a miss); entries are immutable once inserted and never erased, so
 //    executing them needs no lock. Several sessions on several threads may use one Engine.
 //  - Session: one per run (Model::run call), never shared between threads: its own stream, the
