@@ -68,9 +68,15 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
       GemmConvGeom gc = g;
       gc.c_out = std::min(shape.c_out, int(b1) * kGemmMr) - oc0;
       const int64_t at = int64_t(oc0) * g.dst_ch;
-      const GemmConvArgs a{src, half.widen(ctx, b0, b1), bias.empty() ? nullptr : bias.data() + oc0,
+      half.check(ctx, b0, b1);
+      const GemmConvArgs a{src, ctx.weights, bias.empty() ? nullptr : bias.data() + oc0,
                            residual ? residual + at : nullptr, dst + at, act};
-      exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, gc, a, t, scratch); });
+      // One region per chunk: each thread widens its share, a barrier, then the GEMM.
+      exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) {
+        half.widen_share(ctx, t, b0, b1);
+        widen_barrier(t);
+        gemm_conv_f32(ctx.isa, gc, a, t, scratch);
+      });
     }
     return;
   }

@@ -29,9 +29,19 @@ void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) 
 
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
-  // 16-bit weights: widened (and BN-scaled) into the context's weight scratch first.
-  const float* w = half.empty() ? packed.data() : half.widen(ctx);
-  const LinearArgs a{src, w, or_null(bias), residual, dst, act};
+  if (!half.empty()) {
+    // 16-bit weights: each thread widens (and BN-scales) its share of the panels into the
+    // context's weight scratch, a barrier, then the layer, in one region.
+    half.check(ctx, 0, half.shape.blocks);
+    const LinearArgs a{src, ctx.weights, or_null(bias), residual, dst, act};
+    exec_parallel(ctx, [&](const ThreadSplit& t, float*) {
+      half.widen_share(ctx, t, 0, half.shape.blocks);
+      widen_barrier(t);
+      linear_f32_panels(ctx.isa, s, a, t);
+    });
+    return;
+  }
+  const LinearArgs a{src, packed.data(), or_null(bias), residual, dst, act};
   exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
 }
 

@@ -105,21 +105,21 @@ void HalfPanels::assign(const std::string& what, const std::vector<float>& packe
   }
 }
 
-const float* HalfPanels::widen(const ExecContext& ctx, int64_t b0, int64_t b1) const {
-  WidenShape part = shape;
-  part.blocks = b1 - b0;
-  if (!ctx.weights || ctx.weights_floats < size_t(part.floats()) || b0 < 0 || b1 > shape.blocks || b0 >= b1)
+void HalfPanels::check(const ExecContext& ctx, int64_t b0, int64_t b1) const {
+  const size_t need = size_t(b1 - b0) * size_t(shape.rows) * size_t(shape.width);
+  if (!ctx.weights || ctx.weights_floats < need || b0 < 0 || b1 > shape.blocks || b0 >= b1)
     throw Error(Status::internal, "16-bit weights: the context's weight scratch holds " +
                                       std::to_string(ctx.weights_floats) + " floats, panels [" + std::to_string(b0) +
-                                      ", " + std::to_string(b1) + ") need " + std::to_string(part.floats()));
-  float* dst = ctx.weights;
+                                      ", " + std::to_string(b1) + ") need " + std::to_string(need));
+}
+
+void HalfPanels::widen_share(const ExecContext& ctx, const ThreadSplit& t, int64_t b0, int64_t b1) const {
+  WidenShape part = shape;
+  part.blocks = b1 - b0;
   const uint16_t* src = bits.data() + b0 * shape.rows * shape.width;
   const double* sc = scale.empty() ? nullptr : scale.data() + b0 * shape.width;
-  exec_parallel(ctx, [&](const ThreadSplit& t, float*) {
-    const IndexRange r = split_range(part.blocks, t);
-    widen_panels(ctx.isa, part, src, sc, dst, r.begin, r.end);
-  });
-  return dst;
+  const IndexRange r = split_range(part.blocks, t);
+  widen_panels(ctx.isa, part, src, sc, ctx.weights, r.begin, r.end);
 }
 
 Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const Conv2dShape& shape,

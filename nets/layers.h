@@ -56,11 +56,23 @@ struct HalfPanels {
   // From panels packed in fp32 whose values are all `shape.type` values (throws Error(internal)
   // naming `what` otherwise); channels = the layer's real output channels.
   void assign(const std::string& what, const std::vector<float>& packed, const std::vector<double>& bn_scale);
-  // Widens panels [b0, b1) into ctx.weights (ctx.weights_floats >= their floats), split across
-  // the threads; returns ctx.weights (panel b0 first).
-  const float* widen(const ExecContext& ctx, int64_t b0, int64_t b1) const;
-  const float* widen(const ExecContext& ctx) const { return widen(ctx, 0, shape.blocks); }
+  // Widens panels [b0, b1) into ctx.weights (panel b0 first), thread t's share of them, inside
+  // the caller's parallel region; the caller puts a barrier (widen_barrier) before reading.
+  // check() throws Error(internal) when ctx.weights cannot hold them.
+  void check(const ExecContext& ctx, int64_t b0, int64_t b1) const;
+  void widen_share(const ExecContext& ctx, const ThreadSplit& t, int64_t b0, int64_t b1) const;
 };
+
+// The barrier between widening and the GEMM inside one exec_parallel region (none for 1 thread).
+inline void widen_barrier(const ThreadSplit& t) {
+#if defined(_OPENMP)
+  if (t.count > 1) {
+#pragma omp barrier
+  }
+#else
+  (void)t;
+#endif
+}
 
 struct Conv2dLayer {
   std::string name;     // the weight's tensor prefix, e.g. "encoder.stages.2.1.conv2"
