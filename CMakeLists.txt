@@ -134,6 +134,11 @@ set_target_properties(m2d_static PROPERTIES OUTPUT_NAME m2d)
 add_library(m2d_shared SHARED ${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp)
 target_link_libraries(m2d_shared PRIVATE ${M2D_MODULE_TARGETS})
 set_target_properties(m2d_shared PROPERTIES OUTPUT_NAME m2d VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR})
+# libm2d.so exports the C API only (M2D_API in include/m2d.h): the modules are compiled with hidden
+# visibility (m2d_module; static linking is unaffected), and cmake/libm2d.map also keeps the standard
+# library's template instantiations (default visibility by its headers) local.
+target_link_options(m2d_shared PRIVATE "LINKER:--version-script=${PROJECT_SOURCE_DIR}/cmake/libm2d.map")
+set_property(TARGET m2d_shared APPEND PROPERTY LINK_DEPENDS ${PROJECT_SOURCE_DIR}/cmake/libm2d.map)
 add_library(m2d INTERFACE)
 target_link_libraries(m2d INTERFACE m2d_static)
 

@@ -32,6 +32,9 @@ function(m2d_module name)
     set(kept ${stub})
   endif()
   add_library(m2d_${name} OBJECT ${kept})
+  # Hidden visibility: libm2d.so exports only what is marked M2D_API (include/m2d.h).
+  set_target_properties(m2d_${name} PROPERTIES C_VISIBILITY_PRESET hidden CXX_VISIBILITY_PRESET hidden
+                        VISIBILITY_INLINES_HIDDEN ON)
   set_property(GLOBAL APPEND PROPERTY M2D_MODULES m2d_${name})
   target_include_directories(m2d_${name} PUBLIC ${PROJECT_SOURCE_DIR})
   target_compile_definitions(m2d_${name} PUBLIC

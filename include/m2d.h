@@ -19,6 +19,16 @@
 #include <stddef.h>
 #include <stdint.h>
 
+/* M2D_API marks the functions libm2d.so exports: the library is built with hidden visibility
+ * (and a version script), so these are its only dynamic symbols. */
+#if defined(_WIN32)
+#define M2D_API
+#elif defined(__GNUC__) || defined(__clang__)
+#define M2D_API __attribute__((visibility("default")))
+#else
+#define M2D_API
+#endif
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -43,14 +53,14 @@ typedef struct m2d_context m2d_context;
 typedef struct m2d_result m2d_result;
 
 /* The library version, e.g. "0.1.0". */
-const char* m2d_version(void);
+M2D_API const char* m2d_version(void);
 
 /* Opens a weight file and a dance library folder (library.json); K must match.
  * The model is immutable and thread-safe; close it after every context on it is freed. */
-m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err);
-void m2d_model_close(m2d_model* model);
+M2D_API m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err);
+M2D_API void m2d_model_close(m2d_model* model);
 /* K, the number of dance phrases the predictor chooses from. */
-int m2d_model_num_classes(const m2d_model* model);
+M2D_API int m2d_model_num_classes(const m2d_model* model);
 
 typedef struct m2d_context_options {
   int threads;         /* OpenMP threads for this context's work; 0 = physical cores (default 0) */
@@ -61,31 +71,31 @@ typedef struct m2d_context_options {
 } m2d_context_options;
 
 /* Fills `options` with the defaults above. */
-void m2d_context_options_default(m2d_context_options* options);
+M2D_API void m2d_context_options_default(m2d_context_options* options);
 /* Workspace bytes a context with these options needs on this model (what create allocates). */
-size_t m2d_context_workspace_bytes(const m2d_model* model, const m2d_context_options* options);
+M2D_API size_t m2d_context_workspace_bytes(const m2d_model* model, const m2d_context_options* options);
 /* options may be NULL (defaults). */
-m2d_status m2d_context_create(const m2d_model* model, const m2d_context_options* options, m2d_context** out,
+M2D_API m2d_status m2d_context_create(const m2d_model* model, const m2d_context_options* options, m2d_context** out,
                               m2d_error* err);
-void m2d_context_free(m2d_context* context);
+M2D_API void m2d_context_free(m2d_context* context);
 
 /* Analyses a song (decode, resample, phrases), encodes and predicts every phrase, decodes the
  * sequence, and returns the choreography. `name` is the song's name in the result (the file
  * name for the _file variant). The memory variant reads any format libsndfile reads. */
-m2d_status m2d_context_choreograph_file(m2d_context* context, const char* audio_path, m2d_result** out,
+M2D_API m2d_status m2d_context_choreograph_file(m2d_context* context, const char* audio_path, m2d_result** out,
                                         m2d_error* err);
-m2d_status m2d_context_choreograph_memory(m2d_context* context, const void* data, size_t bytes, const char* name,
+M2D_API m2d_status m2d_context_choreograph_memory(m2d_context* context, const void* data, size_t bytes, const char* name,
                                           m2d_result** out, m2d_error* err);
 
 /* The choreography as a JSON document (docs/choreography.md), NUL-terminated, owned by result. */
-const char* m2d_result_json(const m2d_result* result);
-int m2d_result_num_phrases(const m2d_result* result);
-double m2d_result_tempo(const m2d_result* result);
-void m2d_result_free(m2d_result* result);
+M2D_API const char* m2d_result_json(const m2d_result* result);
+M2D_API int m2d_result_num_phrases(const m2d_result* result);
+M2D_API double m2d_result_tempo(const m2d_result* result);
+M2D_API void m2d_result_free(m2d_result* result);
 
 /* Runs the raw graph on encoder inputs x [n,1,128,128] (float32, normalised) and writes the
  * predictor's logits [n,K] and the embeddings u [n,E] (either may be NULL). n <= max_batch. */
-m2d_status m2d_context_infer(m2d_context* context, const float* x, int n, float* logits, float* u, m2d_error* err);
+M2D_API m2d_status m2d_context_infer(m2d_context* context, const float* x, int n, float* logits, float* u, m2d_error* err);
 
 #ifdef __cplusplus
 } /* extern "C" */
