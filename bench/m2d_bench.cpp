@@ -28,6 +28,7 @@
 #include "bench/bench_onednn.h"
 #include "bench/bench_small.h"
 #include "bench/bench_util.h"
+#include "bench/bench_widen.h"
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
@@ -259,6 +260,9 @@ int main(int argc, char** argv) {
 
     // ---- the narrow transposed convolution, pools, means, softmax, gate (bench_small.cpp) ----
     run_small_benches(report, re, shapes_dir, isa, threads, repeat, cpu_clock, batches);
+
+    // ---- 16-bit weight widening, per layer (bench_widen.cpp) ----
+    run_widen_benches(report, re, isa, threads, repeat, cpu_clock);
 
     // ---- the conv2d and ConvTranspose2d entries again, through oneDNN (bench_onednn.cpp) ----
     if (with_onednn)
