@@ -211,9 +211,9 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
         micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
         // The last chunk finishes this block: its epilogue runs now, while the tile is in L1.
         if (last_chunk) epilogue(g, a, segs, nseg, b, b + 1, cpanel + i * kGemmMr * kGemmNr);
-        if (prefetch && nk1 > nk0)
+        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when narrow)
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
-                          nk0 + (nk1 - nk0) * (i + 1) / nblocks);
+                          nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
       }
     }
     if (k_total == 0) epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);

@@ -297,9 +297,9 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
         // The last chunk finishes these blocks: their epilogue runs now, while the tile is in L1,
         // and its dst stores overlap the next block's multiply-adds.
         if (last_chunk) epilogue(g, a, segs, nseg, b, std::min(b + (narrow ? 2 : 1), share.row_blocks.end), cb);
-        if (prefetch && nk1 > nk0)
+        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when narrow)
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
-                          nk0 + (nk1 - nk0) * (i + 1) / nblocks);
+                          nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
       }
     }
     if (k_total == 0) epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);

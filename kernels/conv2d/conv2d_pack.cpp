@@ -97,6 +97,18 @@ void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment*
     for (int64_t k = k0; k < k1; ++k) prefetch_span(base + k * plane, base + k * plane + kGemmNr - 1, 0);
     return;
   }
+  if (g.kh == 1 && g.kw == 1) {  // 1x1 (strided): one row per channel, no tap bookkeeping
+    for (int i = 0; i < nseg; ++i) {
+      const GemmSegment& s = segs[i];
+      const int y = s.oy * g.stride - g.pad_y;
+      const int xa = std::max(0, s.ox0 * g.stride - g.pad_x);
+      const int xb = std::min(g.w - 1, (s.ox0 + s.lane1 - s.lane0 - 1) * g.stride - g.pad_x);
+      if (unsigned(y) >= unsigned(g.h) || xa > xb) continue;
+      const float* row = src + int64_t(s.img) * g.c_in * plane + int64_t(y) * g.w;
+      for (int64_t k = k0; k < k1; ++k) prefetch_span(row + k * plane + xa, row + k * plane + xb, 0);
+    }
+    return;
+  }
   // One prefetch run per (channel, tap row) and segment: the kx taps of a row share its lines.
   const int taps = g.kh * g.kw;
   int ic = int(k0 / taps), ky = int(k0 % taps) / g.kw, kx = int(k0 % taps) % g.kw;
