@@ -203,6 +203,46 @@ inline __m512 activate(__m512 v, Activation act) {
   return v;
 }
 
+// The whole K in one chunk, a full panel of two 16-lane segments with a dense dst (x_step 1), and
+// 8 real rows: the tile goes from registers to dst (bias, residual, activation in the epilogue's
+// order, so the bits are the same) without the panel buffer. at0/at1: dst index of row oc0's
+// lanes 0 and 16; rows are dst_ch apart.
+void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
+                       int oc0, int64_t at0, int64_t at1) {
+  __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
+  c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
+  c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
+  for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
+    const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
+#define M2D_FMA(r)                                 \
+  {                                                \
+    const __m512 ar_ = _mm512_set1_ps(a[r]);       \
+    c##r##a = _mm512_fmadd_ps(ar_, b0, c##r##a);   \
+    c##r##b = _mm512_fmadd_ps(ar_, b1, c##r##b);   \
+  }
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a += kGemmMr;
+    b += kGemmNr;
+  }
+  const Activation act = ar.act;
+#define M2D_OUT(r)                                                                        \
+  {                                                                                       \
+    const int64_t o = int64_t(r) * g.dst_ch;                                              \
+    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);                 \
+    __m512 v0 = _mm512_add_ps(c##r##a, bias), v1 = _mm512_add_ps(c##r##b, bias);         \
+    if (ar.residual) {                                                                    \
+      v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));                     \
+      v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));                     \
+    }                                                                                     \
+    _mm512_storeu_ps(ar.dst + at0 + o, activate(v0, act));                                \
+    _mm512_storeu_ps(ar.dst + at1 + o, activate(v1, act));                                \
+  }
+  M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+#undef M2D_OUT
+}
+
 void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
               int64_t block0, int64_t block1, const float* cpanel) {
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
@@ -264,6 +304,9 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     const int64_t col0 = p * kGemmNr;
     const bool dense_1x1 = is_dense(col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
+    // Whole K in one chunk and two full 16-lane segments into a dense dst: micro_8x32_direct.
+    const bool direct = k_total > 0 && k_total <= kGemmKc && g.x_step == 1 && nseg == 2 &&
+                        segs[0].lane0 == 0 && segs[0].lane1 == 16 && segs[1].lane0 == 16 && segs[1].lane1 == 32;
     const bool has_next_panel = p + 1 < share.panels.end;
     int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
     const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
@@ -290,13 +333,21 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
           if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
         }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
-        if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
-        else if (b + 1 < share.row_blocks.end)
-          micro_16x16(kc, ab, ab + k_total * kGemmMr, bbuf, cb, cb + kGemmMr * kGemmNr, k0 == 0);
-        else micro_8x16(kc, ab, bbuf, cb, k0 == 0);
-        // The last chunk finishes these blocks: their epilogue runs now, while the tile is in L1,
-        // and its dst stores overlap the next block's multiply-adds.
-        if (last_chunk) epilogue(g, a, segs, nseg, b, std::min(b + (narrow ? 2 : 1), share.row_blocks.end), cb);
+        if (direct && (b + 1) * kGemmMr <= g.c_out) {
+          const int64_t at0 = segs[0].img * g.dst_img + b * kGemmMr * g.dst_ch +
+                              int64_t(segs[0].oy * g.y_step + g.y_off) * g.dst_row + segs[0].ox0 + g.x_off;
+          const int64_t at1 = segs[1].img * g.dst_img + b * kGemmMr * g.dst_ch +
+                              int64_t(segs[1].oy * g.y_step + g.y_off) * g.dst_row + segs[1].ox0 + g.x_off;
+          micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, at0, at1);  // no panel buffer
+        } else {
+          if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
+          else if (b + 1 < share.row_blocks.end)
+            micro_16x16(kc, ab, ab + k_total * kGemmMr, bbuf, cb, cb + kGemmMr * kGemmNr, k0 == 0);
+          else micro_8x16(kc, ab, bbuf, cb, k0 == 0);
+          // The last chunk finishes these blocks: their epilogue runs now, while the tile is in L1,
+          // and its dst stores overlap the next block's multiply-adds.
+          if (last_chunk) epilogue(g, a, segs, nseg, b, std::min(b + (narrow ? 2 : 1), share.row_blocks.end), cb);
+        }
         if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when narrow)
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
                           nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);

@@ -57,6 +57,10 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
   cases.push_back({{2, 20, 32, 32, 12, 1, 1, 2, 0}, false, Activation::relu});
+  // Full 32-column panels straight from registers (micro_8x32_direct), a partial last block, and
+  // every epilogue feature on that path.
+  cases.push_back({{2, 5, 6, 16, 12, 3, 3, 1, 1}, true, Activation::sigmoid});
+  cases.push_back({{1, 9, 4, 32, 16, 1, 1, 1, 0}, true, Activation::none});
   return cases;
 }
 
