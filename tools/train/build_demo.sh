@@ -10,6 +10,7 @@
 #   (needs m2d-analyze, m2d-infer, m2d-coascent, m2d-eval built in BUILD_DIR)
 # Environment: PRETRAIN_STEPS (length of the cosine schedule), PRETRAIN_STOP (stop after this
 #   many of them); the defaults are what the committed model used. PRETRAIN_BATCH (8), SEED (1),
+#   P_EPOCHS, P_WEIGHT_DECAY (the predictor's training, chosen by sweep_p.py; see docs/demo.md),
 #   CORPUS (../shared/corpus), DATA (BUILD_DIR/demo-data), INSTALL=0 to leave models/demo.m2dw alone.
 # A DATA/pretrained.pt whose metadata says it is this pre-training (same steps, stop, batch, seed)
 # is reused, so a run stopped after the pre-training picks up from there.
@@ -27,6 +28,8 @@ steps=${PRETRAIN_STEPS:-10000}
 stop=${PRETRAIN_STOP:-$steps}
 batch=${PRETRAIN_BATCH:-8}
 seed=${SEED:-1}
+p_epochs=${P_EPOCHS:-100}
+p_wd=${P_WEIGHT_DECAY:-1e-2}
 data=${DATA:-$build/demo-data}
 mkdir -p "$data/analysis"
 for t in m2d-analyze m2d-infer m2d-coascent m2d-eval; do
@@ -63,7 +66,7 @@ $py tools/convert.py "$data/pretrained_scaled.pt" "$data/pretrained_scaled.m2dw"
 
 echo "== predictor: supervised only, then co-ascent"
 common=(--model "$data/pretrained_scaled.m2dw" --labelled "$data/sets/labelled.jsonl" --unlabelled "$data/sets/unlabelled.jsonl"
-        --init random --epochs 100 --batch 32 --lr 3e-3 --weight-decay 1e-2 --tau 0.9 --seed "$seed" --threads 1)
+        --init random --epochs "$p_epochs" --batch 32 --lr 3e-3 --weight-decay "$p_wd" --tau 0.9 --seed "$seed" --threads 1)
 nice -n 10 "$bin/m2d-coascent" "${common[@]}" --rounds 0 --out "$data/supervised.m2dw" | tee "$data/supervised.log"
 nice -n 10 "$bin/m2d-coascent" "${common[@]}" --rounds 5 --out "$data/coascent.m2dw" | tee "$data/coascent.log"
 

@@ -4,7 +4,7 @@
 There are no choreographers here, so the demo's labels come from a fixed rule (docs/demo.md).
 For a music phrase m and a dance phrase d of the library the rule's cost is
 
-    cost(m, d) = length + 2 |q_energy(d) - q_energy(m)| + tempo + style
+    cost(m, d) = length + 2 |q_energy(d) - q_energy(m)| + tempo + style + (1 - beat_fit(d))
     length  = |r L_d - n_m| / n_m, L_d = d's beats, n_m = m's beats, r = max(1, round(n_m / L_d))
               (a dance shorter than its music phrase repeats, dance/motion.h)
     tempo   = 0.5 |T_d - T_m| / T_m, T = beats per minute (d's recorded tempo, m's local tempo)
@@ -13,6 +13,11 @@ For a music phrase m and a dance phrase d of the library the rule's cost is
     q_energy(m) = quantile, among the reference music phrases, of
                   z(mean dB of m's mel frames) + z(mean onset strength of m)
     q_energy(d) = quantile, among the library's phrases, of d's mean joint speed (body heights/s)
+    beat_fit(d) = share of d's kinematic beats (SPEC 7's detector, tools/dance/build_library.py's
+                  numpy twin of dance/beat_detect.cpp, on d's frontal 2D projection) within 0.1 s
+                  of d's marked beat_times: a choreographer does not pick a dance phrase whose
+                  steps do not land on its own beats (time-warping puts the marks, not the
+                  steps, on the music's beats). Some demo clips score 0.25-0.5 (notes/issue-9).
 
 and the label is the cheapest dance phrase (ties: the lower index). The reference music phrases
 are the training songs' m2d-analyze phrases, so the rule gives a held-out phrase the same label
@@ -36,7 +41,11 @@ import tempfile
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "dance"))
 import demo_data  # noqa: E402
+from build_library import detect_beats  # noqa: E402
+
+BEAT_TOLERANCE = 0.1  # s, m2d-eval's hit window
 
 PHRASINGS = 6  # random phrasings per song on top of m2d-analyze's own
 
@@ -45,11 +54,13 @@ class Choreographer:
     def __init__(self, library_dir: str, reference: list):
         with open(os.path.join(library_dir, "library.json")) as f:
             self.lib = json.load(f)["phrases"]
-        speed = []
+        speed, fit = [], []
         for p in self.lib:
             clip = np.load(os.path.join(library_dir, p["clip"]))  # [frames, joints, 3]
             v = np.linalg.norm(np.diff(clip, axis=0), axis=2).sum(axis=1) * float(p["frame_rate"])
             speed.append(float(v.mean()))
+            fit.append(beat_fit(clip, float(p["frame_rate"]), np.asarray(p["beat_times"], float)))
+        self.beat_fit = np.array(fit)
         self.speed = np.array(speed)
         self.q_dance = rank_quantile(self.speed, self.speed)
         self.beats = np.array([int(p["beats"]) for p in self.lib], float)
@@ -80,7 +91,15 @@ class Choreographer:
         tempo = 0.5 * np.abs(self.tempo - f["bpm"]) / f["bpm"]
         want = self.wanted_style(f)
         style = np.array([0.0 if s == want else 0.5 for s in self.style])
-        return int(np.argmin(length + energy + tempo + style))
+        return int(np.argmin(length + energy + tempo + style + (1 - self.beat_fit)))
+
+
+def beat_fit(clip: np.ndarray, fps: float, marks: np.ndarray) -> float:
+    """Share of the clip's detected dance beats within BEAT_TOLERANCE of its marked beats."""
+    d = detect_beats(clip[:, :, :2], fps)
+    if len(d) == 0 or len(marks) == 0:
+        return 0.0
+    return float((np.abs(d[:, None] - marks[None, :]).min(axis=1) <= BEAT_TOLERANCE).mean())
 
 
 def rank_quantile(ref: np.ndarray, x: np.ndarray) -> np.ndarray:
