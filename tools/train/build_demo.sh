@@ -92,6 +92,9 @@ for m in supervised coascent; do
   nice -n 10 $py tools/dance/eval_corpus.py --model "$data/$m.m2dw" --bin "$bin" --out "$data/eval_$m" --threads 1 \
     --random-trials 50 "${held[@]}" | tee "$data/eval_$m.md"
 done
+echo "== the rule itself as the choreographer (same phrases)"
+$py tools/train/rule_labels.py eval --analysis "$data/analysis" --library models/demo_library \
+  --choreographies "$data/eval_supervised" --eval "$bin/m2d-eval" --out "$data/eval_rule" | tee "$data/eval_rule.md"
 if [ "${INSTALL:-1}" = 1 ]; then
   cp "$data/$best.m2dw" models/demo.m2dw.tmp && mv models/demo.m2dw.tmp models/demo.m2dw
   echo "build_demo.sh: wrote models/demo.m2dw ($best, $(stat -c %s models/demo.m2dw) bytes)"

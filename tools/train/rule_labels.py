@@ -28,6 +28,10 @@ whichever set it is in.
         heldout.jsonl + heldout.npy (HELD_OUT, labelled, with the encoder inputs) in DIR
     rule_labels.py agree --model M.m2dw --infer BIN/m2d-infer --sets DIR [--json OUT]
         the predictor's agreement with the rule on the held-out phrases, with two chance levels
+    rule_labels.py eval --analysis DIR --library DIR --choreographies DIR --eval BIN/m2d-eval --out DIR
+        the rule itself as a choreographer: m2d-infer's choreographies of the held-out songs
+        (DIR/<song>.json) with every phrase's dance replaced by the rule's label, scored by
+        m2d-eval (beat coverage / hit rate / align score, and its random baseline)
 """
 from __future__ import annotations
 
@@ -201,6 +205,35 @@ def cmd_agree(a) -> None:
             json.dump(res, f, indent=1)
 
 
+def cmd_eval(a) -> None:
+    songs = {n: demo_data.load_song(a.analysis, n) for n in demo_data.TRAIN + demo_data.HELD_OUT}
+    reference = [features(songs[n], p["start"], p["end"], len(p["beats"])) for n in demo_data.TRAIN
+                 for p in songs[n].phrases]
+    ch = Choreographer(a.library, reference)
+    os.makedirs(a.out, exist_ok=True)
+    keys = ("beat_coverage", "beat_hit_rate", "beat_align_score")
+    mean = {w: dict.fromkeys(keys, 0.0) for w in ("rule", "random")}
+    print("| song | rule cov / hit / BA | random cov / hit / BA |\n|---|---|---|")
+    for n in demo_data.HELD_OUT:
+        with open(os.path.join(a.choreographies, n + ".json")) as f:
+            c = json.load(f)
+        for p in c["phrases"]:
+            k = ch.label(features(songs[n], p["start"], p["end"], len(p["beats"])))
+            p["dance_index"], p["dance_id"], p["dance_beats"] = k, ch.lib[k]["id"], int(ch.lib[k]["beats"])
+            p["dance_name"] = ch.lib[k]["name"]
+        path = os.path.join(a.out, n + ".json")
+        write_jsonl(path, [c])
+        e = json.loads(subprocess.run([a.eval, "--choreography", path, "--random-trials", str(a.random_trials)],
+                                      capture_output=True, text=True, check=True).stdout)
+        res = {"rule": e, "random": e["baselines"]["random"]}
+        print(f"| {n} | " + " | ".join(" / ".join(f"{res[w][m]:.3f}" for m in keys) for w in ("rule", "random")) + " |")
+        for w in res:
+            for m in keys:
+                mean[w][m] += res[w][m] / len(demo_data.HELD_OUT)
+    print(f"| **mean of {len(demo_data.HELD_OUT)}** | " +
+          " | ".join(" / ".join(f"{mean[w][m]:.3f}" for m in keys) for w in ("rule", "random")) + " |")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -220,8 +253,15 @@ def main():
                                                       "models", "demo_library"))
     g.add_argument("--json")
     g.add_argument("--threads", type=int, default=1, help="m2d-infer threads")
+    e = sub.add_parser("eval")
+    e.add_argument("--analysis", required=True)
+    e.add_argument("--library", required=True)
+    e.add_argument("--choreographies", required=True, help="folder of m2d-infer's <song>.json of the held-out songs")
+    e.add_argument("--eval", required=True, help="m2d-eval executable")
+    e.add_argument("--out", required=True)
+    e.add_argument("--random-trials", type=int, default=50)
     a = ap.parse_args()
-    cmd_sets(a) if a.cmd == "sets" else cmd_agree(a)
+    {"sets": cmd_sets, "agree": cmd_agree, "eval": cmd_eval}[a.cmd](a)
 
 
 if __name__ == "__main__":
