@@ -132,12 +132,18 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
     const float* img;  // src plane of channel 0 of this segment's image
     int y0, x0;        // input row and column of tap (0, 0) for lane l0
     int half, l0, l1;
+    // Stride 2, all lanes inside the row: the loads' masks (elements 2 l0 .. 2 (l1 - 1) of the
+    // 32-float window at row + x0 - 2 l0) and the lanes, fixed per segment.
+    __mmask16 lo_m, hi_m, lanes;
   } pre[kGemmNr];
   for (int i = 0; i < nseg; ++i) {
     const GemmSegment& s = segs[i];
-    const int half = s.lane0 >> 4;
+    const int half = s.lane0 >> 4, l0 = s.lane0 & 15, l1 = s.lane1 - 16 * half;
+    const int first = 2 * l0, last = 2 * (l1 - 1);  // window elements the lanes read
+    const __mmask16 lo_m = first < 16 ? lane_mask(first, std::min(16, last + 1)) : __mmask16(0);
+    const __mmask16 hi_m = last >= 16 ? lane_mask(std::max(0, first - 16), last - 15) : __mmask16(0);
     pre[i] = {src + int64_t(s.img) * g.c_in * plane, s.oy * g.stride - g.pad_y, s.ox0 * g.stride - g.pad_x,
-              half, s.lane0 & 15, s.lane1 - 16 * half};
+              half, l0, l1, lo_m, hi_m, lane_mask(l0, l1)};
   }
   const int taps = g.kh * g.kw;
   int ic = int(k0 / taps), ky = int(k0 % taps) / g.kw, kx = int(k0 % taps) % g.kw;
@@ -156,6 +162,11 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
       if (lo == 0 && hi == 16) return _mm512_loadu_ps(row + x0);  // the whole half, inside the row
       // Lane l reads row[x0 + l - l0]; masked-off lanes are never touched.
       return _mm512_mask_loadu_ps(v, lane_mask(lo, hi), row + (x0 - s.l0));
+    }
+    if (g.stride == 2 && x0 >= 0 && x0 + 2 * (s.l1 - 1 - s.l0) < g.w) {  // interior: no per-lane bounds
+      const float* base = row + (x0 - 2 * s.l0);
+      const __m512 lo = _mm512_maskz_loadu_ps(s.lo_m, base), hi = _mm512_maskz_loadu_ps(s.hi_m, base + 16);
+      return _mm512_mask_mov_ps(v, s.lanes, _mm512_permutex2var_ps(lo, lane2, hi));
     }
     const __m512i x = _mm512_add_epi32(_mm512_set1_epi32(x0 - s.l0 * g.stride),
                                        _mm512_mullo_epi32(lane, _mm512_set1_epi32(g.stride)));
