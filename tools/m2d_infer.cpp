@@ -124,7 +124,7 @@ int main(int argc, char** argv) {
   // Footprint (docs/notes/issue-8.md): glibc raises its mmap threshold to the size of every
   // large buffer freed (up to 32 MiB), after which a song's analysis buffers come from the heap
   // and stay resident once freed. A fixed 1 MiB threshold hands them back: fp16 paper model,
-  // 3-minute song: 141 -> 119 MiB peak RSS. A process-wide policy, so the tool sets it, not the library.
+  // 3-minute song: 141,180 -> 122,224 KiB peak RSS. A process-wide policy, so the tool sets it, not the library.
   mallopt(M_MMAP_THRESHOLD, 1 << 20);
 #endif
   CLI::App app{"m2d-infer: run an m2d model"};
