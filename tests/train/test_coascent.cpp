@@ -74,7 +74,9 @@ TEST_CASE("phrase JSONL: round trip, and bad lines name the file, the line and t
       {base + R"(,"label":1}
 {"song":"a","index":1,"u":[1,2],"label":1})", "earlier lines have 3"},
   };
-  for (const auto& [text, expect] : bad) {
+  for (const auto& item : bad) {
+    const std::string& text = item.first;  // not a structured binding: clang 14 can't capture one (CAPTURE)
+    const std::string& expect = item.second;
     CAPTURE(text);
     write_file_atomic("train_jsonl/bad.jsonl", text + "\n");
     try {
