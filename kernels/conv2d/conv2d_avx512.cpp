@@ -127,6 +127,40 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
     }
     return;
   }
+  // Small planes (4 or more segments: 8x8 and smaller outputs): one gather per half and k row
+  // from a per-panel table of src offsets (relative to channel ic's plane of image 0) per tap,
+  // instead of a masked load per segment.
+  const int taps_all = g.kh * g.kw;
+  if (nseg >= 4 && taps_all <= 9 && int64_t(g.n) * g.c_in * plane < (int64_t(1) << 31)) {
+    alignas(64) int32_t idx[9][kGemmNr];
+    __mmask16 msk[9][2];
+    for (int t = 0; t < taps_all; ++t) {
+      const int ky = t / g.kw, kx = t % g.kw;
+      uint32_t bits = 0;
+      for (int l = 0; l < kGemmNr; ++l) idx[t][l] = 0;
+      for (int i = 0; i < nseg; ++i) {
+        const GemmSegment& sg = segs[i];
+        const int y = sg.oy * g.stride - g.pad_y + ky;
+        for (int l = sg.lane0; l < sg.lane1; ++l) {
+          const int x = (sg.ox0 + l - sg.lane0) * g.stride - g.pad_x + kx;
+          if (unsigned(y) >= unsigned(g.h) || unsigned(x) >= unsigned(g.w)) continue;
+          idx[t][l] = int32_t(int64_t(sg.img) * g.c_in * plane + int64_t(y) * g.w + x);
+          bits |= 1u << l;
+        }
+      }
+      msk[t][0] = __mmask16(bits & 0xffff);
+      msk[t][1] = __mmask16(bits >> 16);
+    }
+    int ic = int(k0 / taps_all), t = int(k0 % taps_all);
+    for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+      const float* chan = src + int64_t(ic) * plane;
+      _mm512_store_ps(bbuf, _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][0], _mm512_load_si512(idx[t]), chan, 4));
+      _mm512_store_ps(bbuf + 16,
+                      _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][1], _mm512_load_si512(idx[t] + 16), chan, 4));
+      if (++t == taps_all) t = 0, ++ic;
+    }
+    return;
+  }
   // Per-segment constants hoisted out of the K loop; (ic, ky, kx) advance without divisions.
   struct Pre {
     const float* img;  // src plane of channel 0 of this segment's image
