@@ -29,17 +29,20 @@ endif()
 # The sanitizer build (docs/notes/issue-10.md): ASan + UBSan on every module, tool and test; the
 # first UBSan report aborts. M2D_BUILD_FUZZERS implies it and adds libFuzzer's coverage counters
 # (fuzzer-no-link) everywhere, so one clang build serves both the sanitizer suite and fuzz/
-# (`make check-asan`). M2D_SANITIZER_FLAGS is what a program linking this build's libm2d needs
-# (the installed-example test builds examples/c with it).
+# (`make check-asan`). M2D_SANITIZER_FLAGS (compile and link) and M2D_SANITIZER_LIBS (end of the
+# link line) are what a program linking this build's libm2d needs (the installed-example test
+# builds examples/c with them).
 set(M2D_SANITIZER_FLAGS "")
+set(M2D_SANITIZER_LIBS "")
 if(M2D_SANITIZE OR M2D_BUILD_FUZZERS)
   set(M2D_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_compile_options(${M2D_SANITIZER_FLAGS})
   add_link_options(-fsanitize=address,undefined)
   if(CMAKE_CXX_COMPILER_ID MATCHES "Clang")
-    # UBSan's C++ handlers (vptr) live in the C++ part of clang's runtime; a C program (or a
-    # program linked by the C driver) that links libm2d needs it too.
+    # UBSan's C++ handlers (vptr) live in the C++ part of clang's runtime, which needs libstdc++;
+    # a C program (or a program linked by the C driver) that links libm2d needs both.
     list(APPEND M2D_SANITIZER_FLAGS -fsanitize-link-c++-runtime)
+    set(M2D_SANITIZER_LIBS -lstdc++)
   endif()
 endif()
 if(M2D_BUILD_FUZZERS)
