@@ -14,8 +14,7 @@ cmake --install "$build" --prefix "$tmp/prefix" > "$tmp/install.log"
 k=$(/usr/bin/python3 -c "import json,sys; print(len(json.load(open(sys.argv[1]))['phrases']))" "$src/models/demo_library/library.json")
 /usr/bin/python3 "$src/tools/convert.py" --random 3 --config small --k "$k" --model-id example "$tmp/model.m2dw" > /dev/null
 cmake -S "$src/examples/c" -B "$tmp/by-cmake" -DCMAKE_PREFIX_PATH="$tmp/prefix" -DCMAKE_BUILD_TYPE=Release \
-  -DCMAKE_C_COMPILER="$cc" -DCMAKE_C_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags" \
-  -DCMAKE_C_STANDARD_LIBRARIES="$libs" > "$tmp/cfg.log"
+  -DCMAKE_C_COMPILER="$cc" -DCMAKE_C_FLAGS="$flags" -DCMAKE_EXE_LINKER_FLAGS="$flags $libs" > "$tmp/cfg.log"
 cmake --build "$tmp/by-cmake" > "$tmp/build.log"
 export PKG_CONFIG_PATH="$tmp/prefix/lib/pkgconfig"
 # shellcheck disable=SC2086  # $flags is a list of options
