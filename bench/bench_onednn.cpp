@@ -18,6 +18,19 @@ std::vector<float> filled(size_t count, float value) {
   return v;
 }
 
+// Times run(&ctx) with a oneDNN session of a fresh engine in the context, and reports it.
+template <class Run>
+void time_through_onednn(BenchReport& report, const std::string& entry, double flops, int threads, int repeat,
+                         bool cpu_clock, Isa isa, Run&& run) {
+  const std::shared_ptr<onednn::Engine> engine = make_onednn_engine();
+  ExecContext ctx;
+  ctx.threads = threads;
+  ctx.isa = isa;
+  OnednnRun session(engine.get(), ctx, nullptr, 0);
+  const Timing t = time_ms(repeat, [&] { run(&ctx); }, cpu_clock);
+  report.add({entry, t.median, t.best, flops, 0, 1, "onednn", threads, isa});
+}
+
 }  // namespace
 
 void bench_onednn_conv2d(BenchReport& report, const std::regex& filter, const std::string& name, const Conv2dShape& s,
@@ -32,13 +45,8 @@ void bench_onednn_conv2d(BenchReport& report, const std::regex& filter, const st
   l.act = Activation::relu;
   const std::vector<float> src = filled(size_t(s.n) * s.c_in * s.h * s.w, 0.1f);
   std::vector<float> dst(size_t(s.n) * l.out_floats());
-  const std::shared_ptr<onednn::Engine> engine = make_onednn_engine();
-  ExecContext ctx;
-  ctx.threads = threads;
-  ctx.isa = isa;
-  OnednnRun session(engine.get(), ctx, nullptr, 0);
-  const Timing t = time_ms(repeat, [&] { l.run(s.n, src.data(), nullptr, dst.data(), &ctx); }, cpu_clock);
-  report.add({entry, t.median, t.best, double(s.macs()) * 2, 0, 1, "onednn", threads, isa});
+  time_through_onednn(report, entry, double(s.macs()) * 2, threads, repeat, cpu_clock, isa,
+                      [&](const ExecContext* ctx) { l.run(s.n, src.data(), nullptr, dst.data(), ctx); });
 }
 
 void bench_onednn_deconv2d(BenchReport& report, const std::regex& filter, const std::string& name,
@@ -53,13 +61,8 @@ void bench_onednn_deconv2d(BenchReport& report, const std::regex& filter, const 
   l.act = Activation::relu;
   const std::vector<float> src = filled(size_t(s.n) * s.c_in * s.h * s.w, 0.1f);
   std::vector<float> dst(size_t(s.n) * l.out_floats());
-  const std::shared_ptr<onednn::Engine> engine = make_onednn_engine();
-  ExecContext ctx;
-  ctx.threads = threads;
-  ctx.isa = isa;
-  OnednnRun session(engine.get(), ctx, nullptr, 0);
-  const Timing t = time_ms(repeat, [&] { l.run(s.n, src.data(), dst.data(), &ctx); }, cpu_clock);
-  report.add({entry, t.median, t.best, flops, 0, 1, "onednn", threads, isa});
+  time_through_onednn(report, entry, flops, threads, repeat, cpu_clock, isa,
+                      [&](const ExecContext* ctx) { l.run(s.n, src.data(), dst.data(), ctx); });
 }
 
 }  // namespace m2d
