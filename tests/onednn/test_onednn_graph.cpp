@@ -41,10 +41,11 @@ void check_all(const Outputs& got, const Outputs& want) {
   const std::pair<const char*, const Tensor Outputs::*> all[] = {{"u", &Outputs::u},         {"ft", &Outputs::ft},
                                                                 {"logits", &Outputs::logits}, {"mel", &Outputs::mel},
                                                                 {"melody", &Outputs::melody}, {"rhythm", &Outputs::rhythm}};
-  for (const auto& [what, member] : all) {
+  for (const auto& entry : all) {
+    const char* what = entry.first;  // a plain variable: clang 14 can't CAPTURE a structured binding
     CAPTURE(what);
-    const Tensor& g = got.*member;
-    const Tensor& w = want.*member;
+    const Tensor& g = got.*entry.second;
+    const Tensor& w = want.*entry.second;
     REQUIRE(g.shape == w.shape);
     REQUIRE(!w.data.empty());
     CHECK(max_rel_error(g.data.data(), w.data.data(), w.data.size()) <= kGraphRelTolerance);
