@@ -271,7 +271,10 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
     a += kGemmMr;
     b += kGemmNr;
   }
-  const Activation act = ar.act;
+  // No call may follow the loop (activate's sigmoid calls expf): every zmm is caller-saved, and
+  // gcc 12 then kept all 16 accumulators on the stack inside the loop (a load and a store per
+  // FMA pair: this kernel ran at ~2/3 of its speed). The caller sends sigmoid layers elsewhere.
+  const bool relu = ar.act == Activation::relu;
 #define M2D_OUT(r)                                                                        \
   {                                                                                       \
     const int64_t o = int64_t(r) * g.dst_ch;                                              \
@@ -281,8 +284,9 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
       v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));                     \
       v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));                     \
     }                                                                                     \
-    _mm512_storeu_ps(ar.dst + at0 + o, activate(v0, act));                                \
-    _mm512_storeu_ps(ar.dst + at1 + o, activate(v1, act));                                \
+    if (relu) v0 = _mm512_max_ps(v0, _mm512_setzero_ps()), v1 = _mm512_max_ps(v1, _mm512_setzero_ps()); \
+    _mm512_storeu_ps(ar.dst + at0 + o, v0);                                               \
+    _mm512_storeu_ps(ar.dst + at1 + o, v1);                                               \
   }
   M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
 #undef M2D_OUT
@@ -349,8 +353,9 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     const int64_t col0 = p * kGemmNr;
     const bool dense_1x1 = is_dense(col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
-    // Whole K in one chunk and two full 16-lane segments into a dense dst: micro_8x32_direct.
-    const bool direct = k_total > 0 && k_total <= kGemmKc && g.x_step == 1 && nseg == 2 &&
+    // Whole K in one chunk and two full 16-lane segments into a dense dst, no sigmoid:
+    // micro_8x32_direct.
+    const bool direct = k_total > 0 && k_total <= kGemmKc && g.x_step == 1 && a.act != Activation::sigmoid && nseg == 2 &&
                         segs[0].lane0 == 0 && segs[0].lane1 == 16 && segs[1].lane0 == 16 && segs[1].lane1 == 32;
     const bool has_next_panel = p + 1 < share.panels.end;
     int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
