@@ -3,6 +3,8 @@
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N]
 //             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
 // --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
+// conv2d-sum/E/bsN/VARIANT sums one variant over E (when it takes every layer); .../selected sums
+// per layer the variant conv2d_select picks, which is what the graph runs.
 // --backend: the graph entries run on each backend listed (named graph/EP/bs8/onednn for one
 // that is not fast); onednn also adds every conv2d / ConvTranspose2d entry through oneDNN
 // (conv2d/E.s2.conv2/bs8/onednn), after m2d's own kernel entries, which always run.
@@ -17,6 +19,7 @@
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <regex>
@@ -171,33 +174,57 @@ int main(int argc, char** argv) {
     const auto lines = read_conv2d_shapes(shapes_dir + "/encoder_conv2d.txt");
     std::unique_ptr<CacheFlusher> flusher;
     if (cold) flusher = std::make_unique<CacheFlusher>();
-    for (int batch : batches)
+    for (int batch : batches) {
+      // Medians per (line, variant), for conv2d-sum/E/bsN/selected: per layer the variant the
+      // graph runs (conv2d_select: the Winograd engine on its 3x3 layers, the GEMM engine else).
+      std::map<std::pair<size_t, std::string>, std::pair<double, double>> medians;  // warm, cold
       for (const Conv2dVariant& v : conv2d_variants()) {
         if (v.isa != isa || !cpu_supports(v.isa)) continue;
         double sum_warm = 0, sum_cold = 0, sum_flops = 0;
         size_t matched = 0;
-        for (const Conv2dLine& l : lines) {
+        for (size_t li = 0; li < lines.size(); ++li) {
+          const Conv2dLine& l = lines[li];
           const std::string name = "conv2d/" + l.name + "/bs" + std::to_string(batch) + "/" + v.name;
-          if (!std::regex_search(name, re)) continue;
-          ++matched;
           Conv2dShape s = l.shape;
           s.n = batch;
+          if (!v.applies(s, nullptr) || !std::regex_search(name, re)) continue;
+          ++matched;
           BenchConv2d bench(v, s, threads);
           const Timing t = time_ms(repeat, [&] { bench.run(); }, cpu_clock);
           report.add({name, t.median, t.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
           sum_warm += t.median * l.count;
           sum_flops += double(s.macs()) * 2 * l.count;
+          medians[{li, v.name}] = {t.median, t.median};
           if (!cold) continue;
           const Timing tc = time_ms_prepared(repeat, [&] { flusher->flush(); bench.warm_src(); }, [&] { bench.run(); },
                                              cpu_clock);
           report.add({name + "/cold", tc.median, tc.best, double(s.macs()) * 2, 0, 1, v.name, threads, isa});
           sum_cold += tc.median * l.count;
+          medians[{li, v.name}].second = tc.median;
         }
         if (matched != lines.size()) continue;
         const std::string sum = "conv2d-sum/E/bs" + std::to_string(batch) + "/" + v.name;
         report.add({sum, sum_warm / batch, sum_warm / batch, sum_flops, 0, batch, v.name, threads, isa});
         if (cold) report.add({sum + "/cold", sum_cold / batch, sum_cold / batch, sum_flops, 0, batch, v.name, threads, isa});
       }
+      double sel_warm = 0, sel_cold = 0, sel_flops = 0;
+      bool complete = true;
+      for (size_t li = 0; li < lines.size() && complete; ++li) {
+        Conv2dShape s = lines[li].shape;
+        s.n = batch;
+        const auto it = medians.find({li, conv2d_select(s, isa).name});
+        complete = it != medians.end();
+        if (!complete) break;
+        sel_warm += it->second.first * lines[li].count;
+        sel_cold += it->second.second * lines[li].count;
+        sel_flops += double(s.macs()) * 2 * lines[li].count;
+      }
+      if (complete) {
+        const std::string sum = "conv2d-sum/E/bs" + std::to_string(batch) + "/selected";
+        report.add({sum, sel_warm / batch, sel_warm / batch, sel_flops, 0, batch, "selected", threads, isa});
+        if (cold) report.add({sum + "/cold", sel_cold / batch, sel_cold / batch, sel_flops, 0, batch, "selected", threads, isa});
+      }
+    }
 
     // ---- ConvTranspose2d of D1 (phases on the GEMM engine; the 1x1-input layer as linear) ----
     for (int batch : batches)

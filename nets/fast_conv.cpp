@@ -1,11 +1,13 @@
 // The fast backend of the convolution layers (Conv2dLayer, Conv1dLayer; nets/exec.h): OIHW
-// weights packed once at load for the implicit-GEMM engine (kernels/conv2d/conv2d_pack.h), and
+// weights packed once at load for the implicit-GEMM engine (kernels/conv2d/conv2d_pack.h) or, for
+// the 3x3 stride-1 layers, the Winograd engine (kernels/winograd/winograd.h), and
 // run_fast, which splits the layer across the context's threads. The reference path
 // (layers.cpp, `fn`) is untouched, so tests compare the two.
 #include <algorithm>
 #include <vector>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/winograd/winograd.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
 
@@ -28,6 +30,15 @@ GemmConvGeom conv1d_geom(const Conv1dShape& s) {
 // ---- conv2d ----
 
 void Conv2dLayer::pack_fast() {
+  // Winograd only where its AVX-512 engine runs: a run capped below AVX-512 (M2D_MAX_ISA, tests)
+  // then takes its scalar twin, but a machine without AVX-512 keeps the GEMM engine's layout.
+  // The choice depends on the shape, never on the batch: a phrase's bits stay batch-independent.
+  winograd = winograd_applies(shape, nullptr) && best_isa() == Isa::avx512;
+  if (winograd) {
+    packed.assign(winograd_packed_floats(shape.c_out, shape.c_in), 0.f);
+    winograd_pack_oihw(shape.c_out, shape.c_in, weights.data(), packed.data());
+    return;
+  }
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
   packed.assign(gemm_packed_floats(shape.c_out, k), 0.f);
   gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
@@ -48,7 +59,9 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
   return panels * panel;
 }
 
-size_t Conv2dLayer::scratch_floats() const { return gemm_scratch_floats(conv2d_gemm_geom(shape)); }
+size_t Conv2dLayer::scratch_floats() const {
+  return winograd ? winograd_scratch_floats(shape) : gemm_scratch_floats(conv2d_gemm_geom(shape));
+}
 
 void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   if (onednn_run(ctx, *this, n, src, residual, dst)) return;  // Backend::onednn
@@ -78,6 +91,11 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
         gemm_conv_f32(ctx.isa, gc, a, t, scratch);
       });
     }
+    return;
+  }
+  if (winograd) {
+    const Conv2dArgs a{src, packed.data(), or_null(bias), residual, dst, act};
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(ctx.isa, s, a, t, scratch); });
     return;
   }
   const GemmConvArgs a{src, packed.data(), or_null(bias), residual, dst, act};

@@ -85,6 +85,9 @@ struct Conv2dLayer {
   // ctx: null runs `fn` (the reference); otherwise the fast backend (nets/fast_layers.cpp).
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's copy of the weights (conv2d_pack.h gemm8 layout)
+  // packed holds the Winograd F(2x2, 3x3) transform instead (kernels/winograd/winograd.h): 3x3
+  // s1 p1 layers on planes of 8x8 and more, fp32 weights, a CPU with AVX-512 at load.
+  bool winograd = false;
   HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
   void pack_fast();
   // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).

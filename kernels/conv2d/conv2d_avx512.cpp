@@ -10,10 +10,18 @@
 // Checked against conv2d_f32_nchw_ref and gemm_conv_f32_scalar (tests/kernels/test_conv2d.cpp).
 #include <immintrin.h>
 
+// gcc 12's intrinsics pass _mm512_undefined_ps() as the unused source of masked builtins
+// (_mm512_max_ps, _mm512_alignr_epi32), which -Wmaybe-uninitialized then reports in every
+// caller: a known false positive of that header, silenced for this file only.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
 #include <algorithm>
 #include <cmath>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/conv2d/gemm_micro_avx512.h"
 
 namespace m2d {
 namespace {
@@ -22,40 +30,9 @@ inline __mmask16 lane_mask(int lo, int hi) {  // lanes [lo, hi) of 16, hi > lo
   return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
 
-// A is read once per panel in memory order (row block after row block, whole K): prefetch it this
-// many floats (2 KiB, ~64 k steps) ahead, so batch-1 layers stream their cold weights from DRAM.
-// Running past the end of A only prefetches (no fault, no effect on results).
-constexpr int kPrefetchA = 512;
-
-// c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
-void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
-  __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
-  if (init) {
-    c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
-    c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
-  } else {
-#define M2D_LOAD(r) c##r##a = _mm512_load_ps(c + 32 * r); c##r##b = _mm512_load_ps(c + 32 * r + 16);
-    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
-#undef M2D_LOAD
-  }
-  for (int64_t k = 0; k < kc; ++k) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
-    const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
-#define M2D_FMA(r)                                 \
-  {                                                \
-    const __m512 ar = _mm512_set1_ps(a[r]);        \
-    c##r##a = _mm512_fmadd_ps(ar, b0, c##r##a);    \
-    c##r##b = _mm512_fmadd_ps(ar, b1, c##r##b);    \
-  }
-    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
-#undef M2D_FMA
-    a += kGemmMr;
-    b += kGemmNr;
-  }
-#define M2D_STORE(r) _mm512_store_ps(c + 32 * r, c##r##a); _mm512_store_ps(c + 32 * r + 16, c##r##b);
-  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
-#undef M2D_STORE
-}
+static_assert(avx512_micro::kMr == kGemmMr && avx512_micro::kNr == kGemmNr, "one tile size for both engines");
+using avx512_micro::kPrefetchA;
+using avx512_micro::micro_8x32;  // c [8][32] (+)= a [kc][8] x b [kc][32]
 
 // The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
 // 16 columns, c0/c1 as in micro_8x32 (lanes 16-31 of each row untouched). 16 accumulators, 1 load

@@ -19,6 +19,7 @@
 #include "kernels/conv2d/conv2d.h"
 #include "kernels/cpu_features.h"
 #include "kernels/thread_split.h"
+#include "kernels/winograd/winograd.h"
 
 namespace m2d {
 
@@ -102,7 +103,9 @@ void gemm_conv_f32(Isa isa, const GemmConvGeom& g, const GemmConvArgs& a, const 
 
 // ---- conv2d dispatch --------------------------------------------------------------------------
 
-enum class Conv2dLayout { oihw, gemm8 };  // what a variant's weights look like
+// What a variant's weights look like: OIHW, the GEMM engine's [c_out/8][K][8], or the Winograd
+// engine's transformed [c_out/8][16][c_in][8] (kernels/winograd/winograd.h).
+enum class Conv2dLayout { oihw, gemm8, winograd };
 using Conv2dSplitFn = void (*)(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
 using Conv2dApplies = bool (*)(const Conv2dShape&, std::string* why_not);
 

@@ -61,6 +61,16 @@ std::vector<Case> edge_cases() {
   // every epilogue feature on that path.
   cases.push_back({{2, 5, 6, 16, 12, 3, 3, 1, 1}, true, Activation::sigmoid});
   cases.push_back({{1, 9, 4, 32, 16, 1, 1, 1, 0}, true, Activation::none});
+  // Winograd F(2x2, 3x3) (3x3 s1 p1, even planes >= 8x8): tile rows of 16, 8 and 4 tiles per
+  // half (32-, 16- and 8-wide planes), rectangular planes whose tile rows straddle the halves,
+  // a 64-wide plane (two panels per tile row), channel tails, one and three images.
+  for (const Conv2dShape ws : {Conv2dShape{1, 3, 8, 8, 8, 3, 3, 1, 1}, Conv2dShape{3, 17, 8, 8, 9, 3, 3, 1, 1},
+                               Conv2dShape{2, 8, 16, 16, 24, 3, 3, 1, 1}, Conv2dShape{1, 5, 32, 32, 7, 3, 3, 1, 1},
+                               Conv2dShape{2, 6, 10, 12, 16, 3, 3, 1, 1}, Conv2dShape{1, 4, 12, 20, 8, 3, 3, 1, 1},
+                               Conv2dShape{1, 3, 64, 64, 8, 3, 3, 1, 1}, Conv2dShape{2, 33, 8, 14, 17, 3, 3, 1, 1}}) {
+    cases.push_back({ws, true, Activation::relu});
+    cases.push_back({ws, false, ws.n == 2 ? Activation::sigmoid : Activation::none});
+  }
   return cases;
 }
 
@@ -91,6 +101,7 @@ TEST_CASE("conv2d: every variant matches the reference") {
     }
     for (const Case& c : edge_cases()) {
       const Conv2dShape& s = c.shape;
+      if (!v.applies(s, nullptr)) continue;
       const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
       const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
       const auto oihw = random_floats(size_t(s.c_out) * s.c_in * s.kh * s.kw, ++seed);
@@ -118,9 +129,11 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
   // (full 32-column panels), whatever the split.
   uint32_t seed = 500;
   for (const Conv2dVariant& v : conv2d_variants()) {
-    if (!cpu_supports(v.isa) || v.layout != Conv2dLayout::gemm8) continue;
+    if (!cpu_supports(v.isa) || v.layout == Conv2dLayout::oihw) continue;
     for (const Conv2dShape one : {Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
-                                  Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}}) {
+                                  Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 20, 8, 8, 24, 3, 3, 1, 1},
+                                  Conv2dShape{1, 12, 16, 16, 16, 3, 3, 1, 1}}) {
+      if (!v.applies(one, nullptr)) continue;
       Conv2dShape three = one;
       three.n = 3;
       const size_t img_in = size_t(one.c_in) * one.h * one.w, img_out = size_t(one.c_out) * one.out_h() * one.out_w();

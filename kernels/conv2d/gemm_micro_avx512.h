@@ -1,0 +1,53 @@
+// The AVX-512 8x32 GEMM microkernel shared by the implicit-GEMM convolution engine
+// (conv2d_avx512.cpp) and the Winograd engine (kernels/winograd/winograd_avx512.cpp). Include
+// only from files compiled with AVX-512 flags (the *_avx512.cpp files of kernels/).
+#pragma once
+
+#include <immintrin.h>
+
+#include <cstdint>
+
+namespace m2d {
+namespace avx512_micro {
+
+constexpr int kMr = 8, kNr = 32;  // equal to kGemmMr / kGemmNr (conv2d_pack.h), which include this
+
+// A is read once per panel in memory order (row block after row block, whole K): prefetch it this
+// many floats (2 KiB, ~64 k steps) ahead, so batch-1 layers stream their cold weights from DRAM.
+// Running past the end of A only prefetches (no fault, no effect on results).
+constexpr int kPrefetchA = 512;
+
+// c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
+// 16 zmm accumulators, per k 2 loads of B and 8 broadcasts; no call inside (a call would make
+// gcc keep the accumulators on the stack: every zmm is caller-saved).
+inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
+  if (init) {
+    c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
+    c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) c##r##a = _mm512_load_ps(c + 32 * r); c##r##b = _mm512_load_ps(c + 32 * r + 16);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
+    const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
+#define M2D_FMA(r)                                 \
+  {                                                \
+    const __m512 ar = _mm512_set1_ps(a[r]);        \
+    c##r##a = _mm512_fmadd_ps(ar, b0, c##r##a);    \
+    c##r##b = _mm512_fmadd_ps(ar, b1, c##r##b);    \
+  }
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a += kMr;
+    b += kNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c + 32 * r, c##r##a); _mm512_store_ps(c + 32 * r + 16, c##r##b);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
+}  // namespace avx512_micro
+}  // namespace m2d

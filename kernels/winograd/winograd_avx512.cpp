@@ -1,0 +1,216 @@
+// Winograd F(2x2, 3x3) engine, AVX-512 (winograd.h). Per 32-tile panel: the input transform of
+// every channel into V [16][c_in][32] (the 16 tiles of a half are 16 lanes: each patch row is
+// three masked loads and two permutes), then per block of 8 output channels the 16 GEMMs
+// (avx512_micro::micro_8x32 over K = c_in) into M [16][8][32], and the output transform with
+// bias, residual and activation straight into dst. Checked against conv2d_f32_winograd_scalar and the
+// direct reference (tests/kernels/test_conv2d.cpp).
+#include <immintrin.h>
+
+// gcc 12's intrinsics pass _mm512_undefined_ps() as the unused source of masked builtins
+// (_mm512_max_ps, _mm512_alignr_epi32), which -Wmaybe-uninitialized then reports in every
+// caller: a known false positive of that header, silenced for this file only.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+#include <algorithm>
+#include <cmath>
+
+#include "kernels/conv2d/gemm_micro_avx512.h"
+#include "kernels/winograd/winograd.h"
+#include "kernels/winograd/winograd_tiles.h"
+
+namespace m2d {
+namespace {
+
+inline __mmask16 bits_in(int lo, int hi) {  // bits [lo, hi) of 16, clipped; empty when hi <= lo
+  lo = std::max(lo, 0);
+  hi = std::min(hi, 16);
+  if (hi <= lo) return 0;
+  return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
+}
+
+inline __m512 shift_in(__m512 v, __m512 next) {  // lanes 1..15 of v, then lane 0 of next
+  return _mm512_castsi512_ps(_mm512_alignr_epi32(_mm512_castps_si512(next), _mm512_castps_si512(v), 1));
+}
+
+// One segment of tiles (consecutive tx in one tile row, inside one 16-lane half), hoisted.
+struct InSeg {
+  const float* img;  // src channel 0 of the segment's image
+  int y0;            // input row of patch row 0
+  int xs;            // window start: lane l's patch column c is xs + 2 l + c
+  __mmask16 m0, m1, m2;  // window elements [0,16), [16,32), [32,48) inside the image's columns
+  __mmask16 lanes;
+  bool whole;  // the segment fills its half
+};
+
+InSeg in_seg(const Conv2dShape& s, const float* src, const GemmSegment& g) {
+  const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+  InSeg r;
+  r.img = src + int64_t(g.img) * s.c_in * s.h * s.w;
+  r.y0 = 2 * g.oy - 1;
+  r.xs = 2 * (g.ox0 - l0) - 1;
+  const int j0 = std::max(0, 2 * g.ox0 - 1) - r.xs, j1 = std::min(s.w, 2 * (g.ox0 + len) + 1) - r.xs;
+  r.m0 = bits_in(j0, j1);
+  r.m1 = bits_in(j0 - 16, j1 - 16);
+  r.m2 = bits_in(j0 - 32, j1 - 32);
+  r.lanes = bits_in(l0, l0 + len);
+  r.whole = len == 16;
+  return r;
+}
+
+// V of every channel for the panel's tiles: vbuf [16][c_in][32].
+void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+  const int64_t plane = int64_t(s.h) * s.w, xi_stride = int64_t(s.c_in) * kGemmNr;
+  const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  for (int ic = 0; ic < s.c_in; ++ic) {
+    const int64_t chan = int64_t(ic) * plane;
+    for (int half = 0; half < 2; ++half) {
+      const int i0 = half == 0 ? 0 : nseg0, i1 = half == 0 ? nseg0 : nseg;
+      if (i0 == i1) {  // no tiles in this half: zeros (the GEMM reads all 32 lanes)
+        for (int xi = 0; xi < kWinogradXi; ++xi) _mm512_store_ps(vbuf + xi * xi_stride + ic * kGemmNr + 16 * half, _mm512_setzero_ps());
+        continue;
+      }
+      __m512 d[4][4];
+      for (int r = 0; r < 4; ++r)
+        for (int c = 0; c < 4; ++c) d[r][c] = _mm512_setzero_ps();
+      for (int i = i0; i < i1; ++i) {
+        const InSeg& g = segs[i];
+        for (int r = 0; r < 4; ++r) {
+          const int y = g.y0 + r;
+          if (unsigned(y) >= unsigned(s.h)) continue;  // padding row: zeros
+          // Masked-off lanes are never read (the window may start before the row).
+          const float* row = g.img + chan + int64_t(y) * s.w + g.xs;
+          const __m512 w0 = _mm512_maskz_loadu_ps(g.m0, row), w1 = _mm512_maskz_loadu_ps(g.m1, row + 16);
+          const __m512 w2 = _mm512_maskz_loadu_ps(g.m2, row + 32);
+          const __m512 c0 = _mm512_permutex2var_ps(w0, even, w1), c1 = _mm512_permutex2var_ps(w0, odd, w1);
+          const __m512 c2 = shift_in(c0, w2), c3 = shift_in(c1, shift_in(w2, w2));
+          if (g.whole) {
+            d[r][0] = c0, d[r][1] = c1, d[r][2] = c2, d[r][3] = c3;
+          } else {
+            d[r][0] = _mm512_mask_mov_ps(d[r][0], g.lanes, c0);
+            d[r][1] = _mm512_mask_mov_ps(d[r][1], g.lanes, c1);
+            d[r][2] = _mm512_mask_mov_ps(d[r][2], g.lanes, c2);
+            d[r][3] = _mm512_mask_mov_ps(d[r][3], g.lanes, c3);
+          }
+        }
+      }
+      // The scalar twin's order (winograd_input_tile): t = d B, then V = B^T t.
+      __m512 t[4][4];
+      for (int r = 0; r < 4; ++r) {
+        t[r][0] = _mm512_sub_ps(d[r][0], d[r][2]);
+        t[r][1] = _mm512_add_ps(d[r][1], d[r][2]);
+        t[r][2] = _mm512_sub_ps(d[r][2], d[r][1]);
+        t[r][3] = _mm512_sub_ps(d[r][1], d[r][3]);
+      }
+      float* out = vbuf + ic * kGemmNr + 16 * half;
+      for (int j = 0; j < 4; ++j) {
+        _mm512_store_ps(out + (0 + j) * xi_stride, _mm512_sub_ps(t[0][j], t[2][j]));
+        _mm512_store_ps(out + (4 + j) * xi_stride, _mm512_add_ps(t[1][j], t[2][j]));
+        _mm512_store_ps(out + (8 + j) * xi_stride, _mm512_sub_ps(t[2][j], t[1][j]));
+        _mm512_store_ps(out + (12 + j) * xi_stride, _mm512_sub_ps(t[1][j], t[3][j]));
+      }
+    }
+  }
+}
+
+inline __m512 activate(__m512 v, Activation act) {
+  if (act == Activation::relu) return _mm512_max_ps(v, _mm512_setzero_ps());
+  if (act == Activation::sigmoid) {  // exact expf per lane, as the reference
+    alignas(64) float t[16];
+    _mm512_store_ps(t, v);
+    for (float& x : t) x = 1.f / (1.f + std::exp(-x));
+    return _mm512_load_ps(t);
+  }
+  return v;
+}
+
+// Y = A^T M A for the 8 channels of row block b, + bias, + residual, activation, into dst.
+void output_transform(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                      const float* mbuf) {
+  const int64_t plane = int64_t(s.h) * s.w;
+  const __m512i ilv_lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+  const __m512i ilv_hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+  for (int r8 = 0; r8 < kGemmMr; ++r8) {
+    const int oc = int(b) * kGemmMr + r8;
+    if (oc >= s.c_out) return;
+    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
+    for (int half = 0; half < 2; ++half) {
+      int i0 = 0;
+      while (i0 < nseg && (segs[i0].lane0 >> 4) < half) ++i0;
+      if (i0 == nseg || (segs[i0].lane0 >> 4) != half) continue;
+      const float* m = mbuf + r8 * kGemmNr + 16 * half;
+      __m512 s0[4], s1[4];  // the scalar twin's order (winograd_output_tile)
+      for (int j = 0; j < 4; ++j) {
+        const __m512 m0 = _mm512_load_ps(m + (0 + j) * kGemmMr * kGemmNr), m1 = _mm512_load_ps(m + (4 + j) * kGemmMr * kGemmNr);
+        const __m512 m2 = _mm512_load_ps(m + (8 + j) * kGemmMr * kGemmNr), m3 = _mm512_load_ps(m + (12 + j) * kGemmMr * kGemmNr);
+        s0[j] = _mm512_add_ps(_mm512_add_ps(m0, m1), m2);
+        s1[j] = _mm512_sub_ps(_mm512_sub_ps(m1, m2), m3);
+      }
+      __m512 y[2][2];
+      y[0][0] = _mm512_add_ps(_mm512_add_ps(s0[0], s0[1]), s0[2]);
+      y[0][1] = _mm512_sub_ps(_mm512_sub_ps(s0[1], s0[2]), s0[3]);
+      y[1][0] = _mm512_add_ps(_mm512_add_ps(s1[0], s1[1]), s1[2]);
+      y[1][1] = _mm512_sub_ps(_mm512_sub_ps(s1[1], s1[2]), s1[3]);
+      for (int dy = 0; dy < 2; ++dy) {
+        const __m512 ya = _mm512_add_ps(y[dy][0], bias), yb = _mm512_add_ps(y[dy][1], bias);
+        // Element e of (lo, hi) is output column xs + e of the segment's row (lane e / 2, dx e % 2).
+        const __m512 lo = _mm512_permutex2var_ps(ya, ilv_lo, yb), hi = _mm512_permutex2var_ps(ya, ilv_hi, yb);
+        for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
+          const GemmSegment& g = segs[i];
+          const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+          const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(2 * g.oy + dy) * s.w + 2 * (g.ox0 - l0);
+          __m512 vlo = lo, vhi = hi;
+          if (len == 16) {
+            if (a.residual) {
+              vlo = _mm512_add_ps(vlo, _mm512_loadu_ps(a.residual + at));
+              vhi = _mm512_add_ps(vhi, _mm512_loadu_ps(a.residual + at + 16));
+            }
+            _mm512_storeu_ps(a.dst + at, activate(vlo, a.act));
+            _mm512_storeu_ps(a.dst + at + 16, activate(vhi, a.act));
+            continue;
+          }
+          const __mmask16 mlo = bits_in(2 * l0, 2 * (l0 + len)), mhi = bits_in(2 * l0 - 16, 2 * (l0 + len) - 16);
+          if (a.residual) {
+            vlo = _mm512_add_ps(vlo, _mm512_maskz_loadu_ps(mlo, a.residual + at));
+            vhi = _mm512_add_ps(vhi, _mm512_maskz_loadu_ps(mhi, a.residual + at + 16));
+          }
+          _mm512_mask_storeu_ps(a.dst + at, mlo, activate(vlo, a.act));
+          _mm512_mask_storeu_ps(a.dst + at + 16, mhi, activate(vhi, a.act));
+        }
+      }
+    }
+  }
+}
+
+}  // namespace
+
+void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  const GemmConvGeom tg = winograd_tile_geom(s);
+  const GemmShare share = gemm_share(tg, t);
+  if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
+  float* vbuf = scratch;                                                  // [16][c_in][32]
+  float* mbuf = scratch + int64_t(kWinogradXi) * s.c_in * kGemmNr;        // [16][8][32]
+  const int64_t a_block = int64_t(kWinogradXi) * s.c_in * kGemmMr;       // packed floats per row block
+  GemmSegment segs[kGemmNr];
+  InSeg pre[kGemmNr];
+  for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
+    const int nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
+    int nseg0 = 0;
+    for (int i = 0; i < nseg; ++i) {
+      pre[i] = in_seg(s, a.src, segs[i]);
+      nseg0 += segs[i].lane0 < 16;
+    }
+    input_transform(s, pre, nseg, nseg0, vbuf);
+    for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
+      const float* ab = a.weights + b * a_block;
+      for (int xi = 0; xi < kWinogradXi; ++xi)
+        avx512_micro::micro_8x32(s.c_in, ab + int64_t(xi) * s.c_in * kGemmMr, vbuf + int64_t(xi) * s.c_in * kGemmNr,
+                                 mbuf + xi * kGemmMr * kGemmNr, true);
+      output_transform(s, a, segs, nseg, b, mbuf);
+    }
+  }
+}
+
+}  // namespace m2d
