@@ -1,13 +1,15 @@
 // The fast backend of the transposed convolutions (ConvTranspose2dLayer, ConvTranspose1dLayer):
 // stride^2 phase convolutions on the GEMM engine (kernels/conv_transpose2d/conv_transpose2d_pack.h),
 // D1's 1x1-input first layer as a linear layer, and layers with c_out < 8 (D1's last, 64 -> 1)
-// on the direct narrow kernel (kernels/conv_transpose2d/deconv_narrow.h).
+// on the direct narrow kernel (kernels/conv_transpose2d/deconv_narrow.h), the k3 stride-1 layers
+// (D1.4, D1.6) as 3x3 convolutions on the Winograd engine (kernels/winograd/winograd.h).
 #include <algorithm>
 #include <vector>
 
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
 #include "kernels/conv_transpose2d/deconv_narrow.h"
 #include "kernels/linear/linear_pack.h"
+#include "kernels/winograd/winograd.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
 
@@ -42,6 +44,13 @@ void ConvTranspose2dLayer::pack_fast() {
     }
     return;
   }
+  winograd = shape.k == 3 && shape.stride == 1 && shape.pad == 1 && winograd_applies(winograd_shape(), nullptr) &&
+             best_isa() == Isa::avx512;  // see Conv2dLayer::pack_fast
+  if (winograd) {
+    packed.assign(winograd_packed_floats(shape.c_out, shape.c_in), 0.f);
+    winograd_pack_transposed(shape.c_in, shape.c_out, weights.data(), packed.data());
+    return;
+  }
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
   if (deconv_narrow_applies(d)) {
@@ -55,6 +64,7 @@ void ConvTranspose2dLayer::pack_fast() {
 
 size_t ConvTranspose2dLayer::scratch_floats() const {
   if (deconv_is_linear(shape)) return 0;
+  if (winograd) return winograd_scratch_floats(winograd_shape());
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
   return deconv_narrow_applies(d) ? deconv_narrow_scratch_floats(d) : deconv_scratch_floats(d);
@@ -66,6 +76,13 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
     const LinearShape s{n, shape.c_in, shape.c_out * shape.k * shape.k};
     const LinearArgs a{src, packed.data(), or_null(packed_bias), nullptr, dst, act};
     exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
+    return;
+  }
+  if (winograd) {
+    Conv2dShape s = winograd_shape();
+    s.n = n;
+    const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(ctx.isa, s, a, t, scratch); });
     return;
   }
   DeconvGeom d = deconv_geom(shape);

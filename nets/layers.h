@@ -111,6 +111,10 @@ struct ConvTranspose2dLayer {
   void run(int n, const float* src, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;       // the fast backend's weights (conv_transpose2d_pack.h phases, or linear panels for a 1x1 input)
   std::vector<float> packed_bias;  // bias per output feature where the fast path expands it
+  // k3 s1 p1 on an 8x8+ plane, AVX-512 at load: packed is the Winograd transform of the equivalent
+  // 3x3 convolution (kernels/winograd/winograd.h), as Conv2dLayer::winograd.
+  bool winograd = false;
+  Conv2dShape winograd_shape() const { return {0, shape.c_in, shape.h, shape.w, shape.c_out, 3, 3, 1, 1}; }
   void pack_fast();
   void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
   size_t scratch_floats() const;

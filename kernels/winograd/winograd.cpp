@@ -43,6 +43,14 @@ void winograd_pack_oihw(int c_out, int c_in, const float* oihw, float* packed) {
     }
 }
 
+void winograd_pack_transposed(int c_in, int c_out, const float* iohw, float* packed) {
+  std::vector<float> oihw(size_t(c_out) * size_t(c_in) * 9);
+  for (int oc = 0; oc < c_out; ++oc)
+    for (int ic = 0; ic < c_in; ++ic)
+      for (int t = 0; t < 9; ++t) oihw[(size_t(oc) * c_in + ic) * 9 + t] = iohw[(size_t(ic) * c_out + oc) * 9 + (8 - t)];
+  winograd_pack_oihw(c_out, c_in, oihw.data(), packed);
+}
+
 size_t winograd_scratch_floats(const Conv2dShape& s) {
   // V of one panel [16][c_in][32] and M of one row block [16][8][32].
   return size_t(kWinogradXi) * size_t(s.c_in) * kGemmNr + size_t(kWinogradXi) * kGemmMr * kGemmNr;

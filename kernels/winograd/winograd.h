@@ -30,6 +30,10 @@ bool winograd_applies(const Conv2dShape& s, std::string* why_not);
 size_t winograd_packed_floats(int c_out, int c_in);
 // From OIHW [c_out][c_in][3][3]; the transform runs in double and rounds once.
 void winograd_pack_oihw(int c_out, int c_in, const float* oihw, float* packed);
+// From ConvTranspose2d weights [c_in][c_out][3][3]: a k3 stride-1 pad-1 transposed convolution
+// is the 3x3 pad-1 convolution with the kernel flipped and the channel axes swapped (D1's k3
+// layers run on this engine as Conv2dShape{n, c_in, h, w, c_out, 3, 3, 1, 1}).
+void winograd_pack_transposed(int c_in, int c_out, const float* iohw, float* packed);
 size_t winograd_scratch_floats(const Conv2dShape& s);  // per thread (any split)
 
 // The engines (Conv2dArgs::weights = winograd_pack_oihw's output). The scalar one is the plain

@@ -1,6 +1,7 @@
 // The phase decomposition of transposed convolutions on every engine the CPU runs, against the
 // ConvTranspose2d/1d references: D1's k4 s2 p1 and k3 s1 p1 layers, kernels smaller than and
-// not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits.
+// not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits;
+// the k3 s1 p1 layers also through the Winograd engine, as the fast backend runs them.
 #include <doctest/doctest.h>
 
 #include <string>
@@ -8,6 +9,7 @@
 
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
 #include "kernels/cpu_features.h"
+#include "kernels/winograd/winograd.h"
 #include "tests/kernels/kernel_test_util.h"
 
 namespace {
@@ -52,6 +54,42 @@ TEST_CASE("conv_transpose2d: phases on every engine match the reference") {
         CAPTURE(threads);
         const auto got = run_phases(isa, deconv_geom(s), threads, src, w, bias, Activation::relu);
         CHECK(max_rel_error(got.data(), want.data(), want.size()) <= kKernelRelTolerance);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv_transpose2d: k3 s1 p1 as a Winograd 3x3 convolution matches the reference") {
+  // D1.4 / D1.6's route (nets/fast_deconv.cpp): flipped, channel-swapped weights on the Winograd
+  // engine, every engine this CPU runs (scalar twin included), 1- and 2-way splits.
+  const std::vector<ConvTranspose2dShape> shapes = {{2, 16, 8, 8, 12, 3, 1, 1}, {1, 9, 32, 32, 17, 3, 1, 1},
+                                                    {3, 5, 16, 10, 8, 3, 1, 1}};
+  uint32_t seed = 300;
+  for (Isa isa : {Isa::avx512, Isa::scalar}) {
+    if (!cpu_supports(isa)) continue;
+    for (const ConvTranspose2dShape& s : shapes) {
+      const Conv2dShape cs{s.n, s.c_in, s.h, s.w, s.c_out, 3, 3, 1, 1};
+      REQUIRE(winograd_applies(cs, nullptr));
+      const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
+      const auto w = random_floats(size_t(s.c_in) * s.c_out * 9, ++seed);
+      const auto bias = random_floats(size_t(s.c_out), ++seed);
+      const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+      std::vector<float> want(out);
+      conv_transpose2d_f32_nchw_ref(s, {src.data(), w.data(), bias.data(), want.data(), Activation::relu});
+      AlignedFloats packed = aligned_floats(winograd_packed_floats(s.c_out, s.c_in));
+      winograd_pack_transposed(s.c_in, s.c_out, w.data(), packed.get());
+      AlignedFloats scratch = aligned_floats(winograd_scratch_floats(cs));
+      for (int threads : {1, 2}) {
+        CAPTURE(std::string(isa_name(isa)));
+        CAPTURE(threads);
+        CAPTURE(s.c_in);
+        CAPTURE(s.h);
+        std::vector<float> got(out, -777.f);
+        for_each_share(threads, [&](const ThreadSplit& t) {
+          conv2d_f32_winograd(isa, cs, {src.data(), packed.get(), bias.data(), nullptr, got.data(), Activation::relu}, t,
+                              scratch.get());
+        });
+        CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
       }
     }
   }
