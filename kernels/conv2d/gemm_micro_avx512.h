@@ -49,5 +49,60 @@ inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, boo
 #undef M2D_STORE
 }
 
+// The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
+// 16 columns, c0/c1 as in micro_8x32 (lanes 16-31 of each row untouched). 16 accumulators, 1 load
+// of B and 16 broadcasts per k, the same per-output summation order as micro_8x32 (bit-equal).
+inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, float* c0, float* c1, bool init) {
+  __m512 x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7;
+  if (init) {
+    x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
+    y0 = y1 = y2 = y3 = y4 = y5 = y6 = y7 = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c0 + 32 * r); y##r = _mm512_load_ps(c1 + 32 * r);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), _MM_HINT_T0);
+    const __m512 bv = _mm512_load_ps(b);
+#define M2D_FMA(r)                                                 \
+  x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
+  y##r = _mm512_fmadd_ps(_mm512_set1_ps(a1[r]), bv, y##r);
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a0 += kMr;
+    a1 += kMr;
+    b += kNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
+// One row block x 16 columns (the odd block left over by micro_16x16): 8 accumulators.
+inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  __m512 x0, x1, x2, x3, x4, x5, x6, x7;
+  if (init) {
+    x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
+  } else {
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c + 32 * r);
+    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+#undef M2D_LOAD
+  }
+  for (int64_t k = 0; k < kc; ++k) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
+    const __m512 bv = _mm512_load_ps(b);
+#define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
+    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#undef M2D_FMA
+    a += kMr;
+    b += kNr;
+  }
+#define M2D_STORE(r) _mm512_store_ps(c + 32 * r, x##r);
+  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+}
+
 }  // namespace avx512_micro
 }  // namespace m2d

@@ -1,7 +1,8 @@
 // Winograd F(2x2, 3x3) engine, AVX-512 (winograd.h). Per 32-tile panel: the input transform of
 // every channel into V [16][c_in][32] (the 16 tiles of a half are 16 lanes: each patch row is
 // three masked loads and two permutes), then per block of 8 output channels the 16 GEMMs
-// (avx512_micro::micro_8x32 over K = c_in) into M [16][8][32], and the output transform with
+// (avx512_micro::micro_8x32 over K = c_in; two blocks x 16 lanes on a narrow panel) into
+// M [16][8][32], and the output transform with
 // bias, residual and activation straight into dst. Checked against conv2d_f32_winograd_scalar and the
 // direct reference (tests/kernels/test_conv2d.cpp).
 #include <immintrin.h>
@@ -191,7 +192,7 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
   const GemmShare share = gemm_share(tg, t);
   if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
   float* vbuf = scratch;                                                  // [16][c_in][32]
-  float* mbuf = scratch + int64_t(kWinogradXi) * s.c_in * kGemmNr;        // [16][8][32]
+  float* mbuf = scratch + int64_t(kWinogradXi) * s.c_in * kGemmNr;        // [2][16][8][32]
   const int64_t a_block = int64_t(kWinogradXi) * s.c_in * kGemmMr;       // packed floats per row block
   GemmSegment segs[kGemmNr];
   InSeg pre[kGemmNr];
@@ -203,12 +204,22 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
       nseg0 += segs[i].lane0 < 16;
     }
     input_transform(s, pre, nseg, nseg0, vbuf);
-    for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
+    // A narrow panel (<= 16 tiles: an 8x8 plane at batch 1) runs two row blocks x 16 lanes per
+    // GEMM (the GEMM engine's narrow microkernels), not half-empty 32-lane tiles.
+    const bool narrow = tg.cols() - p * kGemmNr <= kGemmNr / 2;
+    for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
       const float* ab = a.weights + b * a_block;
-      for (int xi = 0; xi < kWinogradXi; ++xi)
-        avx512_micro::micro_8x32(s.c_in, ab + int64_t(xi) * s.c_in * kGemmMr, vbuf + int64_t(xi) * s.c_in * kGemmNr,
-                                 mbuf + xi * kGemmMr * kGemmNr, true);
+      const bool pair = narrow && b + 1 < share.row_blocks.end;
+      for (int xi = 0; xi < kWinogradXi; ++xi) {
+        const int64_t ax = int64_t(xi) * s.c_in * kGemmMr;
+        const float* bx = vbuf + int64_t(xi) * s.c_in * kGemmNr;
+        float* mx = mbuf + xi * kGemmMr * kGemmNr;
+        if (!narrow) avx512_micro::micro_8x32(s.c_in, ab + ax, bx, mx, true);
+        else if (pair) avx512_micro::micro_16x16(s.c_in, ab + ax, ab + a_block + ax, bx, mx, mx + kWinogradXi * kGemmMr * kGemmNr, true);
+        else avx512_micro::micro_8x16(s.c_in, ab + ax, bx, mx, true);
+      }
       output_transform(s, a, segs, nseg, b, mbuf);
+      if (pair) output_transform(s, a, segs, nseg, b + 1, mbuf + kWinogradXi * kGemmMr * kGemmNr);
     }
   }
 }
