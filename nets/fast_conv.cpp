@@ -33,7 +33,7 @@ void Conv2dLayer::pack_fast() {
   // Winograd only where its AVX-512 engine runs: a run capped below AVX-512 (M2D_MAX_ISA, tests)
   // then takes its scalar twin, but a machine without AVX-512 keeps the GEMM engine's layout.
   // The choice depends on the shape, never on the batch: a phrase's bits stay batch-independent.
-  winograd = winograd_applies(shape, nullptr) && best_isa() == Isa::avx512;
+  winograd = !stored_16bit && winograd_applies(shape, nullptr) && best_isa() == Isa::avx512;
   if (winograd) {
     packed.assign(winograd_packed_floats(shape.c_out, shape.c_in), 0.f);
     winograd_pack_oihw(shape.c_out, shape.c_in, weights.data(), packed.data());

@@ -135,6 +135,7 @@ Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const 
   std::vector<double> scale;
   if (!bn_prefix.empty()) scale = fold_batchnorm_bias(name, l.bias, shape.c_out, read_batchnorm(read, bn_prefix, shape.c_out));
   HalfType type;
+  l.stored_16bit = src.stored_half && src.stored_half(name + ".weight", type);
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
   if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;

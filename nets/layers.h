@@ -88,6 +88,9 @@ struct Conv2dLayer {
   // packed holds the Winograd F(2x2, 3x3) transform instead (kernels/winograd/winograd.h): 3x3
   // s1 p1 layers on planes of 8x8 and more, fp32 weights, a CPU with AVX-512 at load.
   bool winograd = false;
+  // The file stores this weight in 16 bits: the GEMM engine runs it whether its panels stay
+  // 16-bit or are widened at load (WeightStorage::half), so both storages agree bit for bit.
+  bool stored_16bit = false;
   HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
   void pack_fast();
   // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).
