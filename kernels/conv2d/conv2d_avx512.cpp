@@ -4,9 +4,10 @@
 // FMAs folded into the FMA's memory operand. K is walked in chunks of kGemmKc: the packed B
 // chunk (64 KiB, L1 and L2) is reused by every row block of this thread's share runs over it; the 8x32
 // partial sums live in a per-thread panel buffer between chunks, and the epilogue (bias,
-// residual, activation) runs once per panel, writing each segment with one masked store (or a
-// scatter for the strided dst of transposed-conv phases). Channel tails are zero rows of A;
-// column tails are masked lanes of B and of the store, so no tail loop exists.
+// residual, activation) runs once per panel, writing each segment with one masked store (two for
+// the every-other-column dst of stride-2 transposed-conv phases, a scatter for other strides).
+// Channel tails are zero rows of A; column tails are masked lanes of B and of the store, so no
+// tail loop exists.
 // Checked against conv2d_f32_nchw_ref and gemm_conv_f32_scalar (tests/kernels/test_conv2d.cpp).
 #include <immintrin.h>
 
@@ -217,9 +218,18 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
 #undef M2D_OUT
 }
 
+// Bit 2 i of the result = bit i of m (i < 8): the store mask of lanes spread to even elements.
+inline __mmask16 even_bits(unsigned m) {
+  unsigned r = 0;
+  for (int i = 0; i < 8; ++i) r |= ((m >> i) & 1u) << (2 * i);
+  return __mmask16(r);
+}
+
 void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
               int64_t block0, int64_t block1, const float* cpanel) {
   const __m512i lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m512i spread_lo = _mm512_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7);
+  const __m512i spread_hi = _mm512_setr_epi32(8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15);
   for (int64_t b = block0; b < block1; ++b)
     for (int r = 0; r < kGemmMr; ++r) {
       const int oc = int(b) * kGemmMr + r;
@@ -239,6 +249,19 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
         } else if (g.x_step == 1) {
           if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, a.residual + (at - l0)));
           _mm512_mask_storeu_ps(a.dst + (at - l0), m, activate(v, a.act));
+        } else if (g.x_step == 2) {
+          // Every other column (a transposed conv's column phase): lanes spread to the even
+          // elements of two 16-float windows, two masked stores instead of a 16-lane scatter
+          // (the scatter was 16% of D1.3 / D1.5, perf). Same adds in the same order.
+          const int64_t base = at - 2 * l0;  // dst index of lane 0
+          const __mmask16 mlo = even_bits(m & 0xff), mhi = even_bits(m >> 8);
+          __m512 lo = _mm512_permutexvar_ps(spread_lo, v), hi = _mm512_permutexvar_ps(spread_hi, v);
+          if (a.residual) {
+            lo = _mm512_add_ps(lo, _mm512_maskz_loadu_ps(mlo, a.residual + base));
+            hi = _mm512_add_ps(hi, _mm512_maskz_loadu_ps(mhi, a.residual + base + 16));
+          }
+          if (mlo) _mm512_mask_storeu_ps(a.dst + base, mlo, activate(lo, a.act));
+          if (mhi) _mm512_mask_storeu_ps(a.dst + base + 16, mhi, activate(hi, a.act));
         } else {
           const __m512i idx = _mm512_mullo_epi32(_mm512_sub_epi32(lane, _mm512_set1_epi32(l0)),
                                                  _mm512_set1_epi32(g.x_step));
