@@ -105,10 +105,29 @@ size_t deconv_scratch_floats(const DeconvGeom& d) {
 
 void deconv_f32_phases(Isa isa, const DeconvGeom& d, const float* src, const float* packed, const float* bias,
                        float* dst, Activation act, const ThreadSplit& t, float* scratch) {
-  for (int ph = 0; ph < deconv_phase_count(d); ++ph) {
-    const GemmConvGeom g = deconv_phase_geom(d, ph);
-    if (g.out_h > 0 && g.out_w > 0) gemm_conv_f32(isa, g, {src, packed, bias, nullptr, dst, act}, t, scratch);
-    packed += gemm_packed_floats(d.c_out, g.k());
+  // Bands of phase rows, every phase per band: the phases write interleaved pixels of the same
+  // output lines, so a band's output (~512 KiB) is still in L2 when the next phase adds its
+  // pixels, where whole-plane phases sent each line to L3 / DRAM once per phase (D1.5: 2 MB per
+  // image). A band is the phase's GEMM on rows [r0, r0 + band): the input row offset moves into
+  // the (signed) pad, the output row into y_off. Each output is summed exactly as before.
+  const int phases = deconv_phase_count(d);
+  int rows = 0;
+  for (int ph = 0; ph < phases; ++ph) rows = std::max(rows, deconv_phase_geom(d, ph).out_h);
+  const int64_t row_bytes = int64_t(d.sy) * d.out_w() * d.c_out * int64_t(sizeof(float)) * d.n;
+  const int band = int(std::clamp<int64_t>(kDeconvBandBytes / std::max<int64_t>(row_bytes, 1), 1, std::max(rows, 1)));
+  for (int r0 = 0; r0 < rows; r0 += band) {
+    const float* pk = packed;
+    for (int ph = 0; ph < phases; ++ph) {
+      GemmConvGeom g = deconv_phase_geom(d, ph);
+      const int64_t floats = gemm_packed_floats(d.c_out, g.k());
+      if (g.out_h > r0 && g.out_w > 0) {
+        g.out_h = std::min(band, g.out_h - r0);
+        g.pad_y -= r0 * g.stride;
+        g.y_off += r0 * g.y_step;
+        gemm_conv_f32(isa, g, {src, pk, bias, nullptr, dst, act}, t, scratch);
+      }
+      pk += floats;
+    }
   }
 }
 

@@ -32,6 +32,8 @@ size_t deconv_packed_floats(const DeconvGeom& d);  // all phases
 // w: [c_in][c_out][ky][kx]; packed: deconv_packed_floats(d) floats.
 void deconv_pack(const DeconvGeom& d, const float* w, float* packed);
 size_t deconv_scratch_floats(const DeconvGeom& d);  // per thread
+// deconv_f32_phases runs all phases band by band, a band of output rows about this big.
+constexpr int64_t kDeconvBandBytes = int64_t(512) << 10;
 
 // Every phase on the engine for isa; a.weights = deconv_pack's output.
 void deconv_f32_phases(Isa isa, const DeconvGeom& d, const float* src, const float* packed, const float* bias,

@@ -1,6 +1,7 @@
 // The phase decomposition of transposed convolutions on every engine the CPU runs, against the
 // ConvTranspose2d/1d references: D1's k4 s2 p1 and k3 s1 p1 layers, kernels smaller than and
-// not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits;
+// not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits,
+// several bands of phase rows;
 // the k3 s1 p1 layers also through the Winograd engine, as the fast backend runs them.
 #include <doctest/doctest.h>
 
@@ -35,7 +36,9 @@ TEST_SUITE("kernels") {
 TEST_CASE("conv_transpose2d: phases on every engine match the reference") {
   const std::vector<ConvTranspose2dShape> shapes = {
       {2, 16, 4, 4, 12, 4, 2, 1},  {1, 8, 8, 8, 8, 4, 2, 1},  {3, 9, 5, 7, 17, 3, 1, 1}, {1, 4, 1, 1, 9, 4, 1, 0},
-      {2, 5, 6, 3, 3, 3, 2, 0},    {1, 6, 4, 5, 1, 4, 2, 1},  {1, 3, 3, 3, 4, 5, 3, 2}, {1, 40, 16, 16, 8, 4, 2, 1}};
+      {2, 5, 6, 3, 3, 3, 2, 0},    {1, 6, 4, 5, 1, 4, 2, 1},  {1, 3, 3, 3, 4, 5, 3, 2}, {1, 40, 16, 16, 8, 4, 2, 1},
+      // Output large enough for several bands of phase rows (kDeconvBandBytes), the last one short.
+      {1, 8, 32, 32, 256, 4, 2, 1}, {2, 6, 17, 24, 264, 4, 2, 1}};
   uint32_t seed = 100;
   for (Isa isa : {Isa::avx512, Isa::avx2, Isa::scalar}) {
     if (!cpu_supports(isa)) {
