@@ -16,6 +16,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <iostream>
@@ -137,6 +138,13 @@ int main(int argc, char** argv) {
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
   CLI11_PARSE(app, argc, argv);
   try {
+    // --isa X measures this machine as one that stops at X: the cap must hold before the first
+    // best_isa() (it decides how the models' layers are packed, e.g. the Winograd layouts, which
+    // only an AVX-512 CPU gets), so it goes through M2D_MAX_ISA, read once per process.
+    if (!isa_text.empty()) {
+      parse_isa(isa_text.c_str());  // a bad name fails here, before the cap is set
+      ::setenv("M2D_MAX_ISA", isa_text.c_str(), 1);
+    }
     const Isa isa = isa_text.empty() ? best_isa() : parse_isa(isa_text.c_str());
     if (!cpu_supports(isa))
       throw Error(Status::unsupported, std::string("--isa ") + isa_name(isa) + ": this CPU (or M2D_MAX_ISA) stops at " +
