@@ -174,8 +174,8 @@ inline __m512 activate(__m512 v, Activation act) {
   return v;
 }
 
-// The whole K in one chunk, a full panel of two 16-lane segments with a dense dst (x_step 1), and
-// 8 real rows: the tile goes from registers to dst (bias, residual, activation in the epilogue's
+// The whole K in one chunk, a full panel whose 16-lane halves each land on consecutive dst
+// elements (halves_contiguous), and 8 real rows: the tile goes from registers to dst (bias, residual, activation in the epilogue's
 // order, so the bits are the same) without the panel buffer. at0/at1: dst index of row oc0's
 // lanes 0 and 16; rows are dst_ch apart.
 void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
@@ -223,6 +223,25 @@ inline __mmask16 even_bits(unsigned m) {
   unsigned r = 0;
   for (int i = 0; i < 8; ++i) r |= ((m >> i) & 1u) << (2 * i);
   return __mmask16(r);
+}
+
+// Whether each 16-lane half of a full panel lands on 16 consecutive dst elements: one segment, or
+// whole consecutive rows of one image (8x8 planes: 2 rows per half; 4x4: one image per half).
+// Then micro_8x32_direct stores the tile from registers; at[h] = dst index of lane 16 h, channel 0.
+bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
+  if (g.x_step != 1) return false;
+  const auto index = [&](const GemmSegment& s) {
+    return s.img * g.dst_img + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row + s.ox0 + g.x_off;
+  };
+  int i = 0;
+  for (int h = 0; h < 2; ++h) {
+    if (i >= nseg || segs[i].lane0 != 16 * h) return false;
+    at[h] = index(segs[i]);
+    for (; i < nseg && segs[i].lane0 < 16 * (h + 1); ++i)
+      if (index(segs[i]) != at[h] + (segs[i].lane0 - 16 * h)) return false;
+    if (segs[i - 1].lane1 != 16 * (h + 1)) return false;
+  }
+  return true;
 }
 
 void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
@@ -301,10 +320,10 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     const int64_t col0 = p * kGemmNr;
     const bool dense_1x1 = is_dense(col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
-    // Whole K in one chunk and two full 16-lane segments into a dense dst, no sigmoid:
-    // micro_8x32_direct.
-    const bool direct = k_total > 0 && k_total <= kGemmKc && g.x_step == 1 && a.act != Activation::sigmoid && nseg == 2 &&
-                        segs[0].lane0 == 0 && segs[0].lane1 == 16 && segs[1].lane0 == 16 && segs[1].lane1 == 32;
+    // Whole K in one chunk, each 16-lane half contiguous in dst, no sigmoid: micro_8x32_direct.
+    int64_t half_at[2];  // dst index of lanes 0 and 16 (channel 0)
+    const bool direct = k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
+                        halves_contiguous(g, segs, nseg, half_at);
     const bool has_next_panel = p + 1 < share.panels.end;
     int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
     const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
@@ -332,11 +351,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
         }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
         if (direct && (b + 1) * kGemmMr <= g.c_out) {
-          const int64_t at0 = segs[0].img * g.dst_img + b * kGemmMr * g.dst_ch +
-                              int64_t(segs[0].oy * g.y_step + g.y_off) * g.dst_row + segs[0].ox0 + g.x_off;
-          const int64_t at1 = segs[1].img * g.dst_img + b * kGemmMr * g.dst_ch +
-                              int64_t(segs[1].oy * g.y_step + g.y_off) * g.dst_row + segs[1].ox0 + g.x_off;
-          micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, at0, at1);  // no panel buffer
+          const int64_t ch = b * kGemmMr * g.dst_ch;
+          micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);  // no panel buffer
         } else {
           if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
           else if (b + 1 < share.row_blocks.end)
