@@ -53,7 +53,7 @@ void winograd_pack_transposed(int c_in, int c_out, const float* iohw, float* pac
 
 size_t winograd_scratch_floats(const Conv2dShape& s) {
   // V of one panel [16][c_in][32] and M of two row blocks [2][16][8][32] (narrow panels pair them).
-  return size_t(kWinogradXi) * size_t(s.c_in) * kGemmNr + 2 * size_t(kWinogradXi) * kGemmMr * kGemmNr;
+  return size_t(kWinogradXi) * size_t(winograd_v_stride(s.c_in)) + 2 * size_t(kWinogradXi) * kGemmMr * kGemmNr;
 }
 
 GemmConvGeom winograd_tile_geom(const Conv2dShape& s) {

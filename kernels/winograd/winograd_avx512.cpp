@@ -62,7 +62,7 @@ InSeg in_seg(const Conv2dShape& s, const float* src, const GemmSegment& g) {
 
 // V of every channel for the panel's tiles: vbuf [16][c_in][32].
 void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
-  const int64_t plane = int64_t(s.h) * s.w, xi_stride = int64_t(s.c_in) * kGemmNr;
+  const int64_t plane = int64_t(s.h) * s.w, xi_stride = winograd_v_stride(s.c_in);
   const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
   for (int ic = 0; ic < s.c_in; ++ic) {
@@ -192,7 +192,7 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
   const GemmShare share = gemm_share(tg, t);
   if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
   float* vbuf = scratch;                                                  // [16][c_in][32]
-  float* mbuf = scratch + int64_t(kWinogradXi) * s.c_in * kGemmNr;        // [2][16][8][32]
+  float* mbuf = scratch + int64_t(kWinogradXi) * winograd_v_stride(s.c_in);  // [2][16][8][32]
   const int64_t a_block = int64_t(kWinogradXi) * s.c_in * kGemmMr;       // packed floats per row block
   GemmSegment segs[kGemmNr];
   InSeg pre[kGemmNr];
@@ -212,7 +212,7 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
       const bool pair = narrow && b + 1 < share.row_blocks.end;
       for (int xi = 0; xi < kWinogradXi; ++xi) {
         const int64_t ax = int64_t(xi) * s.c_in * kGemmMr;
-        const float* bx = vbuf + int64_t(xi) * s.c_in * kGemmNr;
+        const float* bx = vbuf + int64_t(xi) * winograd_v_stride(s.c_in);
         float* mx = mbuf + xi * kGemmMr * kGemmNr;
         if (!narrow) avx512_micro::micro_8x32(s.c_in, ab + ax, bx, mx, true);
         else if (pair) avx512_micro::micro_16x16(s.c_in, ab + ax, ab + a_block + ax, bx, mx, mx + kWinogradXi * kGemmMr * kGemmNr, true);

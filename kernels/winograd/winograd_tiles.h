@@ -9,6 +9,11 @@ namespace m2d {
 
 constexpr int kWinogradXi = 16;  // transformed positions per tile (4x4)
 
+// Floats between V's 16 matrices [c_in][32] in the AVX-512 engine's scratch: padded by one cache
+// line so that they (and the input planes, also 4 KiB multiples) do not all alias in the 4 KiB
+// address bits the load/store disambiguation compares.
+inline int64_t winograd_v_stride(int c_in) { return int64_t(c_in) * kGemmNr + 16; }
+
 // The grid of 2x2 output tiles as a GemmConvGeom (out_h/out_w = tiles per column/row), so that
 // gemm_share and gemm_panel_segments split and walk it.
 GemmConvGeom winograd_tile_geom(const Conv2dShape& s);
