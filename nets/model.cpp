@@ -163,7 +163,7 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   shape_tensor(out.rhythm, opt.rhythm && rhythm_, {n, 1, rhythm_ ? rhythm_->out_w() : 0});
 
   if (opt.backend == Backend::fast || opt.backend == Backend::onednn) {
-    // One chunk: every layer splits its own work between the threads (batch 1 uses them all).
+    // Every layer splits its own work between the threads (batch 1 uses them all).
     // The per-thread scratch comes on top of workspace_bytes(n): a workspace sized by
     // workspace_bytes(n, threads) is used as is, a smaller one grows once here.
     // onednn: the primitives' scratchpad after that (its size known once they exist).
@@ -179,7 +179,14 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
     }
     std::optional<OnednnRun> session;
     if (dnnl) session.emplace(dnnl_.get(), ctx, ws.data() + fast_bytes / sizeof(float), dnnl_bytes);
-    run_chunk(x, n, out, opt, 0, ws.data(), &ctx);
+    // A large batch runs in chunks of kFastChunk phrases, one after another on the same slice of
+    // the workspace: a chunk's activations (stage 0: 8 MB per tensor at 8 phrases) stay in L3,
+    // a batch of 32's would not (graph/EP/bs32 ran ~3% slower per phrase than bs8). Results do
+    // not depend on the batch, so chunking changes no bit.
+    constexpr int kFastChunk = 8;
+    const int64_t input_floats = int64_t(arch_.input_frames) * arch_.input_bands;
+    for (int first = 0; first < n; first += kFastChunk)
+      run_chunk(x + first * input_floats, std::min(kFastChunk, n - first), out, opt, first, ws.data(), &ctx);
     return;
   }
   // Each chunk of phrases runs the whole graph on its own slice of the workspace. Every kernel

@@ -42,6 +42,39 @@ void check_image(const Tensor& batch, const Tensor& alone, int i, const char* wh
 }  // namespace
 
 TEST_SUITE("kernels") {
+namespace {
+Model random_small_model(const ModelConfig& cfg) {
+  std::vector<std::pair<std::string, std::vector<float>>> tensors;
+  uint32_t seed = 40;
+  for (const TensorSpec& spec : expected_tensors(cfg)) tensors.emplace_back(spec.name, tensor_values(spec, ++seed));
+  const TensorReader read = [tensors](const std::string& name, const std::vector<int64_t>&) {
+    for (const auto& t : tensors)
+      if (t.first == name) return t.second;
+    return std::vector<float>{};
+  };
+  return Model(cfg.arch, read);
+}
+}  // namespace
+
+TEST_CASE("fast backend: a batch past one chunk (Model::run's chunks of 8) equals its phrases one by one") {
+  const ModelConfig cfg = small_model_config(16);
+  const Model model = random_small_model(cfg);
+  const int n = 11;  // a chunk of 8, then 3
+  const size_t per = size_t(cfg.arch.input_frames) * cfg.arch.input_bands;
+  const auto x = random_floats(per * n, 321u);
+  RunOptions opt;
+  opt.threads = 2;
+  Outputs batch;
+  model.run(x.data(), n, batch, opt);
+  for (int i = 0; i < n; ++i) {
+    Outputs alone;
+    model.run(x.data() + per * i, 1, alone, opt);
+    check_image(batch.logits, alone.logits, i, "logits");
+    check_image(batch.mel, alone.mel, i, "mel");
+    check_image(batch.u, alone.u, i, "u");
+  }
+}
+
 TEST_CASE("fast backend: a phrase's result does not depend on the batch or the threads (bit for bit)") {
   const ModelConfig cfg = small_model_config(16);
   std::vector<std::pair<std::string, std::vector<float>>> tensors;
