@@ -1,7 +1,8 @@
 // The fast backend's promise that a phrase's result does not depend on the batch it runs in or
 // on the thread count, bit for bit, on the small configuration (random weights), every engine
 // the CPU runs: covers the narrow transposed convolution (D1's c_out < 8 layers), D1's
-// image-by-image phases (n > 1 only), the SIMD pool / means / gate and P's one-thread SE.
+// image-by-image phases (n > 1 only), the SIMD pool / means / gate, P's one-thread SE, and
+// Model::run's chunks of 8 phrases.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -77,15 +78,7 @@ TEST_CASE("fast backend: a batch past one chunk (Model::run's chunks of 8) equal
 
 TEST_CASE("fast backend: a phrase's result does not depend on the batch or the threads (bit for bit)") {
   const ModelConfig cfg = small_model_config(16);
-  std::vector<std::pair<std::string, std::vector<float>>> tensors;
-  uint32_t seed = 40;
-  for (const TensorSpec& spec : expected_tensors(cfg)) tensors.emplace_back(spec.name, tensor_values(spec, ++seed));
-  const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) {
-    for (const auto& t : tensors)
-      if (t.first == name) return t.second;
-    return std::vector<float>{};
-  };
-  const Model model(cfg.arch, read);
+  const Model model = random_small_model(cfg);
   const int n = 3;
   const size_t per = size_t(cfg.arch.input_frames) * cfg.arch.input_bands;
   const auto x = random_floats(per * n, 123u);
