@@ -13,9 +13,10 @@ namespace avx512_micro {
 constexpr int kMr = 8, kNr = 32;  // equal to kGemmMr / kGemmNr (conv2d_pack.h), which include this
 
 // A is read once per panel in memory order (row block after row block, whole K): prefetch it this
-// many floats (2 KiB, ~64 k steps) ahead, so batch-1 layers stream their cold weights from DRAM.
+// many floats (4 KiB, ~128 k steps, ~1000 cycles) ahead, so batch-1 layers stream their cold
+// weights from DRAM (2 KiB measured 3-4% slower on graph/EP/bs1 and bs8, 8 KiB no better).
 // Running past the end of A only prefetches (no fault, no effect on results).
-constexpr int kPrefetchA = 512;
+constexpr int kPrefetchA = 1024;
 
 // c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
 // 16 zmm accumulators, per k 2 loads of B and 8 broadcasts; no call inside (a call would make
