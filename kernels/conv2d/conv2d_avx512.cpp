@@ -175,32 +175,18 @@ inline __m512 activate(__m512 v, Activation act) {
 }
 
 // The whole K in one chunk, a full panel whose 16-lane halves each land on consecutive dst
-// elements (halves_contiguous), and 8 real rows: the tile goes from registers to dst (bias, residual, activation in the epilogue's
-// order, so the bits are the same) without the panel buffer. at0/at1: dst index of row oc0's
-// lanes 0 and 16; rows are dst_ch apart.
+// elements (halves_contiguous), and 8 real rows: the tile goes from registers to dst (bias,
+// residual, activation in the epilogue's order, so the bits are the same) without the panel
+// buffer. at0/at1: dst index of row oc0's lanes 0 and 16; rows are dst_ch apart.
 void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
                        int oc0, int64_t at0, int64_t at1) {
-  __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
-  c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
-  c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
-  for (int64_t k = 0; k < kc; ++k) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
-    const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
-#define M2D_FMA(r)                                 \
-  {                                                \
-    const __m512 ar_ = _mm512_set1_ps(a[r]);       \
-    c##r##a = _mm512_fmadd_ps(ar_, b0, c##r##a);   \
-    c##r##b = _mm512_fmadd_ps(ar_, b1, c##r##b);   \
-  }
-    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
-#undef M2D_FMA
-    a += kGemmMr;
-    b += kGemmNr;
-  }
-  // No call may follow the loop (activate's sigmoid calls expf): every zmm is caller-saved, and
-  // gcc 12 then kept all 16 accumulators on the stack inside the loop (a load and a store per
-  // FMA pair: this kernel ran at ~2/3 of its speed). The caller sends sigmoid layers elsewhere.
+  // The caller sends sigmoid layers elsewhere: activate's sigmoid calls expf, and no call may
+  // follow the loop (micro_8x32_then).
   const bool relu = ar.act == Activation::relu;
+  avx512_micro::micro_8x32_then(kc, a, b, nullptr, [&](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a,
+                                                       __m512 c2b, __m512 c3a, __m512 c3b, __m512 c4a, __m512 c4b,
+                                                       __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a,
+                                                       __m512 c7b) {
 #define M2D_OUT(r)                                                                        \
   {                                                                                       \
     const int64_t o = int64_t(r) * g.dst_ch;                                              \
@@ -214,8 +200,9 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
     _mm512_storeu_ps(ar.dst + at0 + o, v0);                                               \
     _mm512_storeu_ps(ar.dst + at1 + o, v1);                                               \
   }
-  M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
 #undef M2D_OUT
+  });
 }
 
 // Bit 2 i of the result = bit i of m (i < 8): the store mask of lanes spread to even elements.

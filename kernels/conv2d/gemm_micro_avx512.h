@@ -18,16 +18,19 @@ constexpr int kMr = 8, kNr = 32;  // equal to kGemmMr / kGemmNr (conv2d_pack.h),
 // Running past the end of A only prefetches (no fault, no effect on results).
 constexpr int kPrefetchA = 1024;
 
-// c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
-// 16 zmm accumulators, per k 2 loads of B and 8 broadcasts; no call inside (a call would make
-// gcc keep the accumulators on the stack: every zmm is caller-saved).
-inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
+// The 8x32 tile's k loop: acc = c_init (or zero when null) + a [kc][8] x b [kc][32], then
+// out(c0a, c0b, ..., c7b) with row r's lanes 0-15 / 16-31. 16 zmm accumulators, per k 2 loads of
+// B and 8 broadcasts. Everything inlines, so out must not call anything (a call would make gcc
+// keep the accumulators on the stack for the whole loop: every zmm is caller-saved).
+template <class Out>
+__attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const float* a, const float* b,
+                                                           const float* c_init, Out&& out) {
   __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
-  if (init) {
+  if (!c_init) {
     c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
     c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
   } else {
-#define M2D_LOAD(r) c##r##a = _mm512_load_ps(c + 32 * r); c##r##b = _mm512_load_ps(c + 32 * r + 16);
+#define M2D_LOAD(r) c##r##a = _mm512_load_ps(c_init + 32 * r); c##r##b = _mm512_load_ps(c_init + 32 * r + 16);
     M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
 #undef M2D_LOAD
   }
@@ -45,9 +48,18 @@ inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, boo
     a += kMr;
     b += kNr;
   }
+  out(c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b);
+}
+
+// c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
+inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  micro_8x32_then(kc, a, b, init ? nullptr : c,
+                  [c](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a, __m512 c2b, __m512 c3a, __m512 c3b,
+                      __m512 c4a, __m512 c4b, __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a, __m512 c7b) {
 #define M2D_STORE(r) _mm512_store_ps(c + 32 * r, c##r##a); _mm512_store_ps(c + 32 * r + 16, c##r##b);
-  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+                    M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
 #undef M2D_STORE
+                  });
 }
 
 // The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
