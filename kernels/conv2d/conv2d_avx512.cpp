@@ -27,6 +27,11 @@
 namespace m2d {
 namespace {
 
+// pack_b's tabled path (stride 1, small kernels) takes panels of up to this many row segments: a
+// 4x4 plane's panel has 8 (two images); measured against gathers for 4-8 segments: D1.2 bs8 -7%,
+// E.s3.conv1 and conv2 at batch 1 -5 to -10% (1 thread).
+constexpr int kTableSegs = 8;
+
 inline __mmask16 lane_mask(int lo, int hi) {  // lanes [lo, hi) of 16, hi > lo
   return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
@@ -53,10 +58,47 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
     }
     return;
   }
-  // Small planes (4 or more segments: 8x8 and smaller outputs): one gather per half and k row
+  const int taps_all = g.kh * g.kw;
+  // Stride 1, a small kernel, up to kTableSegs segments (the transposed convs' 2x2 phases, the
+  // 3x3 and 1x1 layers on 4x4 and 8x8 planes): per (tap, segment) the load's offset within a
+  // channel plane and its lane mask are the same for every input channel, so they are tabled once
+  // per panel and each k row is one masked load per segment (the general loop below recomputes
+  // the bounds per segment and row: pack_b was 19% of D1.5; the gathers below were slower from 4
+  // segments up). The same lanes read the same elements: B is equal.
+  if (g.stride == 1 && taps_all <= 16 && nseg <= kTableSegs) {
+    int64_t off[16][kTableSegs];
+    __mmask16 msk[16][kTableSegs];
+    int nseg0 = 0;  // segments are in lane order: [0, nseg0) fill the first half
+    for (int i = 0; i < nseg; ++i) {
+      const GemmSegment& sg = segs[i];
+      const int half = sg.lane0 >> 4, l0 = sg.lane0 & 15, l1 = sg.lane1 - 16 * half;
+      nseg0 += half == 0;
+      for (int t = 0; t < taps_all; ++t) {
+        const int ky = t / g.kw, kx = t % g.kw;
+        const int y = sg.oy - g.pad_y + ky, x0 = sg.ox0 - g.pad_x + kx;  // input row; column of lane l0
+        const int lo = std::max(l0, l0 - x0), hi = std::min(l1, l0 - x0 + g.w);
+        const bool any = unsigned(y) < unsigned(g.h) && lo < hi;
+        msk[t][i] = any ? lane_mask(lo, hi) : __mmask16(0);
+        off[t][i] = int64_t(sg.img) * g.c_in * plane + (any ? int64_t(y) * g.w + (x0 - l0) : 0);
+      }
+    }
+    int ic = int(k0 / taps_all), t = int(k0 % taps_all);
+    for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+      const float* chan = src + int64_t(ic) * plane;
+      __m512 v0 = _mm512_setzero_ps(), v1 = _mm512_setzero_ps();
+      for (int i = 0; i < nseg0; ++i)
+        if (msk[t][i]) v0 = _mm512_mask_loadu_ps(v0, msk[t][i], chan + off[t][i]);
+      for (int i = nseg0; i < nseg; ++i)
+        if (msk[t][i]) v1 = _mm512_mask_loadu_ps(v1, msk[t][i], chan + off[t][i]);
+      _mm512_store_ps(bbuf, v0);
+      _mm512_store_ps(bbuf + 16, v1);
+      if (++t == taps_all) t = 0, ++ic;
+    }
+    return;
+  }
+  // Small planes with strides or more segments: one gather per half and k row
   // from a per-panel table of src offsets (relative to channel ic's plane of image 0) per tap,
   // instead of a masked load per segment.
-  const int taps_all = g.kh * g.kw;
   if (nseg >= 4 && taps_all <= 9 && int64_t(g.n) * g.c_in * plane < (int64_t(1) << 31)) {
     alignas(64) int32_t idx[9][kGemmNr];
     __mmask16 msk[9][2];
@@ -83,42 +125,6 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
       _mm512_store_ps(bbuf, _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][0], _mm512_load_si512(idx[t]), chan, 4));
       _mm512_store_ps(bbuf + 16,
                       _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][1], _mm512_load_si512(idx[t] + 16), chan, 4));
-      if (++t == taps_all) t = 0, ++ic;
-    }
-    return;
-  }
-  // Stride 1, a small kernel, a few segments (the transposed convs' 2x2 phases, 1 or 2 row
-  // segments per panel): per (tap, segment) the load's offset within a channel plane and its
-  // lane mask are the same for every input channel, so they are tabled once per panel and each
-  // k row is one masked load per segment (the general loop below recomputed the bounds per
-  // segment and row: pack_b was 19% of D1.5). The same lanes read the same elements: B is equal.
-  if (g.stride == 1 && taps_all <= 16 && nseg <= 4) {
-    int64_t off[16][4];
-    __mmask16 msk[16][4];
-    int nseg0 = 0;  // segments are in lane order: [0, nseg0) fill the first half
-    for (int i = 0; i < nseg; ++i) {
-      const GemmSegment& sg = segs[i];
-      const int half = sg.lane0 >> 4, l0 = sg.lane0 & 15, l1 = sg.lane1 - 16 * half;
-      nseg0 += half == 0;
-      for (int t = 0; t < taps_all; ++t) {
-        const int ky = t / g.kw, kx = t % g.kw;
-        const int y = sg.oy - g.pad_y + ky, x0 = sg.ox0 - g.pad_x + kx;  // input row; column of lane l0
-        const int lo = std::max(l0, l0 - x0), hi = std::min(l1, l0 - x0 + g.w);
-        const bool any = unsigned(y) < unsigned(g.h) && lo < hi;
-        msk[t][i] = any ? lane_mask(lo, hi) : __mmask16(0);
-        off[t][i] = int64_t(sg.img) * g.c_in * plane + (any ? int64_t(y) * g.w + (x0 - l0) : 0);
-      }
-    }
-    int ic = int(k0 / taps_all), t = int(k0 % taps_all);
-    for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
-      const float* chan = src + int64_t(ic) * plane;
-      __m512 v0 = _mm512_setzero_ps(), v1 = _mm512_setzero_ps();
-      for (int i = 0; i < nseg0; ++i)
-        if (msk[t][i]) v0 = _mm512_mask_loadu_ps(v0, msk[t][i], chan + off[t][i]);
-      for (int i = nseg0; i < nseg; ++i)
-        if (msk[t][i]) v1 = _mm512_mask_loadu_ps(v1, msk[t][i], chan + off[t][i]);
-      _mm512_store_ps(bbuf, v0);
-      _mm512_store_ps(bbuf + 16, v1);
       if (++t == taps_all) t = 0, ++ic;
     }
     return;
