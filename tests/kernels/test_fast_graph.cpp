@@ -13,6 +13,7 @@
 #include "nets/model.h"
 #include "nets/weight_file.h"
 #include "tests/kernels/kernel_test_util.h"
+#include "tests/kernels/random_model.h"
 
 using namespace m2d;
 using namespace m2d_test;
@@ -21,24 +22,6 @@ namespace {
 
 // Through ~60 layers the two summation orders drift further apart than one kernel's 1e-5.
 constexpr double kGraphRelTolerance = 1e-4;
-
-std::map<std::string, std::vector<float>> random_tensors(const ModelConfig& cfg) {
-  std::map<std::string, std::vector<float>> t;
-  uint32_t seed = 7;
-  for (const TensorSpec& spec : expected_tensors(cfg)) {
-    int64_t count = 1;
-    for (int64_t d : spec.shape) count *= d;
-    const std::string tail = ".running_var";
-    const bool var = spec.name.size() > tail.size() && spec.name.compare(spec.name.size() - tail.size(), tail.size(), tail) == 0;
-    const bool weight = spec.shape.size() >= 2;
-    // Weights scaled by fan-in keep activations O(1) through the trunk.
-    int64_t fan_in = 1;
-    for (size_t i = 1; i < spec.shape.size(); ++i) fan_in *= spec.shape[i];
-    const float a = weight ? 1.7f / std::sqrt(float(fan_in)) : 0.5f;
-    t[spec.name] = var ? random_floats(size_t(count), ++seed, 0.5f, 1.5f) : random_floats(size_t(count), ++seed, -a, a);
-  }
-  return t;
-}
 
 void check_tensor(const Tensor& got, const Tensor& want, const char* what) {
   CAPTURE(what);
@@ -51,7 +34,7 @@ void check_tensor(const Tensor& got, const Tensor& want, const char* what) {
 TEST_SUITE("kernels") {
 TEST_CASE("fast backend: the whole graph matches the reference backend") {
   const ModelConfig cfg = small_model_config(16);
-  const auto tensors = random_tensors(cfg);
+  const auto tensors = random_model_tensors(cfg, 7);
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
   const Model model(cfg.arch, read);
   for (int n : {1, 3}) {

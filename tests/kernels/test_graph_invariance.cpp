@@ -14,21 +14,12 @@
 #include "nets/model.h"
 #include "nets/weight_file.h"
 #include "tests/kernels/kernel_test_util.h"
+#include "tests/kernels/random_model.h"
 
 using namespace m2d;
 using namespace m2d_test;
 
 namespace {
-
-std::vector<float> tensor_values(const TensorSpec& spec, uint32_t seed) {
-  int64_t count = 1, fan_in = 1;
-  for (int64_t d : spec.shape) count *= d;
-  for (size_t i = 1; i < spec.shape.size(); ++i) fan_in *= spec.shape[i];
-  const std::string tail = ".running_var";
-  const bool var = spec.name.size() > tail.size() && spec.name.compare(spec.name.size() - tail.size(), tail.size(), tail) == 0;
-  const float a = spec.shape.size() >= 2 ? 1.7f / std::sqrt(float(fan_in)) : 0.5f;
-  return var ? random_floats(size_t(count), seed, 0.5f, 1.5f) : random_floats(size_t(count), seed, -a, a);
-}
 
 // Image i of a batched output equals the batch-1 output, bit for bit.
 void check_image(const Tensor& batch, const Tensor& alone, int i, const char* what) {
@@ -45,14 +36,8 @@ void check_image(const Tensor& batch, const Tensor& alone, int i, const char* wh
 TEST_SUITE("kernels") {
 namespace {
 Model random_small_model(const ModelConfig& cfg) {
-  std::vector<std::pair<std::string, std::vector<float>>> tensors;
-  uint32_t seed = 40;
-  for (const TensorSpec& spec : expected_tensors(cfg)) tensors.emplace_back(spec.name, tensor_values(spec, ++seed));
-  const TensorReader read = [tensors](const std::string& name, const std::vector<int64_t>&) {
-    for (const auto& t : tensors)
-      if (t.first == name) return t.second;
-    return std::vector<float>{};
-  };
+  const auto tensors = random_model_tensors(cfg, 40);
+  const TensorReader read = [tensors](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
   return Model(cfg.arch, read);
 }
 }  // namespace

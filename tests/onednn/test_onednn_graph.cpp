@@ -14,6 +14,7 @@
 #include "nets/model.h"
 #include "nets/weight_file.h"
 #include "tests/kernels/kernel_test_util.h"
+#include "tests/kernels/random_model.h"
 
 using namespace m2d;
 using namespace m2d_test;
@@ -21,21 +22,6 @@ using namespace m2d_test;
 namespace {
 
 constexpr double kGraphRelTolerance = 1e-4;
-
-std::map<std::string, std::vector<float>> random_tensors(const ModelConfig& cfg) {
-  std::map<std::string, std::vector<float>> t;
-  uint32_t seed = 11;
-  for (const TensorSpec& spec : expected_tensors(cfg)) {
-    int64_t count = 1, fan_in = 1;
-    for (int64_t d : spec.shape) count *= d;
-    for (size_t i = 1; i < spec.shape.size(); ++i) fan_in *= spec.shape[i];
-    const std::string tail = ".running_var";
-    const bool var = spec.name.size() > tail.size() && spec.name.compare(spec.name.size() - tail.size(), tail.size(), tail) == 0;
-    const float a = spec.shape.size() >= 2 ? 1.7f / std::sqrt(float(fan_in)) : 0.5f;
-    t[spec.name] = var ? random_floats(size_t(count), ++seed, 0.5f, 1.5f) : random_floats(size_t(count), ++seed, -a, a);
-  }
-  return t;
-}
 
 void check_all(const Outputs& got, const Outputs& want) {
   const std::pair<const char*, const Tensor Outputs::*> all[] = {{"u", &Outputs::u},         {"ft", &Outputs::ft},
@@ -58,7 +44,7 @@ TEST_SUITE("onednn") {
 TEST_CASE("onednn backend: the whole small graph matches the reference backend") {
   const ModelConfig cfg = small_model_config(16);
   REQUIRE(cfg.arch.has_decoder_mel);
-  const auto tensors = random_tensors(cfg);
+  const auto tensors = random_model_tensors(cfg, 11);
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
   const Model model(cfg.arch, read);
   for (int n : {1, 3}) {
@@ -87,7 +73,7 @@ TEST_CASE("onednn backend: the whole small graph matches the reference backend")
 
 TEST_CASE("onednn backend: two sessions on two threads share one Model") {
   const ModelConfig cfg = small_model_config(16);
-  const auto tensors = random_tensors(cfg);
+  const auto tensors = random_model_tensors(cfg, 11);
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
   const Model model(cfg.arch, read);
   const int n = 2;
