@@ -369,11 +369,12 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
                                      : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
       pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
-      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
+      const int64_t step = narrow && avx512_micro::narrow_pairs(kc) ? 2 : 1;  // row blocks per microkernel call
+      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += step) {
         const int64_t i = b - share.row_blocks.begin;
         const float* ab = a.packed + (b * k_total + k0) * kGemmMr;
         if (last_chunk && a.residual) {  // the residual of the blocks after these, one step ahead
-          const int64_t step = narrow ? 2 : 1, nb = b + step;
+          const int64_t nb = b + step;
           if (nb < share.row_blocks.end) gemm_prefetch_residual(g, a, segs, nseg, nb, std::min(nb + step, share.row_blocks.end));
           else if (has_next_panel) gemm_prefetch_residual(g, a, next_segs, next_nseg, share.row_blocks.begin, share.row_blocks.begin + 1);
           if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
@@ -384,14 +385,14 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
           micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);  // no panel buffer
         } else {
           if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
-          else if (b + 1 < share.row_blocks.end)
+          else if (step == 2 && b + 1 < share.row_blocks.end)
             micro_16x16(kc, ab, ab + k_total * kGemmMr, bbuf, cb, cb + kGemmMr * kGemmNr, k0 == 0);
           else micro_8x16(kc, ab, bbuf, cb, k0 == 0);
           // The last chunk finishes these blocks: their epilogue runs now, while the tile is in L1,
           // and its dst stores overlap the next block's multiply-adds.
-          if (last_chunk) epilogue(g, a, segs, nseg, b, std::min(b + (narrow ? 2 : 1), share.row_blocks.end), cb);
+          if (last_chunk) epilogue(g, a, segs, nseg, b, std::min(b + step, share.row_blocks.end), cb);
         }
-        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when narrow)
+        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when step is 2)
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
                           nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
       }

@@ -62,6 +62,17 @@ inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, boo
                   });
 }
 
+// A narrow panel (<= 16 columns: batch-1 4x4 layers, tails) runs row blocks in pairs
+// (micro_16x16: one B load per 16 FMAs) only from this K up; below it one block at a time
+// (micro_8x16), so A is one sequential stream. Two streams of <= 32 KiB that restart at every
+// pair are what the prefetchers keep up with worst: from DRAM, 1 thread, K = 256 / 512 / 1024:
+// pairs 115 / 114 / 160 GFLOP/s, single blocks 181 / 183 / 184; at K = 4608 pairs 178, single
+// 140-150 (B, 576 KiB, then comes from L2 for every 8 FMAs). Same sums in the same order.
+// (The Winograd engine keeps pairs: its 16 small GEMMs per block re-read V from L2, and single
+// blocks measured 5-15% slower on E.s2.conv2 at batch 1.)
+constexpr int64_t kNarrowPairMinK = 2048;
+inline bool narrow_pairs(int64_t kc) { return kc >= kNarrowPairMinK; }
+
 // The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
 // 16 columns, c0/c1 as in micro_8x32 (lanes 16-31 of each row untouched). 16 accumulators, 1 load
 // of B and 16 broadcasts per k, the same per-output summation order as micro_8x32 (bit-equal).

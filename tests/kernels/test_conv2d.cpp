@@ -51,9 +51,12 @@ std::vector<Case> edge_cases() {
   // narrow panels.
   cases.push_back({{2, 4700, 4, 4, 9, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 520, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
-  // Narrow panels (<= 16 columns: the 16-column microkernels), odd and even block counts; a
-  // stride-2 projection on a 32x32 plane (the prefetching path).
+  // Narrow panels (<= 16 columns: the 16-column microkernels), odd and even block counts, K
+  // below and above avx512_micro::kNarrowPairMinK (one row block per call / pairs); a stride-2
+  // projection on a 32x32 plane (the prefetching path).
   cases.push_back({{1, 600, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
+  cases.push_back({{1, 2100, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
+  cases.push_back({{1, 240, 4, 4, 16, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
   cases.push_back({{2, 20, 32, 32, 12, 1, 1, 2, 0}, false, Activation::relu});
@@ -131,6 +134,7 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
   for (const Conv2dVariant& v : conv2d_variants()) {
     if (!cpu_supports(v.isa) || v.layout == Conv2dLayout::oihw) continue;
     for (const Conv2dShape one : {Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
+                                  Conv2dShape{1, 2100, 4, 4, 24, 1, 1, 1, 0},
                                   Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 20, 8, 8, 24, 3, 3, 1, 1},
                                   Conv2dShape{1, 12, 16, 16, 16, 3, 3, 1, 1}}) {
       if (!v.applies(one, nullptr)) continue;
