@@ -11,6 +11,13 @@ namespace {
 
 int64_t round16(int64_t floats) { return (floats + 15) / 16 * 16; }
 
+// The slots' sizes are multiples of 4 KiB on the paper shapes (a stage-0 tensor is 1 MiB), so
+// without a skew the same element of cur, next, t1 and t2 falls in the same L1 and L2 set, and a
+// bottleneck's conv3 (residual rows in, dst rows out, 8 channels each, 4 KiB apart at stage 0)
+// thrashes one 12-way L1 set. Each slot gets a different odd number of extra cache lines:
+// graph/EP/bs1 -2.6% (per layer: stage-0 conv3 -7 to -12%), alternating binaries.
+constexpr int64_t kIoSkew = 5 * 16, kMidSkew = 11 * 16, kInnerSkew = 3 * 16;
+
 }  // namespace
 
 Encoder::Encoder(const ArchConfig& arch, const TensorSource& read) {
@@ -59,9 +66,9 @@ Encoder::Encoder(const ArchConfig& arch, const TensorSource& read) {
   mid = std::max(mid, conv6_.out_floats());
   width_mean_ = MeanLayer{int64_t(arch.embed_dim) * conv6_.shape.out_h(), conv6_.shape.out_w()};
   step_mean_ = MeanLayer{arch.embed_dim, conv6_.shape.out_h()};
-  io_floats_ = round16(io);
-  mid_floats_ = round16(mid);
-  inner_floats_ = round16(inner);
+  io_floats_ = round16(io) + kIoSkew;
+  mid_floats_ = round16(mid) + kMidSkew;
+  inner_floats_ = round16(inner) + kInnerSkew;
 }
 
 size_t Encoder::widen_floats(size_t budget) const {

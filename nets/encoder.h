@@ -37,7 +37,7 @@ class Encoder {
   Conv2dLayer conv6_;
   MeanLayer width_mean_;    // [E][T'][F'] -> f_t [E][T']
   MeanLayer step_mean_;     // f_t [E][T'] -> u [E]
-  // run()'s activation slots, per sample, rounded to 16 floats.
+  // run()'s activation slots, per sample, rounded to 16 floats and skewed (encoder.cpp).
   int64_t io_floats_ = 0, mid_floats_ = 0, inner_floats_ = 0;
 };
 
