@@ -247,6 +247,51 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
   });
 }
 
+// One 16-lane row of a narrow tile straight to dst (the epilogue's order: + bias, + residual,
+// activation); lanes outside m (past the panel's columns) are neither read nor written.
+__attribute__((always_inline)) inline void store_row16(const GemmConvArgs& ar, bool relu, __mmask16 m, int oc,
+                                                       int64_t at, __m512 acc) {
+  __m512 v = _mm512_add_ps(acc, _mm512_set1_ps(ar.bias ? ar.bias[oc] : 0.f));
+  if (m == 0xffff) {
+    if (ar.residual) v = _mm512_add_ps(v, _mm512_loadu_ps(ar.residual + at));
+    if (relu) v = _mm512_max_ps(v, _mm512_setzero_ps());
+    _mm512_storeu_ps(ar.dst + at, v);
+    return;
+  }
+  if (ar.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(m, ar.residual + at));
+  if (relu) v = _mm512_max_ps(v, _mm512_setzero_ps());
+  _mm512_mask_storeu_ps(ar.dst + at, m, v);
+}
+
+// The narrow panel's counterparts of micro_8x32_direct (narrow_contiguous): one row block, or two
+// (rows oc0 .. oc0 + 15), from registers to dst. at = dst index of row oc0's lane 0; m = the
+// panel's columns. Measured: the epilogue through the panel buffer was 11% of E.s3.conv3 at batch 1.
+void micro_8x16_direct(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
+                       int oc0, int64_t at, __mmask16 m) {
+  const bool relu = ar.act == Activation::relu;
+  avx512_micro::micro_8x16_then(kc, a, b, nullptr, [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4,
+                                                       __m512 x5, __m512 x6, __m512 x7) {
+#define M2D_OUT(r) store_row16(ar, relu, m, oc0 + r, at + int64_t(r) * g.dst_ch, x##r);
+    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+#undef M2D_OUT
+  });
+}
+
+void micro_16x16_direct(int64_t kc, const float* a0, const float* a1, const float* b, const GemmConvGeom& g,
+                        const GemmConvArgs& ar, int oc0, int64_t at, __mmask16 m) {
+  const bool relu = ar.act == Activation::relu;
+  avx512_micro::micro_16x16_then(kc, a0, a1, b, nullptr, nullptr,
+                                 [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6,
+                                     __m512 x7, __m512 y0, __m512 y1, __m512 y2, __m512 y3, __m512 y4, __m512 y5,
+                                     __m512 y6, __m512 y7) {
+#define M2D_OUT(r)                                                            \
+  store_row16(ar, relu, m, oc0 + r, at + int64_t(r) * g.dst_ch, x##r);        \
+  store_row16(ar, relu, m, oc0 + 8 + r, at + int64_t(8 + r) * g.dst_ch, y##r);
+    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+#undef M2D_OUT
+  });
+}
+
 // Bit 2 i of the result = bit i of m (i < 8): the store mask of lanes spread to even elements.
 inline __mmask16 even_bits(unsigned m) {
   unsigned r = 0;
@@ -257,11 +302,14 @@ inline __mmask16 even_bits(unsigned m) {
 // Whether each 16-lane half of a full panel lands on 16 consecutive dst elements: one segment, or
 // whole consecutive rows of one image (8x8 planes: 2 rows per half; 4x4: one image per half).
 // Then micro_8x32_direct stores the tile from registers; at[h] = dst index of lane 16 h, channel 0.
+// dst index of a segment's first lane, channel 0 (x_step 1).
+int64_t segment_dst_index(const GemmConvGeom& g, const GemmSegment& s) {
+  return s.img * g.dst_img + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row + s.ox0 + g.x_off;
+}
+
 bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
   if (g.x_step != 1) return false;
-  const auto index = [&](const GemmSegment& s) {
-    return s.img * g.dst_img + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row + s.ox0 + g.x_off;
-  };
+  const auto index = [&](const GemmSegment& s) { return segment_dst_index(g, s); };
   int i = 0;
   for (int h = 0; h < 2; ++h) {
     if (i >= nseg || segs[i].lane0 != 16 * h) return false;
@@ -270,6 +318,18 @@ bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg,
       if (index(segs[i]) != at[h] + (segs[i].lane0 - 16 * h)) return false;
     if (segs[i - 1].lane1 != 16 * (h + 1)) return false;
   }
+  return true;
+}
+
+// Whether a narrow panel's columns (all in the first half) land on consecutive dst elements (a 4x4
+// plane at batch 1: the image's 16 pixels); then micro_8x16_direct / micro_16x16_direct store
+// from registers. at = dst index of lane 0, channel 0; lanes = the panel's columns.
+bool narrow_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t* at, int* lanes) {
+  if (g.x_step != 1 || nseg == 0 || segs[0].lane0 != 0 || segs[nseg - 1].lane1 > 16) return false;
+  *at = segment_dst_index(g, segs[0]);
+  for (int i = 1; i < nseg; ++i)
+    if (segment_dst_index(g, segs[i]) != *at + segs[i].lane0) return false;
+  *lanes = segs[nseg - 1].lane1;
   return true;
 }
 
@@ -353,6 +413,10 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     int64_t half_at[2];  // dst index of lanes 0 and 16 (channel 0)
     const bool direct = k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
                         halves_contiguous(g, segs, nseg, half_at);
+    int64_t narrow_at = 0;  // the same for a narrow panel (narrow_contiguous)
+    int narrow_lanes = 0;
+    const bool narrow_direct = narrow && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
+                               narrow_contiguous(g, segs, nseg, &narrow_at, &narrow_lanes);
     const bool has_next_panel = p + 1 < share.panels.end;
     int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
     const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
@@ -380,9 +444,15 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
           if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
         }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
+        const int64_t blocks_here = std::min(step, share.row_blocks.end - b);  // this call's row blocks
         if (direct && (b + 1) * kGemmMr <= g.c_out) {
           const int64_t ch = b * kGemmMr * g.dst_ch;
           micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);  // no panel buffer
+        } else if (narrow_direct && (b + blocks_here) * kGemmMr <= g.c_out) {
+          const int64_t at = narrow_at + b * kGemmMr * g.dst_ch;
+          const __mmask16 m = lane_mask(0, narrow_lanes);
+          if (blocks_here == 2) micro_16x16_direct(kc, ab, ab + k_total * kGemmMr, bbuf, g, a, int(b) * kGemmMr, at, m);
+          else micro_8x16_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, at, m);
         } else {
           if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
           else if (step == 2 && b + 1 < share.row_blocks.end)

@@ -74,15 +74,19 @@ constexpr int64_t kNarrowPairMinK = 2048;
 inline bool narrow_pairs(int64_t kc) { return kc >= kNarrowPairMinK; }
 
 // The narrow panel (<= 16 columns: batch-1 4x4 layers, tails): rows of two row blocks x the first
-// 16 columns, c0/c1 as in micro_8x32 (lanes 16-31 of each row untouched). 16 accumulators, 1 load
-// of B and 16 broadcasts per k, the same per-output summation order as micro_8x32 (bit-equal).
-inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, float* c0, float* c1, bool init) {
+// 16 columns, then out(x0..x7, y0..y7) with row r of block 0 / block 1 (lanes = columns 0-15).
+// 16 accumulators, 1 load of B and 16 broadcasts per k, the same per-output summation order as
+// micro_8x32 (bit-equal). Everything inlines; out must not call anything (micro_8x32_then).
+template <class Out>
+__attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const float* a0, const float* a1,
+                                                            const float* b, const float* c0_init,
+                                                            const float* c1_init, Out&& out) {
   __m512 x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7;
-  if (init) {
+  if (!c0_init) {
     x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
     y0 = y1 = y2 = y3 = y4 = y5 = y6 = y7 = _mm512_setzero_ps();
   } else {
-#define M2D_LOAD(r) x##r = _mm512_load_ps(c0 + 32 * r); y##r = _mm512_load_ps(c1 + 32 * r);
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c0_init + 32 * r); y##r = _mm512_load_ps(c1_init + 32 * r);
     M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
 #undef M2D_LOAD
   }
@@ -99,18 +103,30 @@ inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const floa
     a1 += kMr;
     b += kNr;
   }
-#define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
-  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
-#undef M2D_STORE
+  out(x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7);
 }
 
-// One row block x 16 columns (the odd block left over by micro_16x16): 8 accumulators.
-inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
+// c0/c1 [8][32]: lanes 0-15 of each row (+)= two row blocks x 16 columns (16-31 untouched).
+inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, float* c0, float* c1, bool init) {
+  micro_16x16_then(kc, a0, a1, b, init ? nullptr : c0, init ? nullptr : c1,
+                   [c0, c1](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7,
+                            __m512 y0, __m512 y1, __m512 y2, __m512 y3, __m512 y4, __m512 y5, __m512 y6, __m512 y7) {
+#define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
+                     M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+#undef M2D_STORE
+                   });
+}
+
+// One row block x 16 columns (below kNarrowPairMinK, and the odd block left over by pairs): 8
+// accumulators, then out(x0..x7).
+template <class Out>
+__attribute__((always_inline)) inline void micro_8x16_then(int64_t kc, const float* a, const float* b,
+                                                           const float* c_init, Out&& out) {
   __m512 x0, x1, x2, x3, x4, x5, x6, x7;
-  if (init) {
+  if (!c_init) {
     x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
   } else {
-#define M2D_LOAD(r) x##r = _mm512_load_ps(c + 32 * r);
+#define M2D_LOAD(r) x##r = _mm512_load_ps(c_init + 32 * r);
     M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
 #undef M2D_LOAD
   }
@@ -123,9 +139,16 @@ inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, boo
     a += kMr;
     b += kNr;
   }
+  out(x0, x1, x2, x3, x4, x5, x6, x7);
+}
+
+inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
+  micro_8x16_then(kc, a, b, init ? nullptr : c,
+                  [c](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7) {
 #define M2D_STORE(r) _mm512_store_ps(c + 32 * r, x##r);
-  M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+                    M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
 #undef M2D_STORE
+                  });
 }
 
 }  // namespace avx512_micro
