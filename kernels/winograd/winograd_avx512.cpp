@@ -69,10 +69,9 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
     const int64_t chan = int64_t(ic) * plane;
     for (int half = 0; half < 2; ++half) {
       const int i0 = half == 0 ? 0 : nseg0, i1 = half == 0 ? nseg0 : nseg;
-      if (i0 == i1) {  // no tiles in this half: zeros (the GEMM reads all 32 lanes)
-        for (int xi = 0; xi < kWinogradXi; ++xi) _mm512_store_ps(vbuf + xi * xi_stride + ic * kGemmNr + 16 * half, _mm512_setzero_ps());
-        continue;
-      }
+      // No tiles in this half: the panel is narrow (<= 16 tiles), and its GEMMs (micro_16x16 /
+      // micro_8x16) read lanes 0-15 only, so the half is left as it is.
+      if (i0 == i1) continue;
       __m512 d[4][4];
       for (int r = 0; r < 4; ++r)
         for (int c = 0; c < 4; ++c) d[r][c] = _mm512_setzero_ps();
