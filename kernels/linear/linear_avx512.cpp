@@ -18,6 +18,8 @@ inline __m512 activate(__m512 v, Activation act) {
   return v;
 }
 
+constexpr int64_t kPrefetchW = 1024;  // floats ahead in the panel stream (past the end: prefetch only)
+
 template <int R>
 void tile(const LinearShape& s, const LinearArgs& a, int64_t p, int r0) {
   const float* w = a.weights + p * s.in * kLinearNr;
@@ -31,6 +33,11 @@ void tile(const LinearShape& s, const LinearArgs& a, int64_t p, int r0) {
   constexpr int kSets = 1;
   int k = 0;
   for (; k + kSets <= s.in; k += kSets) {
+    // W streams from DRAM at batch 1 (P's 16 MB once per phrase): both lines of the row 4 KiB
+    // ahead (the panels are contiguous, so this runs on into the next panel). P at batch 1 in the
+    // graph: 0.36-0.39 -> 0.33-0.35 ms (2 threads, alternating binaries).
+    _mm_prefetch(reinterpret_cast<const char*>(w + int64_t(k) * kLinearNr + kPrefetchW), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(w + int64_t(k) * kLinearNr + kPrefetchW + 16), _MM_HINT_T0);
 #pragma GCC unroll 2
     for (int u = 0; u < kSets; ++u) {
       const __m512 w0 = _mm512_loadu_ps(w + int64_t(k + u) * kLinearNr);
