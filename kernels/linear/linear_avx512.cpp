@@ -4,6 +4,12 @@
 // linear_f32_ref (tests/kernels/test_linear.cpp).
 #include <immintrin.h>
 
+// gcc 12's _mm512_max_ps passes _mm512_undefined_ps() as the unused source of its masked builtin,
+// which -Wmaybe-uninitialized then reports in every caller (as in kernels/conv2d/conv2d_avx512.cpp).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
 #include <cmath>
 
 #include "kernels/linear/linear_pack.h"
