@@ -85,7 +85,12 @@ def main(argv):
         sys.exit("compare.py: ONNX Runtime for Node is missing; run bench/setup.sh")
 
     torch.set_num_threads(args.threads)
-    tmp = tempfile.mkdtemp(prefix="m2d-compare-")
+    # The model in three formats and an ONNX file per case: ~700 MB, removed however the run ends.
+    with tempfile.TemporaryDirectory(prefix="m2d-compare-") as tmp:
+        return measure(args, bench, node_dir, tmp)
+
+
+def measure(args, bench, node_dir, tmp):
     model = M2D().randomize_(1).eval()
     pt = os.path.join(tmp, "model.pt")
     m2dw = os.path.join(tmp, "model.m2dw")
