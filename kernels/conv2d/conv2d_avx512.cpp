@@ -266,22 +266,29 @@ __attribute__((always_inline)) inline void store_row16(const GemmConvArgs& ar, b
 // The narrow panel's counterparts of micro_8x32_direct (narrow_contiguous): one row block, or two
 // (rows oc0 .. oc0 + 15), from registers to dst. at = dst index of row oc0's lane 0; m = the
 // panel's columns. Measured: the epilogue through the panel buffer was 11% of E.s3.conv3 at batch 1.
-void micro_8x16_direct(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
+// B: the packed panel (b_stride kNr), or src itself (NarrowB: narrow_src_in_place).
+struct NarrowB {
+  const float* b;
+  int64_t stride;
+  bool in_place;  // read with the column mask (src's rows may end before lane 16)
+};
+
+void micro_8x16_direct(int64_t kc, const float* a, const NarrowB& nb, const GemmConvGeom& g, const GemmConvArgs& ar,
                        int oc0, int64_t at, __mmask16 m) {
   const bool relu = ar.act == Activation::relu;
-  avx512_micro::micro_8x16_then(kc, a, b, nullptr, [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4,
-                                                       __m512 x5, __m512 x6, __m512 x7) {
+  const auto out = [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7) {
 #define M2D_OUT(r) store_row16(ar, relu, m, oc0 + r, at + int64_t(r) * g.dst_ch, x##r);
     M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
 #undef M2D_OUT
-  });
+  };
+  if (nb.in_place) avx512_micro::micro_8x16_then<true>(kc, a, nb.b, nb.stride, m, nullptr, out);
+  else avx512_micro::micro_8x16_then(kc, a, nb.b, nb.stride, m, nullptr, out);
 }
 
-void micro_16x16_direct(int64_t kc, const float* a0, const float* a1, const float* b, const GemmConvGeom& g,
+void micro_16x16_direct(int64_t kc, const float* a0, const float* a1, const NarrowB& nb, const GemmConvGeom& g,
                         const GemmConvArgs& ar, int oc0, int64_t at, __mmask16 m) {
   const bool relu = ar.act == Activation::relu;
-  avx512_micro::micro_16x16_then(kc, a0, a1, b, nullptr, nullptr,
-                                 [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6,
+  const auto out = [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6,
                                      __m512 x7, __m512 y0, __m512 y1, __m512 y2, __m512 y3, __m512 y4, __m512 y5,
                                      __m512 y6, __m512 y7) {
 #define M2D_OUT(r)                                                            \
@@ -289,7 +296,9 @@ void micro_16x16_direct(int64_t kc, const float* a0, const float* a1, const floa
   store_row16(ar, relu, m, oc0 + 8 + r, at + int64_t(8 + r) * g.dst_ch, y##r);
     M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
 #undef M2D_OUT
-  });
+  };
+  if (nb.in_place) avx512_micro::micro_16x16_then<true>(kc, a0, a1, nb.b, nb.stride, m, nullptr, nullptr, out);
+  else avx512_micro::micro_16x16_then(kc, a0, a1, nb.b, nb.stride, m, nullptr, nullptr, out);
 }
 
 // Bit 2 i of the result = bit i of m (i < 8): the store mask of lanes spread to even elements.
@@ -330,6 +339,20 @@ bool narrow_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg,
   for (int i = 1; i < nseg; ++i)
     if (segment_dst_index(g, segs[i]) != *at + segs[i].lane0) return false;
   *lanes = segs[nseg - 1].lane1;
+  return true;
+}
+
+// Whether a pointwise layer's narrow panel can read B in place: its columns are consecutive pixels
+// of one image, so row k of B is src[img][k][p0 .. p0 + lanes) (a 4x4 plane at batch 1: one
+// 64-byte line per input channel) and pack_b has nothing to do. *offset = src index of row 0's
+// lane 0. Measured: packing was 15-20% of the stage-3 1x1 layers at batch 1 (both threads of a
+// row split pack the whole panel).
+bool narrow_src_in_place(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t* offset) {
+  const auto pos = [&](const GemmSegment& s) { return int64_t(s.oy) * g.w + s.ox0; };
+  if (nseg == 0 || segs[0].lane0 != 0) return false;
+  for (int i = 1; i < nseg; ++i)
+    if (segs[i].img != segs[0].img || pos(segs[i]) != pos(segs[0]) + segs[i].lane0) return false;
+  *offset = int64_t(segs[0].img) * g.c_in * g.h * g.w + pos(segs[0]);
   return true;
 }
 
@@ -417,6 +440,12 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     int narrow_lanes = 0;
     const bool narrow_direct = narrow && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
                                narrow_contiguous(g, segs, nseg, &narrow_at, &narrow_lanes);
+    // B read in place: only when every row block takes the narrow direct path (whole blocks).
+    int64_t src_at = 0;
+    const bool b_in_place = narrow_direct && pointwise && g.c_out % kGemmMr == 0 &&
+                            narrow_src_in_place(g, segs, nseg, &src_at);
+    const NarrowB narrow_b = b_in_place ? NarrowB{a.src + src_at, int64_t(g.h) * g.w, true}
+                                        : NarrowB{bbuf, kGemmNr, false};
     const bool has_next_panel = p + 1 < share.panels.end;
     int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
     const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
@@ -432,7 +461,7 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       const int64_t nk0 = last_chunk ? 0 : k0 + kc;
       const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
                                      : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
-      pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
+      if (!b_in_place) pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
       const int64_t step = narrow && avx512_micro::narrow_pairs(kc) ? 2 : 1;  // row blocks per microkernel call
       for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += step) {
         const int64_t i = b - share.row_blocks.begin;
@@ -451,8 +480,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
         } else if (narrow_direct && (b + blocks_here) * kGemmMr <= g.c_out) {
           const int64_t at = narrow_at + b * kGemmMr * g.dst_ch;
           const __mmask16 m = lane_mask(0, narrow_lanes);
-          if (blocks_here == 2) micro_16x16_direct(kc, ab, ab + k_total * kGemmMr, bbuf, g, a, int(b) * kGemmMr, at, m);
-          else micro_8x16_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, at, m);
+          if (blocks_here == 2) micro_16x16_direct(kc, ab, ab + k_total * kGemmMr, narrow_b, g, a, int(b) * kGemmMr, at, m);
+          else micro_8x16_direct(kc, ab, narrow_b, g, a, int(b) * kGemmMr, at, m);
         } else {
           if (!narrow) micro_8x32(kc, ab, bbuf, cb, k0 == 0);
           else if (step == 2 && b + 1 < share.row_blocks.end)

@@ -77,10 +77,12 @@ inline bool narrow_pairs(int64_t kc) { return kc >= kNarrowPairMinK; }
 // 16 columns, then out(x0..x7, y0..y7) with row r of block 0 / block 1 (lanes = columns 0-15).
 // 16 accumulators, 1 load of B and 16 broadcasts per k, the same per-output summation order as
 // micro_8x32 (bit-equal). Everything inlines; out must not call anything (micro_8x32_then).
-template <class Out>
+// B rows are b_stride floats apart (kNr in a packed panel; a layer's src plane when B is read in
+// place); MaskedB: each row is read with b_mask (lanes past the columns may lie past src's end).
+template <bool MaskedB = false, class Out>
 __attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const float* a0, const float* a1,
-                                                            const float* b, const float* c0_init,
-                                                            const float* c1_init, Out&& out) {
+                                                            const float* b, int64_t b_stride, __mmask16 b_mask,
+                                                            const float* c0_init, const float* c1_init, Out&& out) {
   __m512 x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7;
   if (!c0_init) {
     x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
@@ -93,7 +95,7 @@ __attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const fl
   for (int64_t k = 0; k < kc; ++k) {
     _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), _MM_HINT_T0);
     _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), _MM_HINT_T0);
-    const __m512 bv = _mm512_load_ps(b);
+    const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
 #define M2D_FMA(r)                                                 \
   x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
   y##r = _mm512_fmadd_ps(_mm512_set1_ps(a1[r]), bv, y##r);
@@ -101,14 +103,14 @@ __attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const fl
 #undef M2D_FMA
     a0 += kMr;
     a1 += kMr;
-    b += kNr;
+    b += b_stride;
   }
   out(x0, x1, x2, x3, x4, x5, x6, x7, y0, y1, y2, y3, y4, y5, y6, y7);
 }
 
 // c0/c1 [8][32]: lanes 0-15 of each row (+)= two row blocks x 16 columns (16-31 untouched).
 inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const float* b, float* c0, float* c1, bool init) {
-  micro_16x16_then(kc, a0, a1, b, init ? nullptr : c0, init ? nullptr : c1,
+  micro_16x16_then(kc, a0, a1, b, kNr, 0xffff, init ? nullptr : c0, init ? nullptr : c1,
                    [c0, c1](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7,
                             __m512 y0, __m512 y1, __m512 y2, __m512 y3, __m512 y4, __m512 y5, __m512 y6, __m512 y7) {
 #define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
@@ -118,10 +120,11 @@ inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const floa
 }
 
 // One row block x 16 columns (below kNarrowPairMinK, and the odd block left over by pairs): 8
-// accumulators, then out(x0..x7).
-template <class Out>
+// accumulators, then out(x0..x7). B as in micro_16x16_then.
+template <bool MaskedB = false, class Out>
 __attribute__((always_inline)) inline void micro_8x16_then(int64_t kc, const float* a, const float* b,
-                                                           const float* c_init, Out&& out) {
+                                                           int64_t b_stride, __mmask16 b_mask, const float* c_init,
+                                                           Out&& out) {
   __m512 x0, x1, x2, x3, x4, x5, x6, x7;
   if (!c_init) {
     x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
@@ -132,18 +135,18 @@ __attribute__((always_inline)) inline void micro_8x16_then(int64_t kc, const flo
   }
   for (int64_t k = 0; k < kc; ++k) {
     _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
-    const __m512 bv = _mm512_load_ps(b);
+    const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
 #define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
     M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
 #undef M2D_FMA
     a += kMr;
-    b += kNr;
+    b += b_stride;
   }
   out(x0, x1, x2, x3, x4, x5, x6, x7);
 }
 
 inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, bool init) {
-  micro_8x16_then(kc, a, b, init ? nullptr : c,
+  micro_8x16_then(kc, a, b, kNr, 0xffff, init ? nullptr : c,
                   [c](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7) {
 #define M2D_STORE(r) _mm512_store_ps(c + 32 * r, x##r);
                     M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)

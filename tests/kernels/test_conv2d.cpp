@@ -57,7 +57,9 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 600, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 2100, 4, 4, 24, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 240, 4, 4, 16, 3, 3, 1, 1}, false, Activation::none});
-  // Narrow panels stored from registers with fewer than 16 columns (3x3 planes: 9 lanes).
+  // Narrow panels stored from registers with fewer than 16 columns (3x3 planes: 9 lanes; the 1x1
+  // ones read B in place from src, masked), and a narrow 1x1 whose channel tail keeps packing.
+  cases.push_back({{1, 50, 4, 4, 20, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 30, 3, 3, 16, 1, 1, 1, 0}, true, Activation::relu});
   cases.push_back({{1, 40, 5, 5, 24, 3, 3, 2, 1}, true, Activation::none});
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
