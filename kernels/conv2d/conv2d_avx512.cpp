@@ -119,12 +119,16 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
       msk[t][0] = __mmask16(bits & 0xffff);
       msk[t][1] = __mmask16(bits >> 16);
     }
+    // A narrow panel (no column in the second half: stage 3 at batch 1) skips that half's gather,
+    // which costs nearly a full one even with an empty mask (E.s3.b0.conv2 packs 4608 rows).
+    const bool upper = segs[nseg - 1].lane1 > 16;
     int ic = int(k0 / taps_all), t = int(k0 % taps_all);
     for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
       const float* chan = src + int64_t(ic) * plane;
       _mm512_store_ps(bbuf, _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][0], _mm512_load_si512(idx[t]), chan, 4));
-      _mm512_store_ps(bbuf + 16,
-                      _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][1], _mm512_load_si512(idx[t] + 16), chan, 4));
+      _mm512_store_ps(bbuf + 16, upper ? _mm512_mask_i32gather_ps(_mm512_setzero_ps(), msk[t][1],
+                                                                  _mm512_load_si512(idx[t] + 16), chan, 4)
+                                       : _mm512_setzero_ps());
       if (++t == taps_all) t = 0, ++ic;
     }
     return;
