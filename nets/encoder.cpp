@@ -81,6 +81,16 @@ size_t Encoder::widen_floats(size_t budget) const {
 }
 
 void Encoder::run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const {
+  // The fast backend's fp32 layers run in one team region (nets/exec.h exec_team); 16-bit weights
+  // (their widening checks its scratch and may throw) and oneDNN open a region per layer.
+  if (ctx && ctx->threads > 1 && !ctx->in_team && !ctx->dnnl && !ctx->weights) {
+    exec_team(*ctx, [&](const ExecContext& team) { run_layers(n, x, ft, u, ws, &team); });
+    return;
+  }
+  run_layers(n, x, ft, u, ws, ctx);
+}
+
+void Encoder::run_layers(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const {
   // Four buffers of n activations each, each sized for what it holds: the block input and
   // output ping-pong (io; the stem writes into `next` before the pool), t1 (conv1's output)
   // and t2 (conv2's output). A projecting block writes its shortcut into `next` first and its

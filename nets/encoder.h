@@ -26,6 +26,7 @@ class Encoder {
   size_t widen_floats(size_t budget) const;  // 16-bit weight scratch per run (0: none; Conv2dLayer)
 
  private:
+  void run_layers(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const;
   struct Bottleneck {
     Conv2dLayer conv1, conv2, conv3;  // conv3 adds the shortcut, then ReLU
     bool has_downsample = false;

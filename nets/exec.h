@@ -42,6 +42,9 @@ struct ExecContext {
   // null when the model has no 16-bit weights.
   float* weights = nullptr;
   size_t weights_floats = 0;
+  // Inside exec_team's region: every thread of the team runs the caller's code, and exec_parallel
+  // runs its body on the calling thread, then a barrier, instead of opening a region of its own.
+  bool in_team = false;
 };
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).
@@ -49,6 +52,12 @@ struct ExecContext {
 template <class Body>
 void exec_parallel(const ExecContext& ctx, Body&& body) {
 #if defined(_OPENMP)
+  if (ctx.in_team) {  // threads = the team's size (exec_team)
+    const int t = omp_get_thread_num();
+    body(ThreadSplit{t, ctx.threads}, ctx.scratch + ctx.scratch_stride * size_t(t));
+#pragma omp barrier
+    return;
+  }
   if (ctx.threads > 1) {
 #pragma omp parallel num_threads(ctx.threads)
     {
@@ -59,6 +68,28 @@ void exec_parallel(const ExecContext& ctx, Body&& body) {
   }
 #endif
   body(ThreadSplit{0, 1}, ctx.scratch);
+}
+
+// Runs body(team) on every thread of one region of up to ctx.threads threads, team.in_team set:
+// the layers body runs then share the region, a barrier between layers instead of a region each
+// (here a fork/join costs ~2.8 us, a barrier ~1.3 us; the encoder has ~55 layers per phrase).
+// body must run the same exec_parallel calls on every thread, must not throw (an exception may
+// not leave a region), and must not run anything with side effects outside exec_parallel.
+template <class Body>
+void exec_team(const ExecContext& ctx, Body&& body) {
+#if defined(_OPENMP)
+  if (ctx.threads > 1 && !ctx.in_team) {
+#pragma omp parallel num_threads(ctx.threads)
+    {
+      ExecContext team = ctx;
+      team.in_team = true;
+      team.threads = omp_get_num_threads();  // fewer than asked when nested or limited
+      body(team);
+    }
+    return;
+  }
+#endif
+  body(ctx);
 }
 
 }  // namespace m2d
