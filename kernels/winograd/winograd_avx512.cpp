@@ -24,6 +24,8 @@
 namespace m2d {
 namespace {
 
+constexpr int64_t kWinogradPrefetchPlane = 64 * 64;  // input plane (pixels) from which the next panel is prefetched
+
 inline __mmask16 bits_in(int lo, int hi) {  // bits [lo, hi) of 16, clipped; empty when hi <= lo
   lo = std::max(lo, 0);
   hi = std::min(hi, 16);
@@ -193,10 +195,21 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
   float* vbuf = scratch;                                                  // [16][c_in][32]
   float* mbuf = scratch + int64_t(kWinogradXi) * winograd_v_stride(s.c_in);  // [2][16][8][32]
   const int64_t a_block = int64_t(kWinogradXi) * s.c_in * kGemmMr;       // packed floats per row block
-  GemmSegment segs[kGemmNr];
+  GemmSegment segs[kGemmNr], next_segs[kGemmNr];
   InSeg pre[kGemmNr];
+  // Planes of 64x64 and more (D1.6): the next panel's input rows are prefetched into L2, a slice
+  // per row block, while this panel multiplies. Their channel planes are 16 KiB apart, which the
+  // hardware prefetchers do not follow: the input transform was 26% of D1.6 (D1.6 -5 to -15%,
+  // graph/D1/bs8 -1.5%). On smaller planes it lost (D1.4, E's layers: 2-10% slower). The patches
+  // as gemm_prefetch_b sees them: a 4x4 stride-2 pad-1 window per tile.
+  const bool prefetch = int64_t(s.h) * s.w >= kWinogradPrefetchPlane;
+  GemmConvGeom pg = tg;
+  pg.kh = pg.kw = 4;
+  pg.stride = 2;
+  const int64_t pf_rows = int64_t(s.c_in) * 16, nblocks = share.row_blocks.size();
   for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
     const int nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
+    const int next_nseg = prefetch && p + 1 < share.panels.end ? gemm_panel_segments(tg, (p + 1) * kGemmNr, next_segs) : 0;
     int nseg0 = 0;
     for (int i = 0; i < nseg; ++i) {
       pre[i] = in_seg(s, a.src, segs[i]);
@@ -219,6 +232,10 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
       }
       output_transform(s, a, segs, nseg, b, mbuf);
       if (pair) output_transform(s, a, segs, nseg, b + 1, mbuf + kWinogradXi * kGemmMr * kGemmNr);
+      if (next_nseg) {
+        const int64_t i = b - share.row_blocks.begin, i1 = std::min<int64_t>(i + (pair ? 2 : 1), nblocks);
+        gemm_prefetch_b(pg, a.src, next_segs, next_nseg, false, pf_rows * i / nblocks, pf_rows * i1 / nblocks);
+      }
     }
   }
 }
