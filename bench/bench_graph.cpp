@@ -51,7 +51,7 @@ struct GraphCase {
 }  // namespace
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock, Backend backend) {
+                       int threads, int repeat, bool cpu_clock, Backend backend, int warmup) {
   const GraphCase cases[] = {{"EP", 1}, {"EP", 8}, {"EP", 32}, {"D1", 8}, {"full", 8}};
   const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
   bool any = false;
@@ -93,10 +93,10 @@ void run_graph_benches(BenchReport& report, const std::regex& filter, const std:
       std::unique_ptr<OnednnRun> dnnl;  // Backend::onednn: the convolutions through oneDNN
       if (backend == Backend::onednn) dnnl = std::make_unique<OnednnRun>(model->onednn_engine(), ctx, nullptr, 0);
       const ExecContext* run_ctx = backend == Backend::reference ? nullptr : &ctx;
-      t = time_ms(repeat, [&] { mel->run(n, u.data(), dst.data(), ws.data(), run_ctx); }, cpu_clock);
+      t = time_ms(repeat, [&] { mel->run(n, u.data(), dst.data(), ws.data(), run_ctx); }, cpu_clock, warmup);
       macs = macs_d1;
     } else {
-      t = time_ms(repeat, [&] { model->run(x.data(), n, out, opt, ws); }, cpu_clock);
+      t = time_ms(repeat, [&] { model->run(x.data(), n, out, opt, ws); }, cpu_clock, warmup);
       macs = macs_e + macs_p + (net == "full" ? macs_d1 + 2 * macs_seq : 0);
     }
     std::vector<double> per_phrase;

@@ -11,6 +11,6 @@
 namespace m2d {
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock, Backend backend = Backend::fast);
+                       int threads, int repeat, bool cpu_clock, Backend backend = Backend::fast, int warmup = 1);
 
 }  // namespace m2d

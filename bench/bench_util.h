@@ -33,8 +33,8 @@ inline double now_ms(bool cpu_clock) {
 }
 
 template <class Body>
-Timing time_ms(int repeat, Body&& body, bool cpu_clock = false) {
-  body();  // warm-up: first-touch pages, caches, OpenMP threads
+Timing time_ms(int repeat, Body&& body, bool cpu_clock = false, int warmup = 1) {
+  for (int w = 0; w < warmup; ++w) body();  // warm-up: first-touch pages, caches, OpenMP threads
   std::vector<double> ms(static_cast<size_t>(repeat));
   for (double& t : ms) {
     const double t0 = now_ms(cpu_clock);

@@ -56,9 +56,10 @@ def inputs(net, batch):
     return torch.rand((batch, 512), generator=g) * 0.2
 
 
-def time_torch(fn, x, repeat):
+def time_torch(fn, x, repeat, warmup):
     with torch.no_grad():
-        fn(x)
+        for _ in range(warmup):
+            fn(x)
         out = []
         for _ in range(repeat):
             t0 = time.perf_counter()
@@ -71,6 +72,8 @@ def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--repeat", type=int, default=5, help="timed runs per case, system and round")
+    ap.add_argument("--warmup", type=int, default=1,
+                    help="untimed runs before them, the same for every system (steady state: 5 or more)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--build", default=os.path.join(ROOT, "build"), help="build folder with bin/m2d-bench")
     ap.add_argument("--out", help="write every sample and the summary as JSON")
@@ -118,7 +121,8 @@ def measure(args, bench, node_dir, tmp):
     for r in range(args.rounds):
         # m2d: every timed run of m2d-bench's graph entries, already per phrase.
         out = subprocess.run([bench, "--json", "--model", m2dw, "--threads", str(args.threads), "--repeat",
-                              str(args.repeat), "--filter", "graph/(EP|D1)/", "--batch", "1"],
+                              str(args.repeat), "--warmup", str(args.warmup), "--filter", "graph/(EP|D1)/",
+                              "--batch", "1"],
                              check=True, capture_output=True, text=True).stdout
         for row in json.loads(out):
             if row["name"].startswith("graph/"):
@@ -127,11 +131,11 @@ def measure(args, bench, node_dir, tmp):
                     samples.setdefault(("m2d", case), []).extend(row["samples_ms"])
         for net, batch in CASES:
             x = inputs(net, batch)
-            add("torch-frozen", f"{net}/bs{batch}", time_torch(frozen[(net, batch)], x, args.repeat), batch)
+            add("torch-frozen", f"{net}/bs{batch}", time_torch(frozen[(net, batch)], x, args.repeat, args.warmup), batch)
             if not args.no_eager:
-                add("torch-eager", f"{net}/bs{batch}", time_torch(nets[net], x, args.repeat), batch)
+                add("torch-eager", f"{net}/bs{batch}", time_torch(nets[net], x, args.repeat, args.warmup), batch)
         out = subprocess.run(["node", os.path.join(node_dir, "ort_bench.js"), "--threads", str(args.threads),
-                              "--repeat", str(args.repeat)] + onnx_cases, check=True, capture_output=True,
+                              "--repeat", str(args.repeat), "--warmup", str(args.warmup)] + onnx_cases, check=True, capture_output=True,
                              text=True, cwd=node_dir).stdout
         for name, ms in json.loads(out).items():
             add("onnxruntime", name, ms, int(name.split("bs")[1]))
@@ -139,7 +143,8 @@ def measure(args, bench, node_dir, tmp):
 
     systems = ["m2d", "onnxruntime", "torch-frozen"] + ([] if args.no_eager else ["torch-eager"])
     summary = {}
-    print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs (best / median)")
+    print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs after {args.warmup} "
+          "warm-up (best / median)")
     print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/torch-frozen (median) |")
     print("|---" * (len(systems) + 3) + "|")
     for net, batch in CASES:

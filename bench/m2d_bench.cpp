@@ -1,6 +1,6 @@
 // m2d-bench: every kernel variant on the paper graph's shapes (bench/shapes/*.txt) and the
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
-//   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N]
+//   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N] [--warmup N]
 //             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
 // --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
 // conv2d-sum/E/bsN/VARIANT sums one variant over E (when it takes every layer); .../selected sums
@@ -122,12 +122,14 @@ int main(int argc, char** argv) {
   CLI::App app{"m2d-bench: kernels and graph on the paper shapes"};
   bool json = false;
   std::string filter = ".*", isa_text, model_path, shapes_dir = M2D_BENCH_SHAPES_DIR, batches_text = "1,8";
-  int threads = 2, repeat = 15;
+  int threads = 2, repeat = 15, warmup = 1;
   app.add_flag("--json", json, "print a JSON array instead of a table");
   app.add_option("--filter", filter, "only entries whose name matches this regular expression");
   app.add_option("--threads", threads, "threads per kernel call (default 2)")->check(CLI::Range(1, 256));
   app.add_option("--isa", isa_text, "scalar | avx2 | avx512 (default: the best this CPU runs)");
   app.add_option("--repeat", repeat, "timed runs per entry; the median is reported")->check(CLI::Range(1, 100000));
+  app.add_option("--warmup", warmup, "untimed runs before each graph entry's timed ones (default 1)")
+      ->check(CLI::Range(0, 100000));
   app.add_option("--batch", batches_text, "batch sizes for the kernel entries, comma-separated");
   app.add_option("--model", model_path, "weight file for the graph entries (default: random paper model)");
   app.add_option("--shapes", shapes_dir, "folder with the shape lists");
@@ -341,7 +343,7 @@ int main(int argc, char** argv) {
       }
 
     // ---- the graph, on every backend asked for ----
-    for (Backend b : backends) run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b);
+    for (Backend b : backends) run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b, warmup);
     report.finish();
   } catch (const Error& e) {
     std::fprintf(stderr, "m2d-bench: %s\n", e.what());

@@ -1,16 +1,17 @@
 // ONNX Runtime peer of bench/compare.py: times ONNX models on the CPU execution provider.
-//   node ort_bench.js --threads 2 --repeat 10 CASE...   CASE = name=model.onnx:input:batch:c,h,w
+//   node ort_bench.js --threads 2 --repeat 10 [--warmup 1] CASE...   CASE = name=model.onnx:input:batch:c,h,w
 // Prints one JSON object {name: [ms per run, ...]} (the batch's time, not per phrase).
 'use strict';
 const ort = require('onnxruntime-node');
 
 async function main() {
   const args = process.argv.slice(2);
-  let threads = 2, repeat = 10;
+  let threads = 2, repeat = 10, warmup = 1;
   const cases = [];
   for (let i = 0; i < args.length; ++i) {
     if (args[i] === '--threads') threads = parseInt(args[++i], 10);
     else if (args[i] === '--repeat') repeat = parseInt(args[++i], 10);
+    else if (args[i] === '--warmup') warmup = parseInt(args[++i], 10);
     else cases.push(args[i]);
   }
   const result = {};
@@ -26,7 +27,7 @@ async function main() {
     const data = new Float32Array(count);
     for (let i = 0; i < count; ++i) data[i] = Math.sin(i * 0.001);
     const feeds = {[input]: new ort.Tensor('float32', data, shape)};
-    await session.run(feeds);  // warm-up
+    for (let w = 0; w < warmup; ++w) await session.run(feeds);  // warm-up
     const ms = [];
     for (let r = 0; r < repeat; ++r) {
       const t0 = process.hrtime.bigint();
