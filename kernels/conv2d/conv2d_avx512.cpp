@@ -43,6 +43,84 @@ using avx512_micro::micro_8x32;  // c [8][32] (+)= a [kc][8] x b [kc][32]
 using avx512_micro::micro_16x16;  // two row blocks x 16 columns (narrow panels)
 using avx512_micro::micro_8x16;   // one row block x 16 columns
 
+// One channel's plane of up to 64 floats in registers (lanes past the plane zero, never read).
+struct SmallPlane {
+  __m512 r[4];
+};
+
+inline SmallPlane load_small_plane(const float* p, int floats) {
+  SmallPlane v;
+  for (int i = 0; i < 4; ++i) {
+    const int left = floats - 16 * i;
+    v.r[i] = left >= 16 ? _mm512_loadu_ps(p + 16 * i)
+             : left > 0 ? _mm512_maskz_loadu_ps(__mmask16((1u << left) - 1u), p + 16 * i)
+                        : _mm512_setzero_ps();
+  }
+  return v;
+}
+
+// Lane l = element idx[l] of the plane where m has bit l, zero elsewhere. hi: lanes whose idx is
+// in the upper 32 floats.
+inline __m512 pick(const SmallPlane& v, int vecs, __m512i idx, __mmask16 m, __mmask16 hi) {
+  if (vecs == 1) return _mm512_maskz_permutexvar_ps(m, idx, v.r[0]);
+  const __m512 lo = _mm512_maskz_permutex2var_ps(m, v.r[0], idx, v.r[1]);
+  if (vecs == 2) return lo;
+  const __m512 up = _mm512_maskz_permutex2var_ps(m, v.r[2], idx, v.r[3]);
+  return _mm512_mask_blend_ps(hi, lo, up);
+}
+
+// im2col for panels whose each 16-lane half is one whole image of a 4x4 output from an input plane
+// of at most 64 pixels (stage 3 and its strided entry, D1.1's phases; at batch 1 one half, at
+// batch 8 two): a channel's plane is loaded once into at most 4 registers and each tap's row is
+// one permute of it with the tap's zero mask (the same for every channel and image), instead of
+// a masked load per image row (4 per half) or a gather. Same elements, same zeros: B is equal.
+// Measured: the pack of the stage-3 3x3 layers was 8-25% of their time at batch 1.
+bool pack_b_small_images(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, int64_t k0,
+                         int64_t k1, float* bbuf) {
+  const int plane = g.h * g.w, taps = g.kh * g.kw;
+  if (g.out_h * g.out_w != 16 || plane > 64 || taps > 16 || nseg == 0) return false;
+  int img[2] = {-1, -1};
+  for (int i = 0; i < nseg; ++i) {  // every segment: lane - 16 h == oy * out_w + ox of its image
+    const GemmSegment& sg = segs[i];
+    const int h = sg.lane0 >> 4;
+    if (sg.oy * g.out_w + sg.ox0 != sg.lane0 - 16 * h || (img[h] >= 0 && img[h] != sg.img)) return false;
+    img[h] = sg.img;
+  }
+  if (img[0] < 0 || segs[nseg - 1].lane1 != (img[1] >= 0 ? 32 : 16)) return false;
+  alignas(64) int32_t idx[16][16];
+  __mmask16 valid[16], hi[16];
+  for (int t = 0; t < taps; ++t) {
+    const int ky = t / g.kw, kx = t % g.kw;
+    unsigned m = 0, up = 0;
+    for (int l = 0; l < 16; ++l) {
+      const int y = (l / g.out_w) * g.stride - g.pad_y + ky, x = (l % g.out_w) * g.stride - g.pad_x + kx;
+      const bool in = unsigned(y) < unsigned(g.h) && unsigned(x) < unsigned(g.w);
+      const int e = in ? y * g.w + x : 0;
+      idx[t][l] = e & 31;
+      m |= unsigned(in) << l;
+      up |= unsigned(e >= 32) << l;
+    }
+    valid[t] = __mmask16(m);
+    hi[t] = __mmask16(up);
+  }
+  const int vecs = (plane + 15) / 16 > 2 ? 4 : (plane + 15) / 16;
+  const int64_t img_stride = int64_t(g.c_in) * plane;
+  int ic = int(k0 / taps), t = int(k0 % taps);
+  SmallPlane p0 = load_small_plane(src + img[0] * img_stride + int64_t(ic) * plane, plane), p1{};
+  if (img[1] >= 0) p1 = load_small_plane(src + img[1] * img_stride + int64_t(ic) * plane, plane);
+  for (int64_t k = k0; k < k1; ++k, bbuf += kGemmNr) {
+    const __m512i ix = _mm512_load_si512(idx[t]);
+    _mm512_store_ps(bbuf, pick(p0, vecs, ix, valid[t], hi[t]));
+    _mm512_store_ps(bbuf + 16, img[1] >= 0 ? pick(p1, vecs, ix, valid[t], hi[t]) : _mm512_setzero_ps());
+    if (++t == taps && k + 1 < k1) {
+      t = 0, ++ic;
+      p0 = load_small_plane(src + img[0] * img_stride + int64_t(ic) * plane, plane);
+      if (img[1] >= 0) p1 = load_small_plane(src + img[1] * img_stride + int64_t(ic) * plane, plane);
+    }
+  }
+  return true;
+}
+
 // im2col of rows [k0, k1) of B for one panel into bbuf [k1-k0][32]; lanes no segment covers
 // (past the last column) and taps in the padding are zeros.
 void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
@@ -59,6 +137,7 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
     return;
   }
   const int taps_all = g.kh * g.kw;
+  if (pack_b_small_images(g, src, segs, nseg, k0, k1, bbuf)) return;
   // Stride 1, a small kernel, up to kTableSegs segments (the transposed convs' 2x2 phases, the
   // 3x3 and 1x1 layers on 4x4 and 8x8 planes): per (tap, segment) the load's offset within a
   // channel plane and its lane mask are the same for every input channel, so they are tabled once
