@@ -48,7 +48,8 @@ struct ExecContext {
 };
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).
-// Every layer is one region: the region's end is the barrier between layers.
+// Every layer is one region: the region's end is the barrier between layers (inside exec_team the
+// team's region is reused and a barrier follows body).
 template <class Body>
 void exec_parallel(const ExecContext& ctx, Body&& body) {
 #if defined(_OPENMP)
