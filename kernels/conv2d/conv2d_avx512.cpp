@@ -401,13 +401,12 @@ int64_t segment_dst_index(const GemmConvGeom& g, const GemmSegment& s) {
 
 bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
   if (g.x_step != 1) return false;
-  const auto index = [&](const GemmSegment& s) { return segment_dst_index(g, s); };
   int i = 0;
   for (int h = 0; h < 2; ++h) {
     if (i >= nseg || segs[i].lane0 != 16 * h) return false;
-    at[h] = index(segs[i]);
+    at[h] = segment_dst_index(g, segs[i]);
     for (; i < nseg && segs[i].lane0 < 16 * (h + 1); ++i)
-      if (index(segs[i]) != at[h] + (segs[i].lane0 - 16 * h)) return false;
+      if (segment_dst_index(g, segs[i]) != at[h] + (segs[i].lane0 - 16 * h)) return false;
     if (segs[i - 1].lane1 != 16 * (h + 1)) return false;
   }
   return true;
