@@ -331,21 +331,22 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
 }
 
 // micro_8x32_direct for a transposed conv's column phase (x_step 2, no residual: the phases of
-// kernels/conv_transpose2d have none): each 16-lane half is 16 output columns two apart from
-// at0 / at1 (halves_every_other), spread to the even elements of two 16-float windows and stored
-// with two masked stores, as the epilogue does (same adds in the same order), without the panel
-// buffer and the epilogue's per-segment walk. Measured at batch 8: D1.5 -7 to -14%, D1.3 -3 to -12%.
+// kernels/conv_transpose2d have none): each 8-lane quarter of the tile is 8 output columns two
+// apart from at[q] (quarters_every_other), spread to the even elements of a 16-float window and
+// stored with one masked store, as the epilogue does (same adds in the same order), without the
+// panel buffer and the epilogue's per-segment walk. Measured at batch 8: D1.5 -7 to -14%, D1.3 -3
+// to -12%, D1.2 (8-column phase rows) -7%.
 void micro_8x32_direct_x2(int64_t kc, const float* a, const float* b, const GemmConvGeom& g, const GemmConvArgs& ar,
-                          int oc0, int64_t at0, int64_t at1) {
+                          int oc0, const int64_t at[4]) {
   const bool relu = ar.act == Activation::relu;
   const __m512i spread_lo = _mm512_setr_epi32(0, 0, 1, 1, 2, 2, 3, 3, 4, 4, 5, 5, 6, 6, 7, 7);
   const __m512i spread_hi = _mm512_setr_epi32(8, 8, 9, 9, 10, 10, 11, 11, 12, 12, 13, 13, 14, 14, 15, 15);
   const __mmask16 even = 0x5555;
-  const auto put = [&](__m512 v, int64_t at) {  // 16 lanes to dst[at], dst[at + 2], ..., dst[at + 30]
+  const auto put = [&](__m512 v, int64_t at_lo, int64_t at_hi) {  // lanes 0-7 to dst[at_lo + 2 l], 8-15 at_hi
     __m512 lo = _mm512_permutexvar_ps(spread_lo, v), hi = _mm512_permutexvar_ps(spread_hi, v);
     if (relu) lo = _mm512_max_ps(lo, _mm512_setzero_ps()), hi = _mm512_max_ps(hi, _mm512_setzero_ps());
-    _mm512_mask_storeu_ps(ar.dst + at, even, lo);
-    _mm512_mask_storeu_ps(ar.dst + at + 16, even, hi);
+    _mm512_mask_storeu_ps(ar.dst + at_lo, even, lo);
+    _mm512_mask_storeu_ps(ar.dst + at_hi, even, hi);
   };
   avx512_micro::micro_8x32_then(kc, a, b, nullptr, [&](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a,
                                                        __m512 c2b, __m512 c3a, __m512 c3b, __m512 c4a, __m512 c4b,
@@ -355,8 +356,8 @@ void micro_8x32_direct_x2(int64_t kc, const float* a, const float* b, const Gemm
   {                                                                               \
     const int64_t o = int64_t(r) * g.dst_ch;                                      \
     const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);         \
-    put(_mm512_add_ps(c##r##a, bias), at0 + o);                                   \
-    put(_mm512_add_ps(c##r##b, bias), at1 + o);                                   \
+    put(_mm512_add_ps(c##r##a, bias), at[0] + o, at[1] + o);                      \
+    put(_mm512_add_ps(c##r##b, bias), at[2] + o, at[3] + o);                      \
   }
     M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
 #undef M2D_OUT
@@ -445,16 +446,19 @@ bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg,
   return true;
 }
 
-// The x_step-2 counterpart of halves_contiguous: each half is one 16-column segment of one output
-// row (phase rows of >= 16 columns), at[h] = dst index of its lane 0, channel 0.
-bool halves_every_other(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
-  if (g.x_step != 2 || nseg != 2) return false;
-  for (int h = 0; h < 2; ++h) {
-    const GemmSegment& sg = segs[h];
-    if (sg.lane0 != 16 * h || sg.lane1 != 16 * h + 16) return false;
-    at[h] = sg.img * g.dst_img + int64_t(sg.oy * g.y_step + g.y_off) * g.dst_row + int64_t(sg.ox0) * 2 + g.x_off;
+// The x_step-2 counterpart of halves_contiguous, for a full panel: each 8-lane quarter lies in one
+// segment (phase rows of 8 or more columns: D1.2 to D1.5), at[q] = dst index of lane 8 q, channel 0.
+bool quarters_every_other(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[4]) {
+  if (g.x_step != 2) return false;
+  int q = 0;
+  for (int i = 0; i < nseg && q < 4; ++i) {
+    const GemmSegment& sg = segs[i];
+    for (; q < 4 && sg.lane0 <= 8 * q && 8 * q + 8 <= sg.lane1; ++q)
+      at[q] = sg.img * g.dst_img + int64_t(sg.oy * g.y_step + g.y_off) * g.dst_row +
+              int64_t(sg.ox0 + 8 * q - sg.lane0) * 2 + g.x_off;
+    if (q < 4 && sg.lane1 > 8 * q) return false;  // quarter q starts inside this segment and runs past it
   }
-  return true;
+  return q == 4;
 }
 
 // Whether a narrow panel's columns (all in the first half) land on consecutive dst elements (a 4x4
@@ -563,8 +567,9 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     int64_t half_at[2];  // dst index of lanes 0 and 16 (channel 0)
     const bool direct = k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
                         halves_contiguous(g, segs, nseg, half_at);
+    int64_t quarter_at[4];  // the same per 8-lane quarter for a transposed conv's column phase
     const bool direct_x2 = !direct && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
-                           !a.residual && halves_every_other(g, segs, nseg, half_at);
+                           !a.residual && quarters_every_other(g, segs, nseg, quarter_at);
     int64_t narrow_at = 0;  // the same for a narrow panel (narrow_contiguous)
     int narrow_lanes = 0;
     const bool narrow_direct = narrow && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
@@ -608,7 +613,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
           micro_8x32_direct(kc, ab, bbuf, g, a, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);  // no panel buffer
         } else if (direct_x2 && (b + 1) * kGemmMr <= g.c_out) {
           const int64_t ch = b * kGemmMr * g.dst_ch;
-          micro_8x32_direct_x2(kc, ab, bbuf, g, a, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);
+          const int64_t at[4] = {quarter_at[0] + ch, quarter_at[1] + ch, quarter_at[2] + ch, quarter_at[3] + ch};
+          micro_8x32_direct_x2(kc, ab, bbuf, g, a, int(b) * kGemmMr, at);
         } else if (narrow_direct && (b + blocks_here) * kGemmMr <= g.c_out) {
           const int64_t at = narrow_at + b * kGemmMr * g.dst_ch;
           const __mmask16 m = lane_mask(0, narrow_lanes);
