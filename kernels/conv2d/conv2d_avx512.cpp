@@ -308,25 +308,17 @@ void micro_8x32_direct(int64_t kc, const float* a, const float* b, const GemmCon
   // The caller sends sigmoid layers elsewhere: activate's sigmoid calls expf, and no call may
   // follow the loop (micro_8x32_then).
   const bool relu = ar.act == Activation::relu;
-  avx512_micro::micro_8x32_then(kc, a, b, nullptr, [&](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a,
-                                                       __m512 c2b, __m512 c3a, __m512 c3b, __m512 c4a, __m512 c4b,
-                                                       __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a,
-                                                       __m512 c7b) {
-#define M2D_OUT(r)                                                                        \
-  {                                                                                       \
-    const int64_t o = int64_t(r) * g.dst_ch;                                              \
-    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);                 \
-    __m512 v0 = _mm512_add_ps(c##r##a, bias), v1 = _mm512_add_ps(c##r##b, bias);         \
-    if (ar.residual) {                                                                    \
-      v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));                     \
-      v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));                     \
-    }                                                                                     \
-    if (relu) v0 = _mm512_max_ps(v0, _mm512_setzero_ps()), v1 = _mm512_max_ps(v1, _mm512_setzero_ps()); \
-    _mm512_storeu_ps(ar.dst + at0 + o, v0);                                               \
-    _mm512_storeu_ps(ar.dst + at1 + o, v1);                                               \
-  }
-    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
-#undef M2D_OUT
+  avx512_micro::micro_8x32_rows(kc, a, b, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
+    const int64_t o = int64_t(r) * g.dst_ch;
+    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);
+    __m512 v0 = _mm512_add_ps(lo, bias), v1 = _mm512_add_ps(hi, bias);
+    if (ar.residual) {
+      v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));
+      v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));
+    }
+    if (relu) v0 = _mm512_max_ps(v0, _mm512_setzero_ps()), v1 = _mm512_max_ps(v1, _mm512_setzero_ps());
+    _mm512_storeu_ps(ar.dst + at0 + o, v0);
+    _mm512_storeu_ps(ar.dst + at1 + o, v1);
   });
 }
 
@@ -348,19 +340,11 @@ void micro_8x32_direct_x2(int64_t kc, const float* a, const float* b, const Gemm
     _mm512_mask_storeu_ps(ar.dst + at_lo, even, lo);
     _mm512_mask_storeu_ps(ar.dst + at_hi, even, hi);
   };
-  avx512_micro::micro_8x32_then(kc, a, b, nullptr, [&](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a,
-                                                       __m512 c2b, __m512 c3a, __m512 c3b, __m512 c4a, __m512 c4b,
-                                                       __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a,
-                                                       __m512 c7b) {
-#define M2D_OUT(r)                                                                \
-  {                                                                               \
-    const int64_t o = int64_t(r) * g.dst_ch;                                      \
-    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);         \
-    put(_mm512_add_ps(c##r##a, bias), at[0] + o, at[1] + o);                      \
-    put(_mm512_add_ps(c##r##b, bias), at[2] + o, at[3] + o);                      \
-  }
-    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
-#undef M2D_OUT
+  avx512_micro::micro_8x32_rows(kc, a, b, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
+    const int64_t o = int64_t(r) * g.dst_ch;
+    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);
+    put(_mm512_add_ps(lo, bias), at[0] + o, at[1] + o);
+    put(_mm512_add_ps(hi, bias), at[2] + o, at[3] + o);
   });
 }
 

@@ -51,6 +51,19 @@ __attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const flo
   out(c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b);
 }
 
+// micro_8x32_then from zero with the tile handed to row(r, lanes 0-15, lanes 16-31) for r = 0..7,
+// in row order (the direct-store engines' epilogues). row must inline and call nothing
+// (micro_8x32_then).
+template <class Row>
+__attribute__((always_inline)) inline void micro_8x32_rows(int64_t kc, const float* a, const float* b, Row&& row) {
+  micro_8x32_then(kc, a, b, nullptr,
+                  [&](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a, __m512 c2b, __m512 c3a, __m512 c3b,
+                      __m512 c4a, __m512 c4b, __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a, __m512 c7b) {
+                    row(0, c0a, c0b); row(1, c1a, c1b); row(2, c2a, c2b); row(3, c3a, c3b);
+                    row(4, c4a, c4b); row(5, c5a, c5b); row(6, c6a, c6b); row(7, c7a, c7b);
+                  });
+}
+
 // c [8][32] += a [kc][8] x b [kc][32]; init: c starts from zero instead of its contents.
 inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, bool init) {
   micro_8x32_then(kc, a, b, init ? nullptr : c,
