@@ -412,9 +412,9 @@ inline __mmask16 even_bits(unsigned m) {
 // Whether each 16-lane half of a full panel lands on 16 consecutive dst elements: one segment, or
 // whole consecutive rows of one image (8x8 planes: 2 rows per half; 4x4: one image per half).
 // Then micro_8x32_direct stores the tile from registers; at[h] = dst index of lane 16 h, channel 0.
-// dst index of a segment's first lane, channel 0 (x_step 1).
+// dst index of a segment's first lane, channel 0.
 int64_t segment_dst_index(const GemmConvGeom& g, const GemmSegment& s) {
-  return s.img * g.dst_img + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row + s.ox0 + g.x_off;
+  return s.img * g.dst_img + int64_t(s.oy * g.y_step + g.y_off) * g.dst_row + int64_t(s.ox0) * g.x_step + g.x_off;
 }
 
 bool halves_contiguous(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
@@ -438,8 +438,7 @@ bool quarters_every_other(const GemmConvGeom& g, const GemmSegment* segs, int ns
   for (int i = 0; i < nseg && q < 4; ++i) {
     const GemmSegment& sg = segs[i];
     for (; q < 4 && sg.lane0 <= 8 * q && 8 * q + 8 <= sg.lane1; ++q)
-      at[q] = sg.img * g.dst_img + int64_t(sg.oy * g.y_step + g.y_off) * g.dst_row +
-              int64_t(sg.ox0 + 8 * q - sg.lane0) * 2 + g.x_off;
+      at[q] = segment_dst_index(g, sg) + int64_t(8 * q - sg.lane0) * 2;
     if (q < 4 && sg.lane1 > 8 * q) return false;  // quarter q starts inside this segment and runs past it
   }
   return q == 4;
