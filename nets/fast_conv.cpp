@@ -1,6 +1,7 @@
 // The fast backend of the convolution layers (Conv2dLayer, Conv1dLayer; nets/exec.h): OIHW
 // weights packed once at load for the implicit-GEMM engine (kernels/conv2d/conv2d_pack.h) or, for
-// the 3x3 stride-1 layers, the Winograd engine (kernels/winograd/winograd.h), and
+// the 3x3 stride-1 layers, the Winograd engine (kernels/winograd/winograd.h), the stem's single
+// input channel on its own engine (kernels/conv2d_mono/conv2d_mono.h), and
 // run_fast, which splits the layer across the context's threads. The reference path
 // (layers.cpp, `fn`) is untouched, so tests compare the two.
 #include <algorithm>
@@ -39,6 +40,7 @@ void Conv2dLayer::pack_fast() {
     winograd_pack_oihw(shape.c_out, shape.c_in, weights.data(), packed.data());
     return;
   }
+  mono = !stored_16bit && conv2d_mono_applies(shape, nullptr);
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
   packed.assign(gemm_packed_floats(shape.c_out, k), 0.f);
   gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
@@ -60,7 +62,9 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 }
 
 size_t Conv2dLayer::scratch_floats() const {
-  return winograd ? winograd_scratch_floats(shape) : gemm_scratch_floats(conv2d_gemm_geom(shape));
+  if (winograd) return winograd_scratch_floats(shape);
+  const size_t gemm = gemm_scratch_floats(conv2d_gemm_geom(shape));  // also a mono layer's below AVX-512
+  return mono ? std::max(gemm, conv2d_mono_scratch_floats(shape)) : gemm;
 }
 
 void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
@@ -98,6 +102,13 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
     exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(ctx.isa, s, a, t, scratch); });
     return;
   }
+#if M2D_HAS_AVX512
+  if (mono && ctx.isa == Isa::avx512) {
+    const Conv2dArgs a{src, packed.data(), or_null(bias), residual, dst, act};
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_avx512(s, a, t, scratch); });
+    return;
+  }
+#endif
   const GemmConvArgs a{src, packed.data(), or_null(bias), residual, dst, act};
   exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
 }

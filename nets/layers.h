@@ -88,6 +88,10 @@ struct Conv2dLayer {
   // packed holds the Winograd F(2x2, 3x3) transform instead (kernels/winograd/winograd.h): 3x3
   // s1 p1 layers on planes of 8x8 and more, fp32 weights, a CPU with AVX-512 at load.
   bool winograd = false;
+  // One input channel (the stem), fp32 weights: runs on the single-channel engine
+  // (kernels/conv2d_mono/conv2d_mono.h, same gemm8 `packed`) when the run's ISA is AVX-512, on
+  // the GEMM engine otherwise.
+  bool mono = false;
   // The file stores this weight in 16 bits: the GEMM engine runs it whether its panels stay
   // 16-bit or are widened at load (WeightStorage::half), so both storages agree bit for bit.
   bool stored_16bit = false;

@@ -22,6 +22,7 @@
 #include <cmath>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/activation_avx512.h"
 #include "kernels/conv2d/gemm_micro_avx512.h"
 
 namespace m2d {
@@ -287,17 +288,7 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
   }
 }
 
-inline __m512 activate(__m512 v, Activation act) {
-  if (act == Activation::relu) return _mm512_max_ps(v, _mm512_setzero_ps());
-  if (act == Activation::sigmoid) {
-    // Rare (D3's last layer runs elsewhere); exact expf per lane keeps parity with the reference.
-    alignas(64) float t[16];
-    _mm512_store_ps(t, v);
-    for (float& x : t) x = 1.f / (1.f + std::exp(-x));
-    return _mm512_load_ps(t);
-  }
-  return v;
-}
+using avx512_epilogue::activate;
 
 // The whole K in one chunk, a full panel whose 16-lane halves each land on consecutive dst
 // elements (halves_contiguous), and 8 real rows: the tile goes from registers to dst (bias,

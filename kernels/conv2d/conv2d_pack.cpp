@@ -216,7 +216,7 @@ void conv2d_f32_nchw_gemm_avx2(const Conv2dShape& s, const Conv2dArgs& a, const 
 
 const std::vector<Conv2dVariant>& conv2d_variants() {
   static const std::vector<Conv2dVariant> list = {
-#define M2D_KERNEL(name, isa, layout, applies) {#name, isa, layout, name, applies},
+#define M2D_KERNEL(name, isa, layout, applies, scratch) {#name, isa, layout, name, applies, scratch},
 #include "kernels/conv2d/conv2d.inc"
 #undef M2D_KERNEL
   };
@@ -263,9 +263,10 @@ void conv2d_pack(const Conv2dVariant& v, const Conv2dShape& s, const float* oihw
   else std::memcpy(packed, oihw, sizeof(float) * size_t(s.c_out) * size_t(k));
 }
 
-size_t conv2d_scratch_floats(const Conv2dVariant& v, const Conv2dShape& s) {
-  if (v.layout == Conv2dLayout::winograd) return winograd_scratch_floats(s);
-  return v.layout == Conv2dLayout::gemm8 ? gemm_scratch_floats(conv2d_gemm_geom(s)) : 0;
-}
+size_t conv2d_gemm_scratch_floats(const Conv2dShape& s) { return gemm_scratch_floats(conv2d_gemm_geom(s)); }
+
+size_t conv2d_no_scratch(const Conv2dShape&) { return 0; }
+
+size_t conv2d_scratch_floats(const Conv2dVariant& v, const Conv2dShape& s) { return v.scratch(s); }
 
 }  // namespace m2d

@@ -19,6 +19,7 @@
 #include "kernels/conv2d/conv2d.h"
 #include "kernels/cpu_features.h"
 #include "kernels/thread_split.h"
+#include "kernels/conv2d_mono/conv2d_mono.h"
 #include "kernels/winograd/winograd.h"
 
 namespace m2d {
@@ -108,6 +109,7 @@ void gemm_conv_f32(Isa isa, const GemmConvGeom& g, const GemmConvArgs& a, const 
 enum class Conv2dLayout { oihw, gemm8, winograd };
 using Conv2dSplitFn = void (*)(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
 using Conv2dApplies = bool (*)(const Conv2dShape&, std::string* why_not);
+using Conv2dScratchFn = size_t (*)(const Conv2dShape&);  // floats per thread
 
 struct Conv2dVariant {
   const char* name;
@@ -115,9 +117,13 @@ struct Conv2dVariant {
   Conv2dLayout layout;
   Conv2dSplitFn run;
   Conv2dApplies applies;
+  Conv2dScratchFn scratch;
 };
 
-#define M2D_KERNEL(name, isa, layout, applies) \
+size_t conv2d_gemm_scratch_floats(const Conv2dShape& s);  // gemm_scratch_floats of its geometry
+size_t conv2d_no_scratch(const Conv2dShape& s);           // 0
+
+#define M2D_KERNEL(name, isa, layout, applies, scratch) \
   void name(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
 #include "kernels/conv2d/conv2d.inc"
 #undef M2D_KERNEL

@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "kernels/activation_avx512.h"
 #include "kernels/conv2d/gemm_micro_avx512.h"
 #include "kernels/winograd/winograd.h"
 #include "kernels/winograd/winograd_tiles.h"
@@ -117,16 +118,7 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
   }
 }
 
-inline __m512 activate(__m512 v, Activation act) {
-  if (act == Activation::relu) return _mm512_max_ps(v, _mm512_setzero_ps());
-  if (act == Activation::sigmoid) {  // exact expf per lane, as the reference
-    alignas(64) float t[16];
-    _mm512_store_ps(t, v);
-    for (float& x : t) x = 1.f / (1.f + std::exp(-x));
-    return _mm512_load_ps(t);
-  }
-  return v;
-}
+using avx512_epilogue::activate;
 
 // Y = A^T M A for the 8 channels of row block b, + bias, + residual, activation, into dst.
 void output_transform(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,

@@ -65,6 +65,15 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
   cases.push_back({{2, 20, 32, 32, 12, 1, 1, 2, 0}, false, Activation::relu});
+  // One input channel (the single-channel engine, conv2d_mono.h): the stem's 7x7 s2 p3 at its
+  // size and on a plane whose output row is not a multiple of the 32-column tile (43 -> 22
+  // columns, odd rows), stride 1, a kernel wider than its pad allows on one side, c_out tails,
+  // every epilogue feature.
+  cases.push_back({{1, 1, 128, 128, 64, 7, 7, 2, 3}, false, Activation::relu});
+  cases.push_back({{3, 1, 37, 43, 13, 7, 7, 2, 3}, true, Activation::relu});
+  cases.push_back({{2, 1, 20, 70, 9, 3, 3, 1, 1}, true, Activation::sigmoid});
+  cases.push_back({{1, 1, 9, 40, 8, 5, 2, 2, 0}, false, Activation::none});
+  cases.push_back({{2, 1, 11, 33, 17, 4, 4, 2, 1}, true, Activation::none});
   // Full 32-column panels straight from registers (micro_8x32_direct), a partial last block, and
   // every epilogue feature on that path.
   cases.push_back({{2, 5, 6, 16, 12, 3, 3, 1, 1}, true, Activation::sigmoid});
@@ -140,7 +149,8 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
     if (!cpu_supports(v.isa) || v.layout == Conv2dLayout::oihw) continue;
     for (const Conv2dShape one : {Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
                                   Conv2dShape{1, 2100, 4, 4, 24, 1, 1, 1, 0},
-                                  Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 20, 8, 8, 24, 3, 3, 1, 1},
+                                  Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 1, 37, 43, 13, 7, 7, 2, 3},
+                                  Conv2dShape{1, 20, 8, 8, 24, 3, 3, 1, 1},
                                   Conv2dShape{1, 12, 16, 16, 16, 3, 3, 1, 1}}) {
       if (!v.applies(one, nullptr)) continue;
       Conv2dShape three = one;
@@ -162,6 +172,33 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
         for (size_t i = 0; i < img_out; ++i) differ += got1[i] != got3[img_out + i];
         CHECK(differ == 0);
         CHECK(got3 == got3_t1);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv2d: the single-channel engine is bit-equal to its scalar twin") {
+  // Same phase rows, same taps in the same order, fused multiply-adds in both: any difference is
+  // a wrong offset, lane or mask, not rounding.
+  const Conv2dVariant* twin = conv2d_find("conv2d_f32_mono_scalar");
+  REQUIRE(twin != nullptr);
+  uint32_t seed = 900;
+  for (const Conv2dVariant& v : conv2d_variants()) {
+    if (!cpu_supports(v.isa) || v.applies != twin->applies || &v == twin) continue;
+    for (const Case& c : edge_cases()) {
+      const Conv2dShape& s = c.shape;
+      if (!v.applies(s, nullptr)) continue;
+      const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+      const auto src = random_floats(size_t(s.n) * s.h * s.w, ++seed);
+      const auto oihw = random_floats(size_t(s.c_out) * s.kh * s.kw, ++seed);
+      const auto bias = random_floats(s.c_out, ++seed);
+      const auto residual = random_floats(out, ++seed);
+      for (int threads : {1, 2}) {
+        CAPTURE(v.name);
+        CAPTURE(s);
+        CAPTURE(threads);
+        CHECK(run_variant(v, c, threads, src, oihw, bias, residual) ==
+              run_variant(*twin, c, 1, src, oihw, bias, residual));
       }
     }
   }
