@@ -244,21 +244,22 @@ int main(int argc, char** argv) {
         const bool as_linear = s.h == 1 && s.w == 1 && s.pad == 0;
         // The k3 s1 p1 layers (D1.4, D1.6) also as the fast backend runs them: a Winograd 3x3 conv.
         const Conv2dShape ws{batch, s.c_in, s.h, s.w, s.c_out, 3, 3, 1, 1};
-        const std::string wname = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) + "/winograd_f32_" +
-                                  isa_name(isa);
-        if (s.k == 3 && s.stride == 1 && s.pad == 1 && winograd_applies(ws, nullptr) && std::regex_search(wname, re)) {
+        const WinogradTile tile = winograd_tile_for(ws);
+        const std::string wname = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) +
+                                  (tile == WinogradTile::f4x4 ? "/winograd43_f32_" : "/winograd_f32_") + isa_name(isa);
+        if (s.k == 3 && s.stride == 1 && s.pad == 1 && tile != WinogradTile::none && std::regex_search(wname, re)) {
           BenchBuffer w = bench_buffer(size_t(s.c_in) * s.c_out * 9, -0.05f);
           BenchBuffer src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
           BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.out_h() * s.out_w());
-          BenchBuffer packed = bench_buffer(winograd_packed_floats(s.c_out, s.c_in));
-          winograd_pack_transposed(s.c_in, s.c_out, w.get(), packed.get());
-          const size_t stride = (winograd_scratch_floats(ws) + 15) / 16 * 16;
+          BenchBuffer packed = bench_buffer(winograd_packed_floats(tile, s.c_out, s.c_in));
+          winograd_pack_transposed(tile, s.c_in, s.c_out, w.get(), packed.get());
+          const size_t stride = (winograd_scratch_floats(tile, ws) + 15) / 16 * 16;
           BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
           const Timing t = time_ms(repeat, [&] {
 #pragma omp parallel num_threads(threads)
             {
               const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
-              conv2d_f32_winograd(isa, ws, {src.get(), packed.get(), bias.get(), nullptr, dst.get(), Activation::relu},
+              conv2d_f32_winograd(tile, isa, ws, {src.get(), packed.get(), bias.get(), nullptr, dst.get(), Activation::relu},
                                   split, scratch.get() + stride * size_t(split.index));
             }
           }, cpu_clock);

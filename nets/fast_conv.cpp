@@ -34,10 +34,10 @@ void Conv2dLayer::pack_fast() {
   // Winograd only where its AVX-512 engine runs: a run capped below AVX-512 (M2D_MAX_ISA, tests)
   // then takes its scalar twin, but a machine without AVX-512 keeps the GEMM engine's layout.
   // The choice depends on the shape, never on the batch: a phrase's bits stay batch-independent.
-  winograd = !stored_16bit && winograd_applies(shape, nullptr) && best_isa() == Isa::avx512;
-  if (winograd) {
-    packed.assign(winograd_packed_floats(shape.c_out, shape.c_in), 0.f);
-    winograd_pack_oihw(shape.c_out, shape.c_in, weights.data(), packed.data());
+  winograd = !stored_16bit && best_isa() == Isa::avx512 ? winograd_tile_for(shape) : WinogradTile::none;
+  if (winograd != WinogradTile::none) {
+    packed.assign(winograd_packed_floats(winograd, shape.c_out, shape.c_in), 0.f);
+    winograd_pack_oihw(winograd, shape.c_out, shape.c_in, weights.data(), packed.data());
     return;
   }
   mono = !stored_16bit && conv2d_mono_applies(shape, nullptr);
@@ -62,7 +62,7 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 }
 
 size_t Conv2dLayer::scratch_floats() const {
-  if (winograd) return winograd_scratch_floats(shape);
+  if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, shape);
   const size_t gemm = gemm_scratch_floats(conv2d_gemm_geom(shape));  // also a mono layer's below AVX-512
   return mono ? std::max(gemm, conv2d_mono_scratch_floats(shape)) : gemm;
 }
@@ -97,9 +97,9 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
     }
     return;
   }
-  if (winograd) {
+  if (winograd != WinogradTile::none) {
     const Conv2dArgs a{src, packed.data(), or_null(bias), residual, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(ctx.isa, s, a, t, scratch); });
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
     return;
   }
 #if M2D_HAS_AVX512

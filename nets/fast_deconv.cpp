@@ -44,11 +44,12 @@ void ConvTranspose2dLayer::pack_fast() {
     }
     return;
   }
-  winograd = shape.k == 3 && shape.stride == 1 && shape.pad == 1 && winograd_applies(winograd_shape(), nullptr) &&
-             best_isa() == Isa::avx512;  // see Conv2dLayer::pack_fast
-  if (winograd) {
-    packed.assign(winograd_packed_floats(shape.c_out, shape.c_in), 0.f);
-    winograd_pack_transposed(shape.c_in, shape.c_out, weights.data(), packed.data());
+  winograd = shape.k == 3 && shape.stride == 1 && shape.pad == 1 && best_isa() == Isa::avx512  // see Conv2dLayer::pack_fast
+                 ? winograd_tile_for(winograd_shape())
+                 : WinogradTile::none;
+  if (winograd != WinogradTile::none) {
+    packed.assign(winograd_packed_floats(winograd, shape.c_out, shape.c_in), 0.f);
+    winograd_pack_transposed(winograd, shape.c_in, shape.c_out, weights.data(), packed.data());
     return;
   }
   DeconvGeom d = deconv_geom(shape);
@@ -64,7 +65,7 @@ void ConvTranspose2dLayer::pack_fast() {
 
 size_t ConvTranspose2dLayer::scratch_floats() const {
   if (deconv_is_linear(shape)) return 0;
-  if (winograd) return winograd_scratch_floats(winograd_shape());
+  if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, winograd_shape());
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
   return deconv_narrow_applies(d) ? deconv_narrow_scratch_floats(d) : deconv_scratch_floats(d);
@@ -78,11 +79,11 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
     exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
     return;
   }
-  if (winograd) {
+  if (winograd != WinogradTile::none) {
     Conv2dShape s = winograd_shape();
     s.n = n;
     const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(ctx.isa, s, a, t, scratch); });
+    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
     return;
   }
   DeconvGeom d = deconv_geom(shape);

@@ -15,6 +15,7 @@
 #include "kernels/conv_transpose2d/conv_transpose2d.h"
 #include "kernels/eltwise/widen.h"
 #include "kernels/linear/linear.h"
+#include "kernels/winograd/winograd.h"
 #include "kernels/maxpool2d/maxpool2d.h"
 #include "kernels/mean/mean.h"
 #include "nets/bn_fold.h"
@@ -85,9 +86,10 @@ struct Conv2dLayer {
   // ctx: null runs `fn` (the reference); otherwise the fast backend (nets/fast_layers.cpp).
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's copy of the weights (conv2d_pack.h gemm8 layout)
-  // packed holds the Winograd F(2x2, 3x3) transform instead (kernels/winograd/winograd.h): 3x3
-  // s1 p1 layers on planes of 8x8 and more, fp32 weights, a CPU with AVX-512 at load.
-  bool winograd = false;
+  // packed holds a Winograd transform instead (kernels/winograd/winograd.h): F(4x4, 3x3) or
+  // F(2x2, 3x3) as winograd_tile_for picks, for 3x3 s1 p1 layers on planes of 8x8 and more, fp32
+  // weights, a CPU with AVX-512 at load.
+  WinogradTile winograd = WinogradTile::none;
   // One input channel (the stem), fp32 weights: runs on the single-channel engine
   // (kernels/conv2d_mono/conv2d_mono.h, same gemm8 `packed`) when the run's ISA is AVX-512, on
   // the GEMM engine otherwise.
@@ -120,7 +122,7 @@ struct ConvTranspose2dLayer {
   std::vector<float> packed_bias;  // bias per output feature where the fast path expands it
   // k3 s1 p1 on an 8x8+ plane, AVX-512 at load: packed is the Winograd transform of the equivalent
   // 3x3 convolution (kernels/winograd/winograd.h), as Conv2dLayer::winograd.
-  bool winograd = false;
+  WinogradTile winograd = WinogradTile::none;
   Conv2dShape winograd_shape() const { return {0, shape.c_in, shape.h, shape.w, shape.c_out, 3, 3, 1, 1}; }
   void pack_fast();
   void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;

@@ -253,12 +253,14 @@ const Conv2dVariant& conv2d_select(const Conv2dShape& s, Isa max_isa) {
 size_t conv2d_packed_floats(const Conv2dVariant& v, const Conv2dShape& s) {
   const int64_t k = int64_t(s.c_in) * s.kh * s.kw;
   if (v.layout == Conv2dLayout::winograd) return winograd_packed_floats(s.c_out, s.c_in);
+  if (v.layout == Conv2dLayout::winograd43) return winograd43_packed_floats(s.c_out, s.c_in);
   return v.layout == Conv2dLayout::gemm8 ? gemm_packed_floats(s.c_out, k) : size_t(s.c_out) * size_t(k);
 }
 
 void conv2d_pack(const Conv2dVariant& v, const Conv2dShape& s, const float* oihw, float* packed) {
   const int64_t k = int64_t(s.c_in) * s.kh * s.kw;
   if (v.layout == Conv2dLayout::winograd) winograd_pack_oihw(s.c_out, s.c_in, oihw, packed);
+  else if (v.layout == Conv2dLayout::winograd43) winograd43_pack_oihw(s.c_out, s.c_in, oihw, packed);
   else if (v.layout == Conv2dLayout::gemm8) gemm_pack_oihw(s.c_out, k, oihw, packed);
   else std::memcpy(packed, oihw, sizeof(float) * size_t(s.c_out) * size_t(k));
 }

@@ -105,8 +105,9 @@ void gemm_conv_f32(Isa isa, const GemmConvGeom& g, const GemmConvArgs& a, const 
 // ---- conv2d dispatch --------------------------------------------------------------------------
 
 // What a variant's weights look like: OIHW, the GEMM engine's [c_out/8][K][8], or the Winograd
-// engine's transformed [c_out/8][16][c_in][8] (kernels/winograd/winograd.h).
-enum class Conv2dLayout { oihw, gemm8, winograd };
+// engines' transformed [c_out/8][16][c_in][8] (F(2x2, 3x3)) and [c_out/8][36][c_in][8] (F(4x4,
+// 3x3); kernels/winograd/winograd.h).
+enum class Conv2dLayout { oihw, gemm8, winograd, winograd43 };
 using Conv2dSplitFn = void (*)(const Conv2dShape&, const Conv2dArgs&, const ThreadSplit&, float* scratch);
 using Conv2dApplies = bool (*)(const Conv2dShape&, std::string* why_not);
 using Conv2dScratchFn = size_t (*)(const Conv2dShape&);  // floats per thread

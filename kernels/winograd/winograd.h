@@ -45,4 +45,40 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
 // The AVX-512 engine when isa is avx512 (and this build has it), the scalar one otherwise.
 void conv2d_f32_winograd(Isa isa, const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch);
 
+// ---- F(4x4, 3x3) ----
+// The same scheme on 4x4 output tiles from 6x6 input patches: 36 multiplies per 16 outputs and
+// (input, output channel) pair, 4x fewer than direct and 1.78x fewer than F(2x2, 3x3), for a
+// larger transform error. The points 0, 1, -1, 1/2, -2 (not the usual +-2) halve it in fp32
+// (Barabasz et al., "Error analysis and improving the accuracy of Winograd convolution"; a
+// simulation here: 2-4e-6 against 4-9e-6 of the output's scale for 16-128 input channels), and
+// every entry of B and A is exact in binary.
+//   G   = [1 0 0; 1/3 1/3 1/3; -1/3 1/3 -1/3; -16/15 -8/15 -4/15; 1/15 -2/15 4/15; 0 0 1]
+//   B^T = [1 -3/2 -2 3/2 1 0; 0 -1 1/2 5/2 1 0; 0 1 -5/2 1/2 1 0; 0 -2 -1 2 1 0;
+//          0 1/2 -1 -1/2 1 0; 0 1 -3/2 -2 3/2 1]
+//   A^T = [1 1 1 1 1 0; 0 1 -1 1/2 -2 0; 0 1 1 1/4 4 0; 0 1 -1 1/8 -8 1]
+// Weights: [ceil(c_out/8)][36][c_in][8]. It takes planes in multiples of 4 of at least 16x16 (a
+// panel of 32 tiles is two 16x16 images, or half of a 32x32 one) with at most 128 input
+// channels: V of a panel, [36][c_in][32], then stays within 590 KiB of L2.
+bool winograd43_applies(const Conv2dShape& s, std::string* why_not);
+size_t winograd43_packed_floats(int c_out, int c_in);
+void winograd43_pack_oihw(int c_out, int c_in, const float* oihw, float* packed);
+void winograd43_pack_transposed(int c_in, int c_out, const float* iohw, float* packed);
+size_t winograd43_scratch_floats(const Conv2dShape& s);  // per thread (any split)
+void conv2d_f32_winograd43_scalar(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch);
+#if M2D_HAS_AVX512
+void conv2d_f32_winograd43_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch);
+#endif
+void conv2d_f32_winograd43(Isa isa, const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch);
+
+// Which of the two a layer of shape s runs (F(4x4) where it applies, then F(2x2)), and its
+// packing, scratch and engine: what the layers of nets/ call, so the choice is made once.
+enum class WinogradTile { none, f2x2, f4x4 };
+WinogradTile winograd_tile_for(const Conv2dShape& s);
+size_t winograd_packed_floats(WinogradTile tile, int c_out, int c_in);
+void winograd_pack_oihw(WinogradTile tile, int c_out, int c_in, const float* oihw, float* packed);
+void winograd_pack_transposed(WinogradTile tile, int c_in, int c_out, const float* iohw, float* packed);
+size_t winograd_scratch_floats(WinogradTile tile, const Conv2dShape& s);
+void conv2d_f32_winograd(WinogradTile tile, Isa isa, const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
+                         float* scratch);
+
 }  // namespace m2d

@@ -1,10 +1,11 @@
-// Winograd F(2x2, 3x3) engine, AVX-512 (winograd.h). Per 32-tile panel: the input transform of
-// every channel into V [16][c_in][32] (the 16 tiles of a half are 16 lanes: each patch row is
-// three masked loads and two permutes), then per block of 8 output channels the 16 GEMMs
-// (avx512_micro::micro_8x32 over K = c_in; two blocks x 16 lanes on a narrow panel) into
-// M [16][8][32], and the output transform with
-// bias, residual and activation straight into dst. Checked against conv2d_f32_winograd_scalar and the
-// direct reference (tests/kernels/test_conv2d.cpp).
+// Winograd F(2x2, 3x3) and F(4x4, 3x3) engines, AVX-512 (winograd.h), one panel loop
+// (run_engine) for both. Per 32-tile panel: the input transform of every channel into V
+// [xi][c_in][32] (the 16 tiles of a half are 16 lanes: each patch row is three masked loads and
+// two permutes for 2x2 tiles, five loads and eight permutes for 4x4), then per block of 8 output
+// channels the 16 or 36 GEMMs (avx512_micro::micro_8x32 over K = c_in; two blocks x 16 lanes on
+// a narrow panel) into M [xi][8][32], and the output transform with bias, residual and
+// activation straight into dst. Checked against the scalar twins and the direct reference
+// (tests/kernels/test_conv2d.cpp).
 #include <immintrin.h>
 
 // gcc 12's intrinsics pass _mm512_undefined_ps() as the unused source of masked builtins
@@ -42,22 +43,22 @@ inline __m512 shift_in(__m512 v, __m512 next) {  // lanes 1..15 of v, then lane 
 struct InSeg {
   const float* img;  // src channel 0 of the segment's image
   int y0;            // input row of patch row 0
-  int xs;            // window start: lane l's patch column c is xs + 2 l + c
-  __mmask16 m0, m1, m2;  // window elements [0,16), [16,32), [32,48) inside the image's columns
+  int xs;            // window start: lane l's patch column c is xs + Tile l + c
+  __mmask16 m[5];    // window elements [16 k, 16 k + 16) inside the image's columns
   __mmask16 lanes;
   bool whole;  // the segment fills its half
 };
 
+// Tile 2: a window of 34 columns (3 masks), tile 4: 66 (5 masks).
+template <int Tile>
 InSeg in_seg(const Conv2dShape& s, const float* src, const GemmSegment& g) {
   const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
   InSeg r;
   r.img = src + int64_t(g.img) * s.c_in * s.h * s.w;
-  r.y0 = 2 * g.oy - 1;
-  r.xs = 2 * (g.ox0 - l0) - 1;
-  const int j0 = std::max(0, 2 * g.ox0 - 1) - r.xs, j1 = std::min(s.w, 2 * (g.ox0 + len) + 1) - r.xs;
-  r.m0 = bits_in(j0, j1);
-  r.m1 = bits_in(j0 - 16, j1 - 16);
-  r.m2 = bits_in(j0 - 32, j1 - 32);
+  r.y0 = Tile * g.oy - 1;
+  r.xs = Tile * (g.ox0 - l0) - 1;
+  const int j0 = std::max(0, Tile * g.ox0 - 1) - r.xs, j1 = std::min(s.w, Tile * (g.ox0 + len) + 1) - r.xs;
+  for (int k = 0; k < 5; ++k) r.m[k] = bits_in(j0 - 16 * k, j1 - 16 * k);
   r.lanes = bits_in(l0, l0 + len);
   r.whole = len == 16;
   return r;
@@ -85,8 +86,8 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
           if (unsigned(y) >= unsigned(s.h)) continue;  // padding row: zeros
           // Masked-off lanes are never read (the window may start before the row).
           const float* row = g.img + chan + int64_t(y) * s.w + g.xs;
-          const __m512 w0 = _mm512_maskz_loadu_ps(g.m0, row), w1 = _mm512_maskz_loadu_ps(g.m1, row + 16);
-          const __m512 w2 = _mm512_maskz_loadu_ps(g.m2, row + 32);
+          const __m512 w0 = _mm512_maskz_loadu_ps(g.m[0], row), w1 = _mm512_maskz_loadu_ps(g.m[1], row + 16);
+          const __m512 w2 = _mm512_maskz_loadu_ps(g.m[2], row + 32);
           const __m512 c0 = _mm512_permutex2var_ps(w0, even, w1), c1 = _mm512_permutex2var_ps(w0, odd, w1);
           const __m512 c2 = shift_in(c0, w2), c3 = shift_in(c1, shift_in(w2, w2));
           if (g.whole) {
@@ -178,58 +179,223 @@ void output_transform(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegme
   }
 }
 
-}  // namespace
+// ---- F(4x4, 3x3) ----
 
-void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
-  const GemmConvGeom tg = winograd_tile_geom(s);
+// B^T on six vectors, the scalar twin's grouping (winograd43_bt) with fused multiply-adds.
+inline void bt6(const __m512 x[6], __m512 t[6]) {
+  const __m512 d31 = _mm512_sub_ps(x[3], x[1]), e42 = _mm512_sub_ps(x[4], x[2]);
+  const __m512 m2 = _mm512_set1_ps(-2.f), h = _mm512_set1_ps(0.5f), m25 = _mm512_set1_ps(-2.5f);
+  const __m512 p15 = _mm512_set1_ps(1.5f);
+  t[0] = _mm512_fmadd_ps(p15, d31, _mm512_fmadd_ps(m2, x[2], _mm512_add_ps(x[0], x[4])));
+  t[1] = _mm512_fmadd_ps(_mm512_set1_ps(2.5f), x[3], _mm512_fmadd_ps(h, x[2], _mm512_sub_ps(x[4], x[1])));
+  t[2] = _mm512_fmadd_ps(h, x[3], _mm512_fmadd_ps(m25, x[2], _mm512_add_ps(x[4], x[1])));
+  t[3] = _mm512_fmadd_ps(_mm512_set1_ps(2.f), d31, e42);
+  t[4] = _mm512_fmadd_ps(_mm512_set1_ps(-0.5f), d31, e42);
+  t[5] = _mm512_fmadd_ps(p15, e42, _mm512_fmadd_ps(m2, x[3], _mm512_add_ps(x[1], x[5])));
+}
+
+// A^T on six vectors (winograd43_at), fused.
+inline void at6(const __m512 x[6], __m512 y[4]) {
+  const __m512 p12 = _mm512_add_ps(x[1], x[2]), m12 = _mm512_sub_ps(x[1], x[2]);
+  y[0] = _mm512_add_ps(_mm512_add_ps(_mm512_add_ps(x[0], p12), x[3]), x[4]);
+  y[1] = _mm512_fmadd_ps(_mm512_set1_ps(-2.f), x[4], _mm512_fmadd_ps(_mm512_set1_ps(0.5f), x[3], m12));
+  y[2] = _mm512_fmadd_ps(_mm512_set1_ps(4.f), x[4], _mm512_fmadd_ps(_mm512_set1_ps(0.25f), x[3], p12));
+  y[3] = _mm512_fmadd_ps(_mm512_set1_ps(-8.f), x[4], _mm512_fmadd_ps(_mm512_set1_ps(0.125f), x[3], _mm512_add_ps(m12, x[5])));
+}
+
+// V of every channel for the panel's 4x4 tiles: vbuf [36][c_in][32]. Lane l of a half is the
+// tile whose patch column c is window element 4 l + c: c = 0..3 come from the first 64 elements
+// (two permutes per 8 lanes), c = 4, 5 are c = 0, 1 one lane on (with elements 64, 65).
+void input_transform43(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+  const int64_t plane = int64_t(s.h) * s.w, xi_stride = winograd_v_stride(s.c_in);
+  __m512i pick[4];  // lanes 0-7: elements c + 4 l of (w0, w1); lanes 8-15: of (w2, w3)
+  for (int c = 0; c < 4; ++c)
+    pick[c] = _mm512_setr_epi32(c, c + 4, c + 8, c + 12, c + 16, c + 20, c + 24, c + 28, c, c + 4, c + 8, c + 12, c + 16,
+                                c + 20, c + 24, c + 28);
+  alignas(64) float tbuf[6][6][16];  // t = B^T applied along each patch row
+  for (int ic = 0; ic < s.c_in; ++ic) {
+    const int64_t chan = int64_t(ic) * plane;
+    for (int half = 0; half < 2; ++half) {
+      const int i0 = half == 0 ? 0 : nseg0, i1 = half == 0 ? nseg0 : nseg;
+      if (i0 == i1) continue;  // a narrow panel's empty half (its GEMMs read lanes 0-15 only)
+      for (int r = 0; r < 6; ++r) {
+        __m512 d[6];
+        for (int c = 0; c < 6; ++c) d[c] = _mm512_setzero_ps();
+        for (int i = i0; i < i1; ++i) {
+          const InSeg& g = segs[i];
+          const int y = g.y0 + r;
+          if (unsigned(y) >= unsigned(s.h)) continue;  // padding row: zeros
+          const float* row = g.img + chan + int64_t(y) * s.w + g.xs;  // masked-off lanes are never read
+          const __m512 w0 = _mm512_maskz_loadu_ps(g.m[0], row), w1 = _mm512_maskz_loadu_ps(g.m[1], row + 16);
+          const __m512 w2 = _mm512_maskz_loadu_ps(g.m[2], row + 32), w3 = _mm512_maskz_loadu_ps(g.m[3], row + 48);
+          const __m512 w4 = _mm512_maskz_loadu_ps(g.m[4], row + 64);
+          __m512 c[6];
+          for (int k = 0; k < 4; ++k)
+            c[k] = _mm512_mask_blend_ps(0xff00, _mm512_permutex2var_ps(w0, pick[k], w1), _mm512_permutex2var_ps(w2, pick[k], w3));
+          c[4] = shift_in(c[0], w4);
+          c[5] = shift_in(c[1], shift_in(w4, w4));
+          for (int k = 0; k < 6; ++k) d[k] = g.whole ? c[k] : _mm512_mask_mov_ps(d[k], g.lanes, c[k]);
+        }
+        __m512 t[6];
+        bt6(d, t);
+        for (int j = 0; j < 6; ++j) _mm512_store_ps(tbuf[r][j], t[j]);
+      }
+      float* out = vbuf + ic * kGemmNr + 16 * half;
+      for (int j = 0; j < 6; ++j) {
+        __m512 col[6], v[6];
+        for (int r = 0; r < 6; ++r) col[r] = _mm512_load_ps(tbuf[r][j]);
+        bt6(col, v);
+        for (int i = 0; i < 6; ++i) _mm512_store_ps(out + (6 * i + j) * xi_stride, v[i]);
+      }
+    }
+  }
+}
+
+// Y = A^T M A for the 8 channels of row block b, + bias, + residual, activation, into dst. Per
+// output row of a tile row, the four 16-lane results (dx = 0..3) interleave into 64 consecutive
+// output columns (element 4 l + dx), stored per segment with its lanes' elements masked.
+void output_transform43(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                        const float* mbuf) {
+  const int64_t plane = int64_t(s.h) * s.w;
+  const __m512i ilv_lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
+  const __m512i ilv_hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
+  const __m512i pairs_lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), pairs_hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
+  constexpr int64_t xi_floats = kGemmMr * kGemmNr;
+  for (int r8 = 0; r8 < kGemmMr; ++r8) {
+    const int oc = int(b) * kGemmMr + r8;
+    if (oc >= s.c_out) return;
+    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
+    for (int half = 0; half < 2; ++half) {
+      int i0 = 0;
+      while (i0 < nseg && (segs[i0].lane0 >> 4) < half) ++i0;
+      if (i0 == nseg || (segs[i0].lane0 >> 4) != half) continue;
+      const float* m = mbuf + r8 * kGemmNr + 16 * half;
+      __m512 sm[4][6];  // A^T M, column by column (the scalar twin's order)
+      for (int j = 0; j < 6; ++j) {
+        __m512 col[6], sj[4];
+        for (int i = 0; i < 6; ++i) col[i] = _mm512_load_ps(m + (6 * i + j) * xi_floats);
+        at6(col, sj);
+        for (int i = 0; i < 4; ++i) sm[i][j] = sj[i];
+      }
+      for (int dy = 0; dy < 4; ++dy) {
+        __m512 y[4];
+        at6(sm[dy], y);
+        for (int dx = 0; dx < 4; ++dx) y[dx] = _mm512_add_ps(y[dx], bias);
+        // (y0, y1) and (y2, y3) interleaved by element, then the two by element pair: out[q]
+        // holds elements 16 q .. 16 q + 15 (lanes 4 q .. 4 q + 3, dx 0..3 each).
+        const __m512d a01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_lo, y[1]));
+        const __m512d b01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_hi, y[1]));
+        const __m512d a23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_lo, y[3]));
+        const __m512d b23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_hi, y[3]));
+        const __m512 out[4] = {_mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_lo, a23)),
+                               _mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_hi, a23)),
+                               _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_lo, b23)),
+                               _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_hi, b23))};
+        for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
+          const GemmSegment& g = segs[i];
+          const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+          // dst index of element 0 (lane 0, dx 0) of this segment's output row
+          const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(4 * g.oy + dy) * s.w + 4 * (g.ox0 - l0);
+          for (int q = 0; q < 4; ++q) {
+            const __mmask16 mq = bits_in(4 * l0 - 16 * q, 4 * (l0 + len) - 16 * q);
+            if (!mq) continue;
+            __m512 v = out[q];
+            if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(mq, a.residual + at + 16 * q));
+            _mm512_mask_storeu_ps(a.dst + at + 16 * q, mq, activate(v, a.act));
+          }
+        }
+      }
+    }
+  }
+}
+
+// ---- the panel loop of both ----
+
+struct F2x2 {
+  static constexpr int kTile = 2, kXi = kWinogradXi;
+  static void input(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+    input_transform(s, segs, nseg, nseg0, vbuf);
+  }
+  static void output(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                     const float* mbuf) {
+    output_transform(s, a, segs, nseg, b, mbuf);
+  }
+};
+
+struct F4x4 {
+  static constexpr int kTile = 4, kXi = kWinograd43Xi;
+  static void input(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+    input_transform43(s, segs, nseg, nseg0, vbuf);
+  }
+  static void output(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                     const float* mbuf) {
+    output_transform43(s, a, segs, nseg, b, mbuf);
+  }
+};
+
+template <class F>
+void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  constexpr int xis = F::kXi, patch = F::kTile + 2;
+  const GemmConvGeom tg = winograd_tile_geom(s, F::kTile);
   const GemmShare share = gemm_share(tg, t);
   if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
-  float* vbuf = scratch;                                                  // [16][c_in][32]
-  float* mbuf = scratch + int64_t(kWinogradXi) * winograd_v_stride(s.c_in);  // [2][16][8][32]
-  const int64_t a_block = int64_t(kWinogradXi) * s.c_in * kGemmMr;       // packed floats per row block
+  float* vbuf = scratch;                                        // [xis][c_in][32]
+  float* mbuf = scratch + int64_t(xis) * winograd_v_stride(s.c_in);  // [2][xis][8][32]
+  const int64_t a_block = int64_t(xis) * s.c_in * kGemmMr;      // packed floats per row block
+  const int64_t m_block = int64_t(xis) * kGemmMr * kGemmNr;
   GemmSegment segs[kGemmNr], next_segs[kGemmNr];
   InSeg pre[kGemmNr];
   // Planes of 64x64 and more (D1.6): the next panel's input rows are prefetched into L2, a slice
   // per row block, while this panel multiplies. Their channel planes are 16 KiB apart, which the
   // hardware prefetchers do not follow: the input transform was 26% of D1.6 (D1.6 -5 to -15%,
   // graph/D1/bs8 -1.5%). On smaller planes it lost (D1.4, E's layers: 2-10% slower). The patches
-  // as gemm_prefetch_b sees them: a 4x4 stride-2 pad-1 window per tile.
+  // as gemm_prefetch_b sees them: a patch x patch window of stride Tile per tile.
   const bool prefetch = int64_t(s.h) * s.w >= kWinogradPrefetchPlane;
   GemmConvGeom pg = tg;
-  pg.kh = pg.kw = 4;
-  pg.stride = 2;
-  const int64_t pf_rows = int64_t(s.c_in) * 16, nblocks = share.row_blocks.size();
+  pg.kh = pg.kw = patch;
+  pg.stride = F::kTile;
+  const int64_t pf_rows = int64_t(s.c_in) * patch * patch, nblocks = share.row_blocks.size();
   for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
     const int nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
     const int next_nseg = prefetch && p + 1 < share.panels.end ? gemm_panel_segments(tg, (p + 1) * kGemmNr, next_segs) : 0;
     int nseg0 = 0;
     for (int i = 0; i < nseg; ++i) {
-      pre[i] = in_seg(s, a.src, segs[i]);
+      pre[i] = in_seg<F::kTile>(s, a.src, segs[i]);
       nseg0 += segs[i].lane0 < 16;
     }
-    input_transform(s, pre, nseg, nseg0, vbuf);
+    F::input(s, pre, nseg, nseg0, vbuf);
     // A narrow panel (<= 16 tiles: an 8x8 plane at batch 1) runs two row blocks x 16 lanes per
     // GEMM (the GEMM engine's narrow microkernels), not half-empty 32-lane tiles.
     const bool narrow = tg.cols() - p * kGemmNr <= kGemmNr / 2;
     for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
       const float* ab = a.weights + b * a_block;
       const bool pair = narrow && b + 1 < share.row_blocks.end;
-      for (int xi = 0; xi < kWinogradXi; ++xi) {
+      for (int xi = 0; xi < xis; ++xi) {
         const int64_t ax = int64_t(xi) * s.c_in * kGemmMr;
         const float* bx = vbuf + int64_t(xi) * winograd_v_stride(s.c_in);
         float* mx = mbuf + xi * kGemmMr * kGemmNr;
         if (!narrow) avx512_micro::micro_8x32(s.c_in, ab + ax, bx, mx, true);
-        else if (pair) avx512_micro::micro_16x16(s.c_in, ab + ax, ab + a_block + ax, bx, mx, mx + kWinogradXi * kGemmMr * kGemmNr, true);
+        else if (pair) avx512_micro::micro_16x16(s.c_in, ab + ax, ab + a_block + ax, bx, mx, mx + m_block, true);
         else avx512_micro::micro_8x16(s.c_in, ab + ax, bx, mx, true);
       }
-      output_transform(s, a, segs, nseg, b, mbuf);
-      if (pair) output_transform(s, a, segs, nseg, b + 1, mbuf + kWinogradXi * kGemmMr * kGemmNr);
+      F::output(s, a, segs, nseg, b, mbuf);
+      if (pair) F::output(s, a, segs, nseg, b + 1, mbuf + m_block);
       if (next_nseg) {
         const int64_t i = b - share.row_blocks.begin, i1 = std::min<int64_t>(i + (pair ? 2 : 1), nblocks);
         gemm_prefetch_b(pg, a.src, next_segs, next_nseg, false, pf_rows * i / nblocks, pf_rows * i1 / nblocks);
       }
     }
   }
+}
+
+}  // namespace
+
+void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  run_engine<F2x2>(s, a, t, scratch);
+}
+
+void conv2d_f32_winograd43_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  run_engine<F4x4>(s, a, t, scratch);
 }
 
 }  // namespace m2d

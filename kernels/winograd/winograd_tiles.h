@@ -1,4 +1,4 @@
-// The F(2x2, 3x3) tile transforms in scalar form (winograd.h has the matrices), and what the
+// The F(2x2, 3x3) and F(4x4, 3x3) tile transforms in scalar form (winograd.h has the matrices), and what the
 // engines of kernels/winograd/ share. The AVX-512 engine does the same adds in the same order on
 // 16 tiles at a time.
 #pragma once
@@ -14,9 +14,9 @@ constexpr int kWinogradXi = 16;  // transformed positions per tile (4x4)
 // address bits the load/store disambiguation compares.
 inline int64_t winograd_v_stride(int c_in) { return int64_t(c_in) * kGemmNr + 16; }
 
-// The grid of 2x2 output tiles as a GemmConvGeom (out_h/out_w = tiles per column/row), so that
+// The grid of tile x tile output tiles (2 or 4) as a GemmConvGeom (out_h/out_w = tiles per column/row), so that
 // gemm_share and gemm_panel_segments split and walk it.
-GemmConvGeom winograd_tile_geom(const Conv2dShape& s);
+GemmConvGeom winograd_tile_geom(const Conv2dShape& s, int tile = 2);
 
 // V = B^T d B, v[4 i + j].
 inline void winograd_input_tile(const float d[4][4], float v[16]) {
@@ -46,6 +46,55 @@ inline void winograd_output_tile(const float m[16], float y[2][2]) {
   y[0][1] = s0[1] - s0[2] - s0[3];
   y[1][0] = s1[0] + s1[1] + s1[2];
   y[1][1] = s1[1] - s1[2] - s1[3];
+}
+
+// ---- F(4x4, 3x3) (winograd.h: winograd43_*) ----
+
+constexpr int kWinograd43Xi = 36;  // transformed positions per tile (6x6)
+
+// The rows of B^T (points 0, 1, -1, 1/2, -2) on one 6-vector, grouped as the AVX-512 engine
+// groups them (there with fused multiply-adds): t = B^T x.
+inline void winograd43_bt(const float x[6], float t[6]) {
+  const float d31 = x[3] - x[1], e42 = x[4] - x[2];
+  t[0] = ((x[0] + x[4]) + -2.f * x[2]) + 1.5f * d31;
+  t[1] = ((x[4] - x[1]) + 0.5f * x[2]) + 2.5f * x[3];
+  t[2] = ((x[4] + x[1]) + -2.5f * x[2]) + 0.5f * x[3];
+  t[3] = e42 + 2.f * d31;
+  t[4] = e42 + -0.5f * d31;
+  t[5] = ((x[1] + x[5]) + -2.f * x[3]) + 1.5f * e42;
+}
+
+// The rows of A^T on one 6-vector: y = A^T x.
+inline void winograd43_at(const float x[6], float y[4]) {
+  const float p12 = x[1] + x[2], m12 = x[1] - x[2];
+  y[0] = ((x[0] + p12) + x[3]) + x[4];
+  y[1] = (m12 + 0.5f * x[3]) + -2.f * x[4];
+  y[2] = (p12 + 0.25f * x[3]) + 4.f * x[4];
+  y[3] = ((m12 + x[5]) + 0.125f * x[3]) + -8.f * x[4];
+}
+
+// V = B^T d B, v[6 i + j].
+inline void winograd43_input_tile(const float d[6][6], float v[36]) {
+  float t[6][6];  // t[r] = B^T applied along row r of d (= (d B)[r])
+  for (int r = 0; r < 6; ++r) winograd43_bt(d[r], t[r]);
+  for (int j = 0; j < 6; ++j) {
+    const float col[6] = {t[0][j], t[1][j], t[2][j], t[3][j], t[4][j], t[5][j]};
+    float vj[6];
+    winograd43_bt(col, vj);
+    for (int i = 0; i < 6; ++i) v[6 * i + j] = vj[i];
+  }
+}
+
+// Y = A^T M A, m[6 i + j].
+inline void winograd43_output_tile(const float m[36], float y[4][4]) {
+  float s[4][6];  // A^T M, column by column
+  for (int j = 0; j < 6; ++j) {
+    const float col[6] = {m[j], m[6 + j], m[12 + j], m[18 + j], m[24 + j], m[30 + j]};
+    float sj[4];
+    winograd43_at(col, sj);
+    for (int i = 0; i < 4; ++i) s[i][j] = sj[i];
+  }
+  for (int i = 0; i < 4; ++i) winograd43_at(s[i], y[i]);
 }
 
 }  // namespace m2d

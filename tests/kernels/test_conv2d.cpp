@@ -88,6 +88,20 @@ std::vector<Case> edge_cases() {
     cases.push_back({ws, true, Activation::relu});
     cases.push_back({ws, false, ws.n == 2 ? Activation::sigmoid : Activation::none});
   }
+  // Winograd F(4x4, 3x3) (planes in multiples of 4, >= 16x16, c_in <= 128): tile rows of 4, 5, 6,
+  // 8 and 12 tiles (rows that straddle the 16-lane halves, several rows per half), a narrow panel
+  // (one 16x16 image: 16 tiles), E's stage-0 and stage-1 shapes at full depth, D1.6's 64-wide
+  // plane (prefetching), channel tails, images folded in panels. Sigmoid only on the shallow
+  // ones: on K = 1152 the pre-activations reach +-30, the sigmoid saturates, and the measure
+  // (error over the output's scale, <= 1) would compare a pre-activation error with 1/30 of its
+  // scale (F(2x2) then reads 6.9e-6, F(4x4) 2.9e-5; with ReLU 2.7e-6 and 3.2e-6 on that shape).
+  for (const Conv2dShape ws : {Conv2dShape{1, 9, 16, 24, 8, 3, 3, 1, 1}, Conv2dShape{3, 7, 20, 20, 11, 3, 3, 1, 1},
+                               Conv2dShape{1, 16, 16, 16, 24, 3, 3, 1, 1}, Conv2dShape{2, 5, 16, 48, 9, 3, 3, 1, 1},
+                               Conv2dShape{1, 64, 32, 32, 64, 3, 3, 1, 1}, Conv2dShape{2, 128, 16, 16, 128, 3, 3, 1, 1},
+                               Conv2dShape{1, 4, 64, 64, 8, 3, 3, 1, 1}, Conv2dShape{2, 3, 24, 16, 17, 3, 3, 1, 1}}) {
+    cases.push_back({ws, true, Activation::relu});
+    cases.push_back({ws, false, ws.n == 2 && ws.c_in <= 16 ? Activation::sigmoid : Activation::none});
+  }
   return cases;
 }
 
