@@ -236,6 +236,34 @@ int main(int argc, char** argv) {
       }
     }
 
+    // ---- the stem fused with its max-pool, as the graph runs it on AVX-512 ----
+#if M2D_HAS_AVX512
+    for (int batch : batches)
+      for (const Conv2dLine& l : lines) {
+        Conv2dShape s = l.shape;
+        s.n = batch;
+        const Maxpool2dShape p{batch, s.c_out, s.out_h(), s.out_w(), 3, 2, 1};
+        const std::string name = "conv2d/" + l.name + "+maxpool/bs" + std::to_string(batch) + "/conv2d_f32_mono_maxpool_avx512";
+        if (isa != Isa::avx512 || !conv2d_mono_maxpool_applies(s, p, nullptr) || !std::regex_search(name, re)) continue;
+        const int64_t k = int64_t(s.kh) * s.kw;
+        BenchBuffer oihw = bench_buffer(size_t(s.c_out) * size_t(k), -0.05f), packed = bench_buffer(gemm_packed_floats(s.c_out, k));
+        gemm_pack_oihw(s.c_out, k, oihw.get(), packed.get());
+        BenchBuffer src = bench_buffer(size_t(batch) * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
+        BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * p.out_h() * p.out_w());
+        const size_t stride = (conv2d_mono_maxpool_scratch_floats(s) + 15) / 16 * 16;
+        BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+        const Conv2dArgs a{src.get(), packed.get(), bias.get(), nullptr, dst.get(), Activation::relu};
+        const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+          {
+            const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
+            conv2d_f32_mono_maxpool_avx512(s, a, split, scratch.get() + stride * size_t(split.index));
+          }
+        }, cpu_clock);
+        report.add({name, t.median, t.best, 2 * double(s.macs()), 0, 1, "conv2d_f32_mono_maxpool_avx512", threads, isa});
+      }
+#endif
+
     // ---- ConvTranspose2d of D1 (phases on the GEMM engine; the 1x1-input layer as linear) ----
     for (int batch : batches)
       for (const auto& row : read_table(shapes_dir + "/decoder_conv_transpose2d.txt", 7)) {

@@ -100,8 +100,11 @@ void Encoder::run_layers(int n, const float* x, float* ft, float* u, float* ws, 
   float* t1 = next + n * io_floats_;
   float* t2 = t1 + n * mid_floats_;
 
-  stem_.run(n, x, nullptr, next, ctx);
-  pool_.run(n, next, cur, ctx);
+  // The fast backend pools the stem's rows as it computes them (Conv2dLayer::run_fast_with_maxpool).
+  if (!ctx || !stem_.run_fast_with_maxpool(n, x, pool_.shape, cur, *ctx)) {
+    stem_.run(n, x, nullptr, next, ctx);
+    pool_.run(n, next, cur, ctx);
+  }
   for (const Bottleneck& blk : blocks_) {
     if (blk.has_downsample) blk.downsample.run(n, cur, nullptr, next, ctx);
     blk.conv1.run(n, cur, nullptr, t1, ctx);

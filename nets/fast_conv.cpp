@@ -64,7 +64,22 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 size_t Conv2dLayer::scratch_floats() const {
   if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, shape);
   const size_t gemm = gemm_scratch_floats(conv2d_gemm_geom(shape));  // also a mono layer's below AVX-512
-  return mono ? std::max(gemm, conv2d_mono_scratch_floats(shape)) : gemm;
+  return mono ? std::max(gemm, conv2d_mono_maxpool_scratch_floats(shape)) : gemm;  // >= the unfused one's
+}
+
+bool Conv2dLayer::run_fast_with_maxpool(int n, const float* src, const Maxpool2dShape& pool, float* dst,
+                                        const ExecContext& ctx) const {
+#if M2D_HAS_AVX512
+  if (!mono || ctx.isa != Isa::avx512 || ctx.dnnl || !conv2d_mono_maxpool_applies(shape, pool, nullptr)) return false;
+  Conv2dShape s = shape;
+  s.n = n;
+  const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
+  exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_maxpool_avx512(s, a, t, scratch); });
+  return true;
+#else
+  (void)n, (void)src, (void)pool, (void)dst, (void)ctx;
+  return false;
+#endif
 }
 
 void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {

@@ -102,6 +102,10 @@ struct Conv2dLayer {
   // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).
   void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
+  // This layer and the max-pool `pool` after it in one pass on the fast backend (the stem:
+  // kernels/conv2d_mono/conv2d_mono.h), dst = the pooled output. false, having run nothing, where
+  // that does not apply (not a mono layer, a run below AVX-512, oneDNN, another pool).
+  bool run_fast_with_maxpool(int n, const float* src, const Maxpool2dShape& pool, float* dst, const ExecContext& ctx) const;
   size_t scratch_floats() const;  // per thread, fast backend
   // Weight scratch per run for a budget of `budget` floats: the layer is widened and run in chunks
   // of whole 8-channel panels that fit the budget (at least one panel), so a large layer does not

@@ -45,6 +45,21 @@ size_t conv2d_mono_scratch_floats(const Conv2dShape& s) {
   return size_t(s.kh) * size_t(s.stride) * size_t(conv2d_mono_geom(s).width);
 }
 
+bool conv2d_mono_maxpool_applies(const Conv2dShape& s, const Maxpool2dShape& p, std::string* why_not) {
+  if (!conv2d_mono_applies(s, why_not)) return false;
+  const char* no = nullptr;
+  if (p.k != 3 || p.stride != 2 || p.pad != 1) no = "pool other than 3x3 stride 2 pad 1";
+  else if (p.c != s.c_out || p.h != s.out_h() || p.w != s.out_w()) no = "pool shape is not the convolution's output";
+  else if (s.out_h() % 2 != 0 || s.out_w() % 32 != 0) no = "output rows odd or columns not a multiple of 32";
+  if (no && why_not) *why_not = no;
+  return no == nullptr;
+}
+
+size_t conv2d_mono_maxpool_scratch_floats(const Conv2dShape& s) {
+  const size_t rows = (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;  // the phase rows, then the ring
+  return rows + 3 * size_t(s.c_out) * size_t(s.out_w());
+}
+
 void conv2d_f32_mono_scalar(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   const MonoGeom m = conv2d_mono_geom(s);
   const int oh = s.out_h(), ow = s.out_w(), taps = s.kh * s.kw;

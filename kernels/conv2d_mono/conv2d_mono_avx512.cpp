@@ -18,6 +18,7 @@
 #include "kernels/activation_avx512.h"
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/conv2d_mono/conv2d_mono.h"
+#include "kernels/maxpool2d/maxpool_row_avx512.h"
 
 namespace m2d {
 namespace {
@@ -105,28 +106,69 @@ inline void tile_8x32(int taps, const float* w, const float* rows, const int64_t
   put(4, c4a, c4b); put(5, c5a, c5b); put(6, c6a, c6b); put(7, c7a, c7b);
 }
 
+// The tap offsets of s in the phase rows (conv2d_mono_tap_offset), off[ky * kw + kx].
+void tap_offsets(const Conv2dShape& s, const MonoGeom& m, int64_t* off) {
+  for (int ky = 0; ky < s.kh; ++ky)
+    for (int kx = 0; kx < s.kw; ++kx) off[ky * s.kw + kx] = conv2d_mono_tap_offset(s, m, ky, kx);
+}
+
+// Output row oy of image img, every channel: out (+ residual) at out + oc * ch_stride + ox.
+void conv_row(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const Conv2dArgs& a, int img, int oy,
+              const float* residual, float* out, int64_t ch_stride, float* rows) {
+  const int ow = s.out_w(), taps = s.kh * s.kw, blocks = (s.c_out + kGemmMr - 1) / kGemmMr;
+  build_rows(s, m, a.src + int64_t(img) * s.h * s.w, oy, rows);
+  for (int b = 0; b < blocks; ++b) {
+    const float* w = a.weights + int64_t(b) * taps * kGemmMr;
+    const int64_t at = int64_t(b) * kGemmMr * ch_stride;
+    for (int ox0 = 0; ox0 < ow; ox0 += 32)
+      tile_8x32(taps, w, rows + ox0, off, a.bias, b * kGemmMr, s.c_out, residual ? residual + at + ox0 : nullptr,
+                out + at + ox0, ch_stride, std::min(32, ow - ox0), a.act);
+  }
+}
+
 }  // namespace
 
 void conv2d_f32_mono_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   const MonoGeom m = conv2d_mono_geom(s);
-  const int oh = s.out_h(), ow = s.out_w(), taps = s.kh * s.kw;
+  const int oh = s.out_h(), ow = s.out_w();
   const IndexRange rows = split_range(int64_t(s.n) * oh, t);
   if (rows.size() <= 0) return;
   int64_t off[kMaxTaps];
-  for (int ky = 0; ky < s.kh; ++ky)
-    for (int kx = 0; kx < s.kw; ++kx) off[ky * s.kw + kx] = conv2d_mono_tap_offset(s, m, ky, kx);
+  tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
-  const int blocks = (s.c_out + kGemmMr - 1) / kGemmMr;
   const int64_t plane_out = int64_t(oh) * ow;
   for (int64_t row = rows.begin; row < rows.end; ++row) {
     const int img = int(row / oh), oy = int(row % oh);
-    build_rows(s, m, a.src + int64_t(img) * s.h * s.w, oy, scratch);
-    for (int b = 0; b < blocks; ++b) {
-      const float* w = a.weights + int64_t(b) * taps * kGemmMr;
-      const int64_t at = (int64_t(img) * s.c_out + b * kGemmMr) * plane_out + int64_t(oy) * ow;
-      for (int ox0 = 0; ox0 < ow; ox0 += 32)
-        tile_8x32(taps, w, scratch + ox0, off, a.bias, b * kGemmMr, s.c_out, a.residual ? a.residual + at + ox0 : nullptr,
-                  a.dst + at + ox0, plane_out, std::min(32, ow - ox0), a.act);
+    const int64_t at = int64_t(img) * s.c_out * plane_out + int64_t(oy) * ow;
+    conv_row(s, m, off, a, img, oy, a.residual ? a.residual + at : nullptr, a.dst + at, plane_out, scratch);
+  }
+}
+
+void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
+  const MonoGeom m = conv2d_mono_geom(s);
+  const int oh = s.out_h(), ow = s.out_w(), ph = oh / 2, pw = ow / 2;
+  const IndexRange prows = split_range(int64_t(s.n) * ph, t);
+  if (prows.size() <= 0) return;
+  int64_t off[kMaxTaps];
+  tap_offsets(s, m, off);
+  zero_tails(s, m, scratch);
+  float* ring = scratch + (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;  // 3 x [c_out][ow]
+  const int64_t ring_row = int64_t(s.c_out) * ow;
+  int64_t held[3] = {-1, -1, -1};  // the convolution row (img * oh + y) each ring slot holds
+  for (int64_t prow = prows.begin; prow < prows.end; ++prow) {
+    const int img = int(prow / ph), py = int(prow % ph);
+    const int y0 = std::max(2 * py - 1, 0), y1 = 2 * py + 1;  // y1 < oh: oh is even
+    for (int y = y0; y <= y1; ++y) {
+      const int64_t want = int64_t(img) * oh + y;
+      if (held[y % 3] == want) continue;
+      conv_row(s, m, off, a, img, y, nullptr, ring + (y % 3) * ring_row, ow, scratch);
+      held[y % 3] = want;
+    }
+    float* dst = a.dst + (int64_t(img) * s.c_out * ph + py) * pw;
+    for (int oc = 0; oc < s.c_out; ++oc) {
+      const float* window[3];
+      for (int y = y0; y <= y1; ++y) window[y - y0] = ring + (y % 3) * ring_row + int64_t(oc) * ow;
+      avx512_pool::maxpool_row_3x3s2(window, y1 - y0 + 1, ow, pw, dst + int64_t(oc) * ph * pw);
     }
   }
 }

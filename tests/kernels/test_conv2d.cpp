@@ -10,6 +10,7 @@
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/cpu_features.h"
+#include "kernels/maxpool2d/maxpool2d_fast.h"
 #include "tests/kernels/kernel_test_util.h"
 
 namespace m2d {
@@ -216,6 +217,51 @@ TEST_CASE("conv2d: the single-channel engine is bit-equal to its scalar twin") {
       }
     }
   }
+}
+
+TEST_CASE("conv2d: the stem fused with its max-pool equals the two in turn (bit for bit)") {
+#if M2D_HAS_AVX512
+  if (!cpu_supports(Isa::avx512)) return;
+  uint32_t seed = 1200;
+  // E's stem at batch 1 and 2, a 5x5 stride-2 one on a 40x128 plane (64 columns: two tiles per
+  // row), stride 1, no activation (negative maxima), channel tails; 1-3 threads (a share's first
+  // pooled row recomputes the convolution row before it).
+  for (const auto& [s, act] : {std::pair{Conv2dShape{1, 1, 128, 128, 64, 7, 7, 2, 3}, Activation::relu},
+                               std::pair{Conv2dShape{2, 1, 128, 128, 64, 7, 7, 2, 3}, Activation::relu},
+                               std::pair{Conv2dShape{3, 1, 40, 128, 12, 5, 5, 2, 2}, Activation::none},
+                               std::pair{Conv2dShape{1, 1, 32, 64, 9, 3, 3, 1, 1}, Activation::relu}}) {
+    const Maxpool2dShape p{s.n, s.c_out, s.out_h(), s.out_w(), 3, 2, 1};
+    REQUIRE(conv2d_mono_maxpool_applies(s, p, nullptr));
+    const auto src = random_floats(size_t(s.n) * s.h * s.w, ++seed);
+    const auto oihw = random_floats(size_t(s.c_out) * s.kh * s.kw, ++seed);
+    const auto bias = random_floats(s.c_out, ++seed);
+    const size_t conv_out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+    const size_t pooled = size_t(s.n) * s.c_out * p.out_h() * p.out_w();
+    AlignedFloats packed = aligned_floats(gemm_packed_floats(s.c_out, int64_t(s.kh) * s.kw));
+    gemm_pack_oihw(s.c_out, int64_t(s.kh) * s.kw, oihw.data(), packed.get());
+    AlignedFloats scratch = aligned_floats(conv2d_mono_maxpool_scratch_floats(s) + 16);
+    // The reference pair, for the error, and the fast pair, for the bits.
+    std::vector<float> conv_ref(conv_out), want(pooled);
+    conv2d_f32_nchw_ref(s, {src.data(), oihw.data(), bias.data(), nullptr, conv_ref.data(), act});
+    maxpool2d_f32_nchw_ref(p, {conv_ref.data(), want.data()});
+    std::vector<float> conv_fast(conv_out), two_pass(pooled, -5.f);
+    for_each_share(2, [&](const ThreadSplit& t) {
+      conv2d_f32_mono_avx512(s, {src.data(), packed.get(), bias.data(), nullptr, conv_fast.data(), act}, t, scratch.get());
+    });
+    for_each_share(2, [&](const ThreadSplit& t) { maxpool2d_f32_3x3s2_avx512(p, {conv_fast.data(), two_pass.data()}, t); });
+    for (int threads : {1, 2, 3}) {
+      CAPTURE(s);
+      CAPTURE(threads);
+      std::vector<float> fused(pooled, -7.f);
+      for_each_share(threads, [&](const ThreadSplit& t) {
+        conv2d_f32_mono_maxpool_avx512(s, {src.data(), packed.get(), bias.data(), nullptr, fused.data(), act}, t,
+                                       scratch.get());
+      });
+      CHECK(fused == two_pass);
+      CHECK(max_rel_error(fused.data(), want.data(), pooled) <= kKernelRelTolerance);
+    }
+  }
+#endif
 }
 
 TEST_CASE("conv2d: selection honours the ISA cap and rejects invalid shapes") {
