@@ -12,6 +12,20 @@
 
 namespace m2d {
 
+namespace {
+
+// [ceil(c_out/8)][xis][c_in][8], xis = 16 (F(2x2)) or 36 (F(4x4)).
+size_t packed_floats_for(int xis, int c_out, int c_in) {
+  return size_t((c_out + kGemmMr - 1) / kGemmMr) * size_t(xis) * size_t(c_in) * kGemmMr;
+}
+
+// V of one panel [xis][c_in][32] and M of two row blocks [2][xis][8][32] (narrow panels pair them).
+size_t scratch_floats_for(int xis, int c_in) {
+  return size_t(xis) * size_t(winograd_v_stride(c_in)) + 2 * size_t(xis) * kGemmMr * kGemmNr;
+}
+
+}  // namespace
+
 bool winograd_applies(const Conv2dShape& s, std::string* why_not) {
   const char* no = nullptr;
   if (s.kh != 3 || s.kw != 3 || s.stride != 1 || s.pad != 1) no = "not a 3x3 stride-1 pad-1 convolution";
@@ -21,9 +35,7 @@ bool winograd_applies(const Conv2dShape& s, std::string* why_not) {
   return no == nullptr;
 }
 
-size_t winograd_packed_floats(int c_out, int c_in) {
-  return size_t((c_out + kGemmMr - 1) / kGemmMr) * kWinogradXi * size_t(c_in) * kGemmMr;
-}
+size_t winograd_packed_floats(int c_out, int c_in) { return packed_floats_for(kWinogradXi, c_out, c_in); }
 
 namespace {
 
@@ -75,10 +87,7 @@ void winograd_pack_transposed(int c_in, int c_out, const float* iohw, float* pac
   winograd_pack_oihw(c_out, c_in, transposed_as_oihw(c_in, c_out, iohw).data(), packed);
 }
 
-size_t winograd_scratch_floats(const Conv2dShape& s) {
-  // V of one panel [16][c_in][32] and M of two row blocks [2][16][8][32] (narrow panels pair them).
-  return size_t(kWinogradXi) * size_t(winograd_v_stride(s.c_in)) + 2 * size_t(kWinogradXi) * kGemmMr * kGemmNr;
-}
+size_t winograd_scratch_floats(const Conv2dShape& s) { return scratch_floats_for(kWinogradXi, s.c_in); }
 
 GemmConvGeom winograd_tile_geom(const Conv2dShape& s, int tile) {
   GemmConvGeom g;
@@ -174,9 +183,7 @@ bool winograd43_applies(const Conv2dShape& s, std::string* why_not) {
   return no == nullptr;
 }
 
-size_t winograd43_packed_floats(int c_out, int c_in) {
-  return size_t((c_out + kGemmMr - 1) / kGemmMr) * kWinograd43Xi * size_t(c_in) * kGemmMr;
-}
+size_t winograd43_packed_floats(int c_out, int c_in) { return packed_floats_for(kWinograd43Xi, c_out, c_in); }
 
 void winograd43_pack_oihw(int c_out, int c_in, const float* oihw, float* packed) {
   pack_transform(kG4, 6, c_out, c_in, oihw, packed);
@@ -186,10 +193,7 @@ void winograd43_pack_transposed(int c_in, int c_out, const float* iohw, float* p
   winograd43_pack_oihw(c_out, c_in, transposed_as_oihw(c_in, c_out, iohw).data(), packed);
 }
 
-size_t winograd43_scratch_floats(const Conv2dShape& s) {
-  // V of one panel [36][c_in][32] and M of two row blocks [2][36][8][32] (narrow panels pair them).
-  return size_t(kWinograd43Xi) * size_t(winograd_v_stride(s.c_in)) + 2 * size_t(kWinograd43Xi) * kGemmMr * kGemmNr;
-}
+size_t winograd43_scratch_floats(const Conv2dShape& s) { return scratch_floats_for(kWinograd43Xi, s.c_in); }
 
 void conv2d_f32_winograd43_scalar(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   scalar_engine<4>(s, a, t, scratch);

@@ -121,62 +121,77 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
 
 using avx512_epilogue::activate;
 
+// The first segment in 16-lane half `half` (segments come in lane order), nseg when it has none.
+inline int first_in_half(const GemmSegment* segs, int nseg, int half) {
+  int i = 0;
+  while (i < nseg && (segs[i].lane0 >> 4) < half) ++i;
+  return i < nseg && (segs[i].lane0 >> 4) == half ? i : nseg;
+}
+
+// Calls f(oc, bias, half, i0, m) for each of row block b's 8 channels (up to c_out) and each
+// 16-lane half with segments: i0 = the half's first segment, m = that channel's lanes of M.
+// Both inline into the output transforms (a call would pass bias and spill per channel).
+template <class F>
+__attribute__((always_inline)) inline void for_each_channel_half(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                                  const float* mbuf, F&& f) {
+  for (int r8 = 0; r8 < kGemmMr; ++r8) {
+    const int oc = int(b) * kGemmMr + r8;
+    if (oc >= s.c_out) return;
+    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
+    for (int half = 0; half < 2; ++half) {
+      const int i0 = first_in_half(segs, nseg, half);
+      if (i0 != nseg) f(oc, bias, half, i0, mbuf + r8 * kGemmNr + 16 * half);
+    }
+  }
+}
+
 // Y = A^T M A for the 8 channels of row block b, + bias, + residual, activation, into dst.
 void output_transform(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
                       const float* mbuf) {
   const int64_t plane = int64_t(s.h) * s.w;
   const __m512i ilv_lo = _mm512_setr_epi32(0, 16, 1, 17, 2, 18, 3, 19, 4, 20, 5, 21, 6, 22, 7, 23);
   const __m512i ilv_hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
-  for (int r8 = 0; r8 < kGemmMr; ++r8) {
-    const int oc = int(b) * kGemmMr + r8;
-    if (oc >= s.c_out) return;
-    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
-    for (int half = 0; half < 2; ++half) {
-      int i0 = 0;
-      while (i0 < nseg && (segs[i0].lane0 >> 4) < half) ++i0;
-      if (i0 == nseg || (segs[i0].lane0 >> 4) != half) continue;
-      const float* m = mbuf + r8 * kGemmNr + 16 * half;
-      __m512 s0[4], s1[4];  // the scalar twin's order (winograd_output_tile)
-      for (int j = 0; j < 4; ++j) {
-        const __m512 m0 = _mm512_load_ps(m + (0 + j) * kGemmMr * kGemmNr), m1 = _mm512_load_ps(m + (4 + j) * kGemmMr * kGemmNr);
-        const __m512 m2 = _mm512_load_ps(m + (8 + j) * kGemmMr * kGemmNr), m3 = _mm512_load_ps(m + (12 + j) * kGemmMr * kGemmNr);
-        s0[j] = _mm512_add_ps(_mm512_add_ps(m0, m1), m2);
-        s1[j] = _mm512_sub_ps(_mm512_sub_ps(m1, m2), m3);
-      }
-      __m512 y[2][2];
-      y[0][0] = _mm512_add_ps(_mm512_add_ps(s0[0], s0[1]), s0[2]);
-      y[0][1] = _mm512_sub_ps(_mm512_sub_ps(s0[1], s0[2]), s0[3]);
-      y[1][0] = _mm512_add_ps(_mm512_add_ps(s1[0], s1[1]), s1[2]);
-      y[1][1] = _mm512_sub_ps(_mm512_sub_ps(s1[1], s1[2]), s1[3]);
-      for (int dy = 0; dy < 2; ++dy) {
-        const __m512 ya = _mm512_add_ps(y[dy][0], bias), yb = _mm512_add_ps(y[dy][1], bias);
-        // Element e of (lo, hi) is output column xs + e of the segment's row (lane e / 2, dx e % 2).
-        const __m512 lo = _mm512_permutex2var_ps(ya, ilv_lo, yb), hi = _mm512_permutex2var_ps(ya, ilv_hi, yb);
-        for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
-          const GemmSegment& g = segs[i];
-          const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
-          const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(2 * g.oy + dy) * s.w + 2 * (g.ox0 - l0);
-          __m512 vlo = lo, vhi = hi;
-          if (len == 16) {
-            if (a.residual) {
-              vlo = _mm512_add_ps(vlo, _mm512_loadu_ps(a.residual + at));
-              vhi = _mm512_add_ps(vhi, _mm512_loadu_ps(a.residual + at + 16));
-            }
-            _mm512_storeu_ps(a.dst + at, activate(vlo, a.act));
-            _mm512_storeu_ps(a.dst + at + 16, activate(vhi, a.act));
-            continue;
-          }
-          const __mmask16 mlo = bits_in(2 * l0, 2 * (l0 + len)), mhi = bits_in(2 * l0 - 16, 2 * (l0 + len) - 16);
+  for_each_channel_half(s, a, segs, nseg, b, mbuf, [&](int oc, __m512 bias, int half, int i0, const float* m) __attribute__((always_inline)) {
+    __m512 s0[4], s1[4];  // the scalar twin's order (winograd_output_tile)
+    for (int j = 0; j < 4; ++j) {
+      const __m512 m0 = _mm512_load_ps(m + (0 + j) * kGemmMr * kGemmNr), m1 = _mm512_load_ps(m + (4 + j) * kGemmMr * kGemmNr);
+      const __m512 m2 = _mm512_load_ps(m + (8 + j) * kGemmMr * kGemmNr), m3 = _mm512_load_ps(m + (12 + j) * kGemmMr * kGemmNr);
+      s0[j] = _mm512_add_ps(_mm512_add_ps(m0, m1), m2);
+      s1[j] = _mm512_sub_ps(_mm512_sub_ps(m1, m2), m3);
+    }
+    __m512 y[2][2];
+    y[0][0] = _mm512_add_ps(_mm512_add_ps(s0[0], s0[1]), s0[2]);
+    y[0][1] = _mm512_sub_ps(_mm512_sub_ps(s0[1], s0[2]), s0[3]);
+    y[1][0] = _mm512_add_ps(_mm512_add_ps(s1[0], s1[1]), s1[2]);
+    y[1][1] = _mm512_sub_ps(_mm512_sub_ps(s1[1], s1[2]), s1[3]);
+    for (int dy = 0; dy < 2; ++dy) {
+      const __m512 ya = _mm512_add_ps(y[dy][0], bias), yb = _mm512_add_ps(y[dy][1], bias);
+      // Element e of (lo, hi) is output column xs + e of the segment's row (lane e / 2, dx e % 2).
+      const __m512 lo = _mm512_permutex2var_ps(ya, ilv_lo, yb), hi = _mm512_permutex2var_ps(ya, ilv_hi, yb);
+      for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
+        const GemmSegment& g = segs[i];
+        const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+        const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(2 * g.oy + dy) * s.w + 2 * (g.ox0 - l0);
+        __m512 vlo = lo, vhi = hi;
+        if (len == 16) {
           if (a.residual) {
-            vlo = _mm512_add_ps(vlo, _mm512_maskz_loadu_ps(mlo, a.residual + at));
-            vhi = _mm512_add_ps(vhi, _mm512_maskz_loadu_ps(mhi, a.residual + at + 16));
+            vlo = _mm512_add_ps(vlo, _mm512_loadu_ps(a.residual + at));
+            vhi = _mm512_add_ps(vhi, _mm512_loadu_ps(a.residual + at + 16));
           }
-          _mm512_mask_storeu_ps(a.dst + at, mlo, activate(vlo, a.act));
-          _mm512_mask_storeu_ps(a.dst + at + 16, mhi, activate(vhi, a.act));
+          _mm512_storeu_ps(a.dst + at, activate(vlo, a.act));
+          _mm512_storeu_ps(a.dst + at + 16, activate(vhi, a.act));
+          continue;
         }
+        const __mmask16 mlo = bits_in(2 * l0, 2 * (l0 + len)), mhi = bits_in(2 * l0 - 16, 2 * (l0 + len) - 16);
+        if (a.residual) {
+          vlo = _mm512_add_ps(vlo, _mm512_maskz_loadu_ps(mlo, a.residual + at));
+          vhi = _mm512_add_ps(vhi, _mm512_maskz_loadu_ps(mhi, a.residual + at + 16));
+        }
+        _mm512_mask_storeu_ps(a.dst + at, mlo, activate(vlo, a.act));
+        _mm512_mask_storeu_ps(a.dst + at + 16, mhi, activate(vhi, a.act));
       }
     }
-  }
+  });
 }
 
 // ---- F(4x4, 3x3) ----
@@ -261,52 +276,43 @@ void output_transform43(const Conv2dShape& s, const Conv2dArgs& a, const GemmSeg
   const __m512i ilv_hi = _mm512_setr_epi32(8, 24, 9, 25, 10, 26, 11, 27, 12, 28, 13, 29, 14, 30, 15, 31);
   const __m512i pairs_lo = _mm512_setr_epi64(0, 8, 1, 9, 2, 10, 3, 11), pairs_hi = _mm512_setr_epi64(4, 12, 5, 13, 6, 14, 7, 15);
   constexpr int64_t xi_floats = kGemmMr * kGemmNr;
-  for (int r8 = 0; r8 < kGemmMr; ++r8) {
-    const int oc = int(b) * kGemmMr + r8;
-    if (oc >= s.c_out) return;
-    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
-    for (int half = 0; half < 2; ++half) {
-      int i0 = 0;
-      while (i0 < nseg && (segs[i0].lane0 >> 4) < half) ++i0;
-      if (i0 == nseg || (segs[i0].lane0 >> 4) != half) continue;
-      const float* m = mbuf + r8 * kGemmNr + 16 * half;
-      __m512 sm[4][6];  // A^T M, column by column (the scalar twin's order)
-      for (int j = 0; j < 6; ++j) {
-        __m512 col[6], sj[4];
-        for (int i = 0; i < 6; ++i) col[i] = _mm512_load_ps(m + (6 * i + j) * xi_floats);
-        at6(col, sj);
-        for (int i = 0; i < 4; ++i) sm[i][j] = sj[i];
-      }
-      for (int dy = 0; dy < 4; ++dy) {
-        __m512 y[4];
-        at6(sm[dy], y);
-        for (int dx = 0; dx < 4; ++dx) y[dx] = _mm512_add_ps(y[dx], bias);
-        // (y0, y1) and (y2, y3) interleaved by element, then the two by element pair: out[q]
-        // holds elements 16 q .. 16 q + 15 (lanes 4 q .. 4 q + 3, dx 0..3 each).
-        const __m512d a01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_lo, y[1]));
-        const __m512d b01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_hi, y[1]));
-        const __m512d a23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_lo, y[3]));
-        const __m512d b23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_hi, y[3]));
-        const __m512 out[4] = {_mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_lo, a23)),
-                               _mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_hi, a23)),
-                               _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_lo, b23)),
-                               _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_hi, b23))};
-        for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
-          const GemmSegment& g = segs[i];
-          const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
-          // dst index of element 0 (lane 0, dx 0) of this segment's output row
-          const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(4 * g.oy + dy) * s.w + 4 * (g.ox0 - l0);
-          for (int q = 0; q < 4; ++q) {
-            const __mmask16 mq = bits_in(4 * l0 - 16 * q, 4 * (l0 + len) - 16 * q);
-            if (!mq) continue;
-            __m512 v = out[q];
-            if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(mq, a.residual + at + 16 * q));
-            _mm512_mask_storeu_ps(a.dst + at + 16 * q, mq, activate(v, a.act));
-          }
+  for_each_channel_half(s, a, segs, nseg, b, mbuf, [&](int oc, __m512 bias, int half, int i0, const float* m) __attribute__((always_inline)) {
+    __m512 sm[4][6];  // A^T M, column by column (the scalar twin's order)
+    for (int j = 0; j < 6; ++j) {
+      __m512 col[6], sj[4];
+      for (int i = 0; i < 6; ++i) col[i] = _mm512_load_ps(m + (6 * i + j) * xi_floats);
+      at6(col, sj);
+      for (int i = 0; i < 4; ++i) sm[i][j] = sj[i];
+    }
+    for (int dy = 0; dy < 4; ++dy) {
+      __m512 y[4];
+      at6(sm[dy], y);
+      for (int dx = 0; dx < 4; ++dx) y[dx] = _mm512_add_ps(y[dx], bias);
+      // (y0, y1) and (y2, y3) interleaved by element, then the two by element pair: out[q]
+      // holds elements 16 q .. 16 q + 15 (lanes 4 q .. 4 q + 3, dx 0..3 each).
+      const __m512d a01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_lo, y[1]));
+      const __m512d b01 = _mm512_castps_pd(_mm512_permutex2var_ps(y[0], ilv_hi, y[1]));
+      const __m512d a23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_lo, y[3]));
+      const __m512d b23 = _mm512_castps_pd(_mm512_permutex2var_ps(y[2], ilv_hi, y[3]));
+      const __m512 out[4] = {_mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_lo, a23)),
+                             _mm512_castpd_ps(_mm512_permutex2var_pd(a01, pairs_hi, a23)),
+                             _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_lo, b23)),
+                             _mm512_castpd_ps(_mm512_permutex2var_pd(b01, pairs_hi, b23))};
+      for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
+        const GemmSegment& g = segs[i];
+        const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+        // dst index of element 0 (lane 0, dx 0) of this segment's output row
+        const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(4 * g.oy + dy) * s.w + 4 * (g.ox0 - l0);
+        for (int q = 0; q < 4; ++q) {
+          const __mmask16 mq = bits_in(4 * l0 - 16 * q, 4 * (l0 + len) - 16 * q);
+          if (!mq) continue;
+          __m512 v = out[q];
+          if (a.residual) v = _mm512_add_ps(v, _mm512_maskz_loadu_ps(mq, a.residual + at + 16 * q));
+          _mm512_mask_storeu_ps(a.dst + at + 16 * q, mq, activate(v, a.act));
         }
       }
     }
-  }
+  });
 }
 
 // ---- the panel loop of both ----
