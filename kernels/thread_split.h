@@ -8,9 +8,14 @@
 
 namespace m2d {
 
+struct WorkClaims;  // kernels/work_claims.h
+
 struct ThreadSplit {
   int index = 0;  // this thread, in [0, count)
   int count = 1;  // threads taking part in this call, >= 1
+  // Set by the caller for kernels that balance their items (kernels/work_claims.h): the shared
+  // claim counters of this call. Null: every thread computes exactly its split_range share.
+  WorkClaims* claims = nullptr;
 };
 
 struct IndexRange {

@@ -6,9 +6,11 @@
 
 #include <cstddef>
 #include <string>
+#include <utility>
 
 #include "kernels/cpu_features.h"
 #include "kernels/thread_split.h"
+#include "kernels/work_claims.h"
 
 #if defined(_OPENMP)
 #include <omp.h>
@@ -32,6 +34,18 @@ enum class Backend : int {
 Backend parse_backend(const std::string& name);
 const char* backend_name(Backend b);
 
+// The claim counters of a team's balanced calls (exec_parallel_balanced): two slots used in turn.
+// Call c uses slot c % 2, and each thread zeroes its own counter of the other slot as it starts
+// call c, for call c + 1: the barrier after call c - 1 has freed that slot, and the barrier after
+// call c orders the zeroing before anyone claims from it.
+struct TeamClaims {
+  WorkClaims slot[2];
+  struct alignas(64) Calls {
+    int64_t count = 0;  // balanced calls this thread has started
+  };
+  Calls calls[WorkClaims::kMaxThreads];
+};
+
 struct ExecContext {
   int threads = 1;
   Isa isa = Isa::scalar;      // the engine every fast layer uses (<= best_isa())
@@ -45,6 +59,7 @@ struct ExecContext {
   // Inside exec_team's region: every thread of the team runs the caller's code, and exec_parallel
   // runs its body on the calling thread, then a barrier, instead of opening a region of its own.
   bool in_team = false;
+  TeamClaims* team_claims = nullptr;  // exec_team's counters, shared by the team
 };
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).
@@ -71,6 +86,36 @@ void exec_parallel(const ExecContext& ctx, Body&& body) {
   body(ThreadSplit{0, 1}, ctx.scratch);
 }
 
+// exec_parallel for a kernel that balances its items between the threads (kernels/work_claims.h):
+// body's ThreadSplit carries this call's claim counters. One kernel call per body (the counters
+// are the call's), and, like exec_parallel, the same calls on every thread of a team.
+template <class Body>
+void exec_parallel_balanced(const ExecContext& ctx, Body&& body) {
+#if defined(_OPENMP)
+  if (ctx.threads > 1 && ctx.threads <= WorkClaims::kMaxThreads) {
+    if (ctx.in_team && ctx.team_claims) {
+      const int t = omp_get_thread_num();
+      TeamClaims& tc = *ctx.team_claims;
+      const int64_t call = tc.calls[t].count++;
+      tc.slot[(call + 1) % 2].reset(t);
+      body(ThreadSplit{t, ctx.threads, &tc.slot[call % 2]}, ctx.scratch + ctx.scratch_stride * size_t(t));
+#pragma omp barrier
+      return;
+    }
+    if (!ctx.in_team) {
+      WorkClaims claims;  // all zero; the region's end is the call's barrier
+#pragma omp parallel num_threads(ctx.threads)
+      {
+        const int t = omp_get_thread_num();
+        body(ThreadSplit{t, omp_get_num_threads(), &claims}, ctx.scratch + ctx.scratch_stride * size_t(t));
+      }
+      return;
+    }
+  }
+#endif
+  exec_parallel(ctx, std::forward<Body>(body));
+}
+
 // Runs body(team) on every thread of one region of up to ctx.threads threads, team.in_team set:
 // the layers body runs then share the region, a barrier between layers instead of a region each
 // (here a fork/join costs ~2.8 us, a barrier ~1.3 us; the encoder has ~55 layers per phrase).
@@ -80,10 +125,12 @@ template <class Body>
 void exec_team(const ExecContext& ctx, Body&& body) {
 #if defined(_OPENMP)
   if (ctx.threads > 1 && !ctx.in_team) {
+    TeamClaims claims;  // shared by the team (declared outside the region)
 #pragma omp parallel num_threads(ctx.threads)
     {
       ExecContext team = ctx;
       team.in_team = true;
+      team.team_claims = &claims;
       team.threads = omp_get_num_threads();  // fewer than asked when nested or limited
       body(team);
     }

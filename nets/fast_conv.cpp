@@ -114,7 +114,7 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   }
   if (winograd != WinogradTile::none) {
     const Conv2dArgs a{src, packed.data(), or_null(bias), residual, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
     return;
   }
 #if M2D_HAS_AVX512
@@ -125,7 +125,7 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   }
 #endif
   const GemmConvArgs a{src, packed.data(), or_null(bias), residual, dst, act};
-  exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
+  exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_f32(ctx.isa, g, a, t, scratch); });
 }
 
 // ---- conv1d ----

@@ -58,6 +58,22 @@ GemmShare gemm_share(const GemmConvGeom& g, const ThreadSplit& t) {
   return s;
 }
 
+GemmWork gemm_work(const GemmConvGeom& g, int threads) {
+  GemmWork w;
+  w.panels = (g.cols() + kGemmNr - 1) / kGemmNr;
+  w.blocks = (g.c_out + kGemmMr - 1) / kGemmMr;
+  if (threads <= 1 || w.panels == 0 || w.blocks == 0) return w;
+  // A panel's B is packed once per thread for all of its parts, which needs the whole K in one
+  // chunk; a deeper layer keeps whole panels.
+  if (g.k() > kGemmKc) return w;
+  // At least this many items per thread: what a faster thread can take over comes in pieces of
+  // at most ~1/8 of a share (docs/notes/issue-3.md, session 7).
+  constexpr int64_t kItemsPerThread = 8;
+  const int64_t want = kItemsPerThread * threads;
+  w.parts = std::min(w.blocks, std::max<int64_t>(1, (want + w.panels - 1) / w.panels));
+  return w;
+}
+
 int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs) {
   const int64_t plane = int64_t(g.out_h) * g.out_w, total = g.cols();
   int count = 0;

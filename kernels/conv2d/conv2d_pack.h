@@ -72,6 +72,18 @@ struct GemmShare {
 };
 GemmShare gemm_share(const GemmConvGeom& g, const ThreadSplit& t);
 
+// The AVX-512 engine's items (kernels/work_claims.h): each 32-column panel cut into `parts`
+// ranges of row blocks, panel-major (item = panel * parts + part), so that a thread's own items
+// are whole panels where there are enough of them (as gemm_share) and the rows of one panel
+// otherwise (the 4x4 layers at batch 1), fine enough that a faster thread can take over some.
+struct GemmWork {
+  int64_t panels = 0, blocks = 0, parts = 1;
+  int64_t items() const { return panels * parts; }
+  int64_t panel(int64_t item) const { return item / parts; }
+  IndexRange rows(int64_t item) const { return split_range(blocks, ThreadSplit{int(item % parts), int(parts)}); }
+};
+GemmWork gemm_work(const GemmConvGeom& g, int threads);
+
 // A run of columns of one panel that share (img, oy) with consecutive ox, inside one 16-lane
 // half: the unit im2col loads with one masked load (stride 1) or gather.
 struct GemmSegment {

@@ -22,6 +22,7 @@
 #include "kernels/conv2d/gemm_micro_avx512.h"
 #include "kernels/winograd/winograd.h"
 #include "kernels/winograd/winograd_tiles.h"
+#include "kernels/work_claims.h"
 
 namespace m2d {
 namespace {
@@ -343,8 +344,8 @@ template <class F>
 void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   constexpr int xis = F::kXi, patch = F::kTile + 2;
   const GemmConvGeom tg = winograd_tile_geom(s, F::kTile);
-  const GemmShare share = gemm_share(tg, t);
-  if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
+  const GemmWork work = gemm_work(tg, t.count);  // items as the GEMM engine's (kernels/work_claims.h)
+  if (work.items() <= 0) return;
   float* vbuf = scratch;                                        // [xis][c_in][32]
   float* mbuf = scratch + int64_t(xis) * winograd_v_stride(s.c_in);  // [2][xis][8][32]
   const int64_t a_block = int64_t(xis) * s.c_in * kGemmMr;      // packed floats per row block
@@ -360,22 +361,33 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
   GemmConvGeom pg = tg;
   pg.kh = pg.kw = patch;
   pg.stride = F::kTile;
-  const int64_t pf_rows = int64_t(s.c_in) * patch * patch, nblocks = share.row_blocks.size();
-  for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
-    const int nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
-    const int next_nseg = prefetch && p + 1 < share.panels.end ? gemm_panel_segments(tg, (p + 1) * kGemmNr, next_segs) : 0;
-    int nseg0 = 0;
-    for (int i = 0; i < nseg; ++i) {
-      pre[i] = in_seg<F::kTile>(s, a.src, segs[i]);
-      nseg0 += segs[i].lane0 < 16;
+  const int64_t pf_rows = int64_t(s.c_in) * patch * patch;
+  ClaimIterator items(t, work.items());
+  int64_t item = 0, transformed = -1;  // transformed: the panel whose V is in vbuf
+  int nseg = 0;
+  while (items.next(&item)) {
+    const int64_t p = work.panel(item);
+    const IndexRange rows = work.rows(item);
+    const int64_t nblocks = rows.size();
+    if (transformed != p) {  // V once per panel per thread, for all of its items
+      nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
+      int nseg0 = 0;
+      for (int i = 0; i < nseg; ++i) {
+        pre[i] = in_seg<F::kTile>(s, a.src, segs[i]);
+        nseg0 += segs[i].lane0 < 16;
+      }
+      F::input(s, pre, nseg, nseg0, vbuf);
+      transformed = p;
     }
-    F::input(s, pre, nseg, nseg0, vbuf);
+    const int64_t next_item = items.likely_next(item);
+    const int64_t next_p = next_item >= 0 ? work.panel(next_item) : -1;
+    const int next_nseg = prefetch && next_p >= 0 && next_p != p ? gemm_panel_segments(tg, next_p * kGemmNr, next_segs) : 0;
     // A narrow panel (<= 16 tiles: an 8x8 plane at batch 1) runs two row blocks x 16 lanes per
     // GEMM (the GEMM engine's narrow microkernels), not half-empty 32-lane tiles.
     const bool narrow = tg.cols() - p * kGemmNr <= kGemmNr / 2;
-    for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; b += narrow ? 2 : 1) {
+    for (int64_t b = rows.begin; b < rows.end; b += narrow ? 2 : 1) {
       const float* ab = a.weights + b * a_block;
-      const bool pair = narrow && b + 1 < share.row_blocks.end;
+      const bool pair = narrow && b + 1 < rows.end;
       for (int xi = 0; xi < xis; ++xi) {
         const int64_t ax = int64_t(xi) * s.c_in * kGemmMr;
         const float* bx = vbuf + int64_t(xi) * winograd_v_stride(s.c_in);
@@ -387,7 +399,7 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
       F::output(s, a, segs, nseg, b, mbuf);
       if (pair) F::output(s, a, segs, nseg, b + 1, mbuf + m_block);
       if (next_nseg) {
-        const int64_t i = b - share.row_blocks.begin, i1 = std::min<int64_t>(i + (pair ? 2 : 1), nblocks);
+        const int64_t i = b - rows.begin, i1 = std::min<int64_t>(i + (pair ? 2 : 1), nblocks);
         gemm_prefetch_b(pg, a.src, next_segs, next_nseg, false, pf_rows * i / nblocks, pf_rows * i1 / nblocks);
       }
     }

@@ -9,6 +9,7 @@
 
 #include "common/error.h"
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/work_claims.h"
 #include "kernels/cpu_features.h"
 #include "kernels/maxpool2d/maxpool2d_fast.h"
 #include "tests/kernels/kernel_test_util.h"
@@ -108,7 +109,7 @@ std::vector<Case> edge_cases() {
 
 std::vector<float> run_variant(const Conv2dVariant& v, const Case& c, int threads, const std::vector<float>& src,
                                const std::vector<float>& oihw, const std::vector<float>& bias,
-                               const std::vector<float>& residual) {
+                               const std::vector<float>& residual, WorkClaims* claims = nullptr) {
   const Conv2dShape& s = c.shape;
   const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
   AlignedFloats packed = aligned_floats(conv2d_packed_floats(v, s));
@@ -117,7 +118,10 @@ std::vector<float> run_variant(const Conv2dVariant& v, const Case& c, int thread
   AlignedFloats scratch = aligned_floats(scratch_floats + 16);
   std::vector<float> dst(out, -777.f);
   Conv2dArgs a{src.data(), packed.get(), bias.data(), c.residual ? residual.data() : nullptr, dst.data(), c.act};
-  for_each_share(threads, [&](const ThreadSplit& t) { v.run(s, a, t, scratch.get()); });
+  for_each_share(threads, [&](ThreadSplit t) {
+    t.claims = claims;
+    v.run(s, a, t, scratch.get());
+  });
   return dst;
 }
 
@@ -187,6 +191,68 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
         for (size_t i = 0; i < img_out; ++i) differ += got1[i] != got3[img_out + i];
         CHECK(differ == 0);
         CHECK(got3 == got3_t1);
+      }
+    }
+  }
+}
+
+TEST_CASE("work claims: every item is run exactly once; others take from the back, never the owner's last") {
+  for (int threads : {2, 3, 5}) {
+    for (int64_t n : {0, 1, 2, 3, 7, 16, 33}) {
+      CAPTURE(threads);
+      CAPTURE(n);
+      WorkClaims claims;
+      std::vector<int> runs(size_t(n), 0), by(size_t(n), -1);
+      // One thread after the other, the last first: it runs its own items, then takes each other
+      // range from the back down to (not including) its first item, which is all its owner finds.
+      for_each_share(threads, [&](const ThreadSplit& t0) {
+        ThreadSplit t = t0;
+        t.claims = &claims;
+        ClaimIterator it(t, n);
+        int64_t item = 0;
+        while (it.next(&item)) {
+          REQUIRE(item >= 0);
+          REQUIRE(item < n);
+          ++runs[size_t(item)];
+          by[size_t(item)] = t.index;
+        }
+      });
+      for (int64_t i = 0; i < n; ++i) CHECK(runs[size_t(i)] == 1);
+      for (int r = 0; r + 1 < threads; ++r) {
+        const IndexRange range = split_range(n, ThreadSplit{r, threads});
+        if (range.size() > 0) CHECK(by[size_t(range.begin)] == r);
+        for (int64_t i = range.begin + 1; i < range.end; ++i) CHECK(by[size_t(i)] == threads - 1);  // the first to run
+      }
+    }
+  }
+}
+
+TEST_CASE("conv2d: items another thread took over (work claims) give the same bits") {
+  // for_each_share runs the last thread first: with claims it takes over all but one item of each
+  // other share, so every engine that balances runs most of its items on the "wrong" thread.
+  uint32_t seed = 900;
+  for (const Conv2dVariant& v : conv2d_variants()) {
+    if (!cpu_supports(v.isa) || v.layout == Conv2dLayout::oihw) continue;
+    for (const Conv2dShape s : {Conv2dShape{1, 64, 16, 16, 64, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
+                                Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{2, 20, 8, 8, 24, 3, 3, 1, 1},
+                                Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 24, 16, 16, 40, 3, 3, 1, 1},
+                                Conv2dShape{3, 16, 32, 32, 24, 3, 3, 1, 1}}) {
+      if (!v.applies(s, nullptr)) continue;
+      const size_t in = size_t(s.n) * s.c_in * s.h * s.w, out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+      const auto src = random_floats(in, ++seed);
+      const auto oihw = random_floats(size_t(s.c_out) * s.c_in * s.kh * s.kw, ++seed);
+      const auto bias = random_floats(s.c_out, ++seed);
+      const auto residual = random_floats(out, ++seed);
+      for (int threads : {2, 3}) {
+        CAPTURE(v.name);
+        CAPTURE(s);
+        CAPTURE(threads);
+        const Case c{s, true, Activation::relu};
+        const auto fixed = run_variant(v, c, threads, src, oihw, bias, residual);
+        WorkClaims claims;
+        const auto taken = run_variant(v, c, threads, src, oihw, bias, residual, &claims);
+        CHECK(taken == fixed);
+        CHECK(run_variant(v, c, 1, src, oihw, bias, residual) == fixed);
       }
     }
   }
