@@ -83,7 +83,7 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
     Conv2dShape s = winograd_shape();
     s.n = n;
     const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
     return;
   }
   DeconvGeom d = deconv_geom(shape);
