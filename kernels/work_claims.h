@@ -1,7 +1,7 @@
 // Work sharing that adapts to a slow core: a kernel call's items are split into one contiguous
 // range per thread, as split_range does, and each thread runs its own items in order from the
 // front; a thread that has run out of its own takes unclaimed items from the back of another's
-// range, as long as that leaves the owner at least one. Every item is claimed by exactly one
+// range, as long as that leaves the owner `leave` of them (default one). Every item is claimed by exactly one
 // thread, and an item's result does not depend on who computes it, so the output is the same bit
 // for bit whoever runs what.
 //
@@ -10,7 +10,8 @@
 // then waits at every layer's barrier: measured 1.3-1.6 ms of waiting per batch-1 phrase of ~8 ms
 // (docs/notes/issue-3.md, session 7). Taking from the back keeps the owner's order (and what it
 // prefetched for its next item); leaving it one item keeps a nearly balanced layer static (a
-// stolen item's output then sits in the other core's cache for the next layer).
+// stolen item's output then sits in the other core's cache for the next layer). Where outputs
+// are small and weights dominate (one 16-column panel: stage 3 at batch 1), leave = 0.
 //
 // The counters live in the caller (nets/exec.h): one WorkClaims per call, all zero when the call
 // starts, no thread claiming from it once the call's barrier is passed. ThreadSplit::claims null
@@ -37,11 +38,11 @@ struct WorkClaims {
 };
 
 // Walks the items [0, n) thread t computes: its own range first, in order, then (when t.claims is
-// set) the others' last unclaimed items while their owners still have more than one left.
+// set) the others' last unclaimed items while their owners still have more than `leave` left.
 class ClaimIterator {
  public:
-  ClaimIterator(const ThreadSplit& t, int64_t n)
-      : t_(t), n_(n), claims_(t.count > 1 && t.count <= WorkClaims::kMaxThreads ? t.claims : nullptr),
+  ClaimIterator(const ThreadSplit& t, int64_t n, int64_t leave = 1)
+      : t_(t), n_(n), leave_(leave), claims_(t.count > 1 && t.count <= WorkClaims::kMaxThreads ? t.claims : nullptr),
         own_(split_range(n, t)), next_own_(own_.begin) {}
 
   // The next item into *item; false when this thread has nothing more to do.
@@ -69,7 +70,7 @@ class ClaimIterator {
       uint64_t was = taken.load(std::memory_order_relaxed);
       for (;;) {
         const int64_t front = int64_t(was & 0xffffffffu), back = int64_t(was >> 32);
-        if (range.size() - front - back < 2) break;  // leave the owner its last one
+        if (range.size() - front - back <= leave_) break;  // the owner's last `leave`
         if (taken.compare_exchange_weak(was, was + (uint64_t(1) << 32), std::memory_order_relaxed)) {
           *item = range.end - 1 - back;
           return true;
@@ -88,6 +89,7 @@ class ClaimIterator {
  private:
   ThreadSplit t_;
   int64_t n_;
+  int64_t leave_;
   WorkClaims* claims_;
   IndexRange own_;
   int64_t next_own_;

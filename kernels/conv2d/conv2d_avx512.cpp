@@ -537,7 +537,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
   // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
   const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
-  ClaimIterator items(t, work.items());
+  // One panel (batch-1 4x4 layers): tiny outputs, streamed weights; the owner's last item may go too.
+  ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
   int64_t item = 0, predicted = -1;  // predicted: the item the previous one prefetched for
   while (items.next(&item)) {
     const int64_t p = work.panel(item);

@@ -196,32 +196,35 @@ TEST_CASE("conv2d: an image's result does not depend on the batch or the thread 
   }
 }
 
-TEST_CASE("work claims: every item is run exactly once; others take from the back, never the owner's last") {
-  for (int threads : {2, 3, 5}) {
-    for (int64_t n : {0, 1, 2, 3, 7, 16, 33}) {
-      CAPTURE(threads);
-      CAPTURE(n);
-      WorkClaims claims;
-      std::vector<int> runs(size_t(n), 0), by(size_t(n), -1);
-      // One thread after the other, the last first: it runs its own items, then takes each other
-      // range from the back down to (not including) its first item, which is all its owner finds.
-      for_each_share(threads, [&](const ThreadSplit& t0) {
-        ThreadSplit t = t0;
-        t.claims = &claims;
-        ClaimIterator it(t, n);
-        int64_t item = 0;
-        while (it.next(&item)) {
-          REQUIRE(item >= 0);
-          REQUIRE(item < n);
-          ++runs[size_t(item)];
-          by[size_t(item)] = t.index;
+TEST_CASE("work claims: every item is run exactly once; others take from the back, leaving the owner `leave`") {
+  for (int64_t leave : {0, 1}) {
+    for (int threads : {2, 3, 5}) {
+      for (int64_t n : {0, 1, 2, 3, 7, 16, 33}) {
+        CAPTURE(leave);
+        CAPTURE(threads);
+        CAPTURE(n);
+        WorkClaims claims;
+        std::vector<int> runs(size_t(n), 0), by(size_t(n), -1);
+        // One thread after the other, the last first: it runs its own items, then takes each other
+        // range from the back down to its first `leave` items, which are all its owner finds.
+        for_each_share(threads, [&](const ThreadSplit& t0) {
+          ThreadSplit t = t0;
+          t.claims = &claims;
+          ClaimIterator it(t, n, leave);
+          int64_t item = 0;
+          while (it.next(&item)) {
+            REQUIRE(item >= 0);
+            REQUIRE(item < n);
+            ++runs[size_t(item)];
+            by[size_t(item)] = t.index;
+          }
+        });
+        for (int64_t i = 0; i < n; ++i) CHECK(runs[size_t(i)] == 1);
+        for (int r = 0; r + 1 < threads; ++r) {
+          const IndexRange range = split_range(n, ThreadSplit{r, threads});
+          for (int64_t i = range.begin; i < range.end; ++i)
+            CHECK(by[size_t(i)] == (i - range.begin < leave ? r : threads - 1));  // threads - 1 ran first
         }
-      });
-      for (int64_t i = 0; i < n; ++i) CHECK(runs[size_t(i)] == 1);
-      for (int r = 0; r + 1 < threads; ++r) {
-        const IndexRange range = split_range(n, ThreadSplit{r, threads});
-        if (range.size() > 0) CHECK(by[size_t(range.begin)] == r);
-        for (int64_t i = range.begin + 1; i < range.end; ++i) CHECK(by[size_t(i)] == threads - 1);  // the first to run
       }
     }
   }
