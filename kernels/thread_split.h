@@ -1,7 +1,8 @@
 // How a kernel call shares its work between the threads of the caller's parallel region.
 // Kernels start no threads: the plan (nets/) opens one `omp parallel num_threads(T)` region and
 // every thread calls the kernel with its own ThreadSplit; each thread writes a disjoint part of
-// dst, so no synchronisation happens inside a kernel. The caller puts a barrier between layers.
+// dst, so no barrier or lock is taken inside a kernel (the engines that balance their items only
+// claim them with atomic counters: kernels/work_claims.h). The caller puts a barrier between layers.
 #pragma once
 
 #include <cstdint>
