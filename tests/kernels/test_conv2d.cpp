@@ -295,10 +295,14 @@ TEST_CASE("conv2d: the stem fused with its max-pool equals the two in turn (bit 
   // E's stem at batch 1 and 2, a 5x5 stride-2 one on a 40x128 plane (64 columns: two tiles per
   // row), stride 1, no activation (negative maxima), channel tails; 1-3 threads (a share's first
   // pooled row recomputes the convolution row before it).
-  for (const auto& [s, act] : {std::pair{Conv2dShape{1, 1, 128, 128, 64, 7, 7, 2, 3}, Activation::relu},
+  // Named members, not a structured binding: clang (the sanitizer build) cannot capture one in
+  // a lambda before C++20.
+  for (const auto& shape_act : {std::pair{Conv2dShape{1, 1, 128, 128, 64, 7, 7, 2, 3}, Activation::relu},
                                std::pair{Conv2dShape{2, 1, 128, 128, 64, 7, 7, 2, 3}, Activation::relu},
                                std::pair{Conv2dShape{3, 1, 40, 128, 12, 5, 5, 2, 2}, Activation::none},
                                std::pair{Conv2dShape{1, 1, 32, 64, 9, 3, 3, 1, 1}, Activation::relu}}) {
+    const Conv2dShape& s = shape_act.first;
+    const Activation act = shape_act.second;
     const Maxpool2dShape p{s.n, s.c_out, s.out_h(), s.out_w(), 3, 2, 1};
     REQUIRE(conv2d_mono_maxpool_applies(s, p, nullptr));
     const auto src = random_floats(size_t(s.n) * s.h * s.w, ++seed);
