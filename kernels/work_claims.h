@@ -1,9 +1,9 @@
 // Work sharing that adapts to a slow core: a kernel call's items are split into one contiguous
 // range per thread, as split_range does, and each thread runs its own items in order from the
 // front; a thread that has run out of its own takes unclaimed items from the back of another's
-// range, as long as that leaves the owner `leave` of them (default one). Every item is claimed by exactly one
-// thread, and an item's result does not depend on who computes it, so the output is the same bit
-// for bit whoever runs what.
+// range, as long as that leaves the owner `leave` of them (default one). Every item is claimed
+// by exactly one thread, and an item's result does not depend on who computes it, so the output
+// is the same bit for bit whoever runs what.
 //
 // Why: on the 2-vCPU hosts this targets, one vCPU is often 15-30% slower than the other for
 // seconds at a time (its core shared with a neighbour). With a static split the faster thread
@@ -42,8 +42,12 @@ struct WorkClaims {
 class ClaimIterator {
  public:
   ClaimIterator(const ThreadSplit& t, int64_t n, int64_t leave = 1)
-      : t_(t), n_(n), leave_(leave), claims_(t.count > 1 && t.count <= WorkClaims::kMaxThreads ? t.claims : nullptr),
-        own_(split_range(n, t)), next_own_(own_.begin) {}
+      : t_(t),
+        n_(n),
+        leave_(leave),
+        claims_(t.count > 1 && t.count <= WorkClaims::kMaxThreads ? t.claims : nullptr),
+        own_(split_range(n, t)),
+        next_own_(own_.begin) {}
 
   // The next item into *item; false when this thread has nothing more to do.
   bool next(int64_t* item) {
