@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/work_claims.h"
 
 namespace m2d {
 namespace {
@@ -159,8 +160,8 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
 }  // namespace
 
 void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
-  const GemmShare share = gemm_share(g, t);
-  if (share.panels.size() <= 0 || share.row_blocks.size() <= 0) return;
+  const GemmWork work = gemm_work(g, t.count);
+  if (work.items() <= 0) return;
   const int64_t k_total = g.k(), plane_out = int64_t(g.out_h) * g.out_w;
   float* bbuf = scratch;
   float* cpanel = scratch + std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc) * kGemmNr;  // after B (gemm_scratch_floats)
@@ -169,27 +170,40 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
   // is prefetched a slice per row block, so the multiply hides the strided src reads; each row
   // block's epilogue runs as soon as its last chunk is done (docs/notes/issue-3.md, conv engine).
+  // Items as in the AVX-512 engine (kernels/work_claims.h): "next" is this thread's likely next
+  // item, and a panel's B, packed once (whole K), serves all of its items.
   GemmSegment seg_buf[2][kGemmNr];
   GemmSegment* segs = seg_buf[0];
   GemmSegment* next_segs = seg_buf[1];
-  int nseg = gemm_panel_segments(g, share.panels.begin * kGemmNr, segs);
+  int64_t seg_panel = -1, packed_panel = -1;  // the panel segs describes / whose whole-K B is in bbuf
+  int nseg = 0;
   const auto is_dense = [&](int64_t col0) {
     return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
   };
-  const int64_t nblocks = share.row_blocks.size();
   // Only where it measured a gain: strided layers (each panel's src rows are new and 4 KiB
   // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
   // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
   const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
-  for (int64_t p = share.panels.begin; p < share.panels.end; ++p) {
+  ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
+  int64_t item = 0, predicted = -1;  // predicted: the item the previous one prefetched for
+  while (items.next(&item)) {
+    const int64_t p = work.panel(item);
+    const IndexRange rows = work.rows(item);
+    if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
     const int64_t col0 = p * kGemmNr;
     const bool dense_1x1 = is_dense(col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
-    const bool has_next_panel = p + 1 < share.panels.end;
-    int next_nseg = has_next_panel ? gemm_panel_segments(g, col0 + kGemmNr, next_segs) : 0;
-    const bool next_dense = has_next_panel && is_dense(col0 + kGemmNr);
+    const int64_t next_item = items.likely_next(item);
+    const int64_t next_p = next_item >= 0 ? work.panel(next_item) : -1;
+    const bool has_next_panel = next_p >= 0 && next_p != p;  // a next item of this panel needs no B
+    int next_nseg = has_next_panel ? gemm_panel_segments(g, next_p * kGemmNr, next_segs) : 0;
+    const bool next_dense = has_next_panel && is_dense(next_p * kGemmNr);
+    const IndexRange next_rows = next_item >= 0 ? work.rows(next_item) : IndexRange{};
+    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;
+    const int next_item_nseg = has_next_panel ? next_nseg : nseg;
+    const int64_t nblocks = rows.size();
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
-      std::fill(cpanel, cpanel + share.row_blocks.size() * kGemmMr * kGemmNr, 0.f);
+      std::fill(cpanel, cpanel + nblocks * kGemmMr * kGemmNr, 0.f);
     for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0);
       const bool last_chunk = k0 + kc >= k_total;
@@ -200,25 +214,27 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
       const int64_t nk0 = last_chunk ? 0 : k0 + kc;
       const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
                                      : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
-      pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
-      for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b) {
-        const int64_t i = b - share.row_blocks.begin;
+      if (!(k0 == 0 && kc == k_total && packed_panel == p)) pack_b(g, a.src, segs, nseg, dense_1x1, k0, k0 + kc, bbuf);
+      packed_panel = kc == k_total ? p : -1;
+      for (int64_t b = rows.begin; b < rows.end; ++b) {
+        const int64_t i = b - rows.begin;
         if (last_chunk && a.residual) {  // the next block's residual, one step ahead of its epilogue
-          if (b + 1 < share.row_blocks.end) gemm_prefetch_residual(g, a, segs, nseg, b + 1, b + 2);
-          else if (has_next_panel) gemm_prefetch_residual(g, a, next_segs, next_nseg, share.row_blocks.begin, share.row_blocks.begin + 1);
-          if (b == share.row_blocks.begin && p == share.panels.begin) gemm_prefetch_residual(g, a, segs, nseg, b, b + 1);
+          if (b + 1 < rows.end) gemm_prefetch_residual(g, a, segs, nseg, b + 1, b + 2);
+          else if (next_item >= 0)
+            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next_rows.begin, next_rows.begin + 1);
+          if (b == rows.begin && item != predicted) gemm_prefetch_residual(g, a, segs, nseg, b, b + 1);
         }
         micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
         // The last chunk finishes this block: its epilogue runs now, while the tile is in L1.
         if (last_chunk) epilogue(g, a, segs, nseg, b, b + 1, cpanel + i * kGemmMr * kGemmNr);
-        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls (i is even when narrow)
+        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks: fewer calls
           gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
                           nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
       }
     }
-    if (k_total == 0) epilogue(g, a, segs, nseg, share.row_blocks.begin, share.row_blocks.end, cpanel);
-    std::swap(segs, next_segs);
-    nseg = next_nseg;
+    if (k_total == 0) epilogue(g, a, segs, nseg, rows.begin, rows.end, cpanel);
+    if (has_next_panel) std::swap(segs, next_segs), nseg = next_nseg, seg_panel = next_p;
+    predicted = next_item;
   }
 }
 
