@@ -162,11 +162,9 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
 void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
   const GemmWork work = gemm_work(g, t.count);
   if (work.items() <= 0) return;
-  const int64_t k_total = g.k(), plane_out = int64_t(g.out_h) * g.out_w;
+  const int64_t k_total = g.k();
   float* bbuf = scratch;
   float* cpanel = scratch + std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc) * kGemmNr;  // after B (gemm_scratch_floats)
-  const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
-                         g.out_h == g.h && g.out_w == g.w;
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
   // is prefetched a slice per row block, so the multiply hides the strided src reads; each row
   // block's epilogue runs as soon as its last chunk is done (docs/notes/issue-3.md, conv engine).
@@ -177,9 +175,6 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   GemmSegment* next_segs = seg_buf[1];
   int64_t seg_panel = -1, packed_panel = -1;  // the panel segs describes / whose whole-K B is in bbuf
   int nseg = 0;
-  const auto is_dense = [&](int64_t col0) {
-    return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
-  };
   // Only where it measured a gain: strided layers (each panel's src rows are new and 4 KiB
   // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
   // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
@@ -191,16 +186,12 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
     const IndexRange rows = work.rows(item);
     if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
     const int64_t col0 = p * kGemmNr;
-    const bool dense_1x1 = is_dense(col0);
+    const bool dense_1x1 = gemm_panel_is_dense(g, col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
-    const int64_t next_item = items.likely_next(item);
-    const int64_t next_p = next_item >= 0 ? work.panel(next_item) : -1;
-    const bool has_next_panel = next_p >= 0 && next_p != p;  // a next item of this panel needs no B
-    int next_nseg = has_next_panel ? gemm_panel_segments(g, next_p * kGemmNr, next_segs) : 0;
-    const bool next_dense = has_next_panel && is_dense(next_p * kGemmNr);
-    const IndexRange next_rows = next_item >= 0 ? work.rows(next_item) : IndexRange{};
-    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;
-    const int next_item_nseg = has_next_panel ? next_nseg : nseg;
+    const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
+    const bool has_next_panel = next.new_panel;
+    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;  // the next item's residual
+    const int next_item_nseg = has_next_panel ? next.nseg : nseg;
     const int64_t nblocks = rows.size();
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + nblocks * kGemmMr * kGemmNr, 0.f);
@@ -209,8 +200,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
       const bool last_chunk = k0 + kc >= k_total;
       // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
       const GemmSegment* pseg = last_chunk ? next_segs : segs;
-      const int pn = last_chunk ? next_nseg : nseg;
-      const bool pdense = last_chunk ? next_dense : dense_1x1;
+      const int pn = last_chunk ? next.nseg : nseg;
+      const bool pdense = last_chunk ? next.dense : dense_1x1;
       const int64_t nk0 = last_chunk ? 0 : k0 + kc;
       const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
                                      : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
@@ -220,8 +211,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
         const int64_t i = b - rows.begin;
         if (last_chunk && a.residual) {  // the next block's residual, one step ahead of its epilogue
           if (b + 1 < rows.end) gemm_prefetch_residual(g, a, segs, nseg, b + 1, b + 2);
-          else if (next_item >= 0)
-            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next_rows.begin, next_rows.begin + 1);
+          else if (next.item >= 0)
+            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next.rows.begin, next.rows.begin + 1);
           if (b == rows.begin && item != predicted) gemm_prefetch_residual(g, a, segs, nseg, b, b + 1);
         }
         micro_8x32(kc, a.packed + (b * k_total + k0) * kGemmMr, bbuf, cpanel + i * kGemmMr * kGemmNr, k0 == 0, narrow);
@@ -233,8 +224,8 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
       }
     }
     if (k_total == 0) epilogue(g, a, segs, nseg, rows.begin, rows.end, cpanel);
-    if (has_next_panel) std::swap(segs, next_segs), nseg = next_nseg, seg_panel = next_p;
-    predicted = next_item;
+    if (has_next_panel) std::swap(segs, next_segs), nseg = next.nseg, seg_panel = next.panel;
+    predicted = next.item;
   }
 }
 

@@ -514,7 +514,7 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
   const GemmWork work = gemm_work(g, t.count);
   if (work.items() <= 0) return;
-  const int64_t k_total = g.k(), plane_out = int64_t(g.out_h) * g.out_w;
+  const int64_t k_total = g.k();
   float* bbuf = scratch;                       // [kGemmKc][32]
   float* cpanel = scratch + std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc) * kGemmNr;  // after B (gemm_scratch_floats)
   const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
@@ -530,9 +530,6 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   int64_t seg_panel = -1;     // the panel segs describes
   int64_t packed_panel = -1;  // the panel whose whole-K B chunk is in bbuf
   int nseg = 0;
-  const auto is_dense = [&](int64_t col0) {
-    return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
-  };
   // Only where it measured a gain: strided layers (each panel's src rows are new and 4 KiB
   // apart) and 1x1 layers on planes of >= 256 pixels. Stride-1 kxk layers re-read most rows from
   // the previous panel, and the small-plane 1x1 layers (src <= 2 MiB, in L2) lost 5-15% with it.
@@ -545,7 +542,7 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     const IndexRange rows = work.rows(item);
     if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
     const int64_t col0 = p * kGemmNr;
-    const bool dense_1x1 = is_dense(col0);
+    const bool dense_1x1 = gemm_panel_is_dense(g, col0);
     const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
     // Whole K in one chunk, each 16-lane half contiguous in dst, no sigmoid: micro_8x32_direct.
     int64_t half_at[2];  // dst index of lanes 0 and 16 (channel 0)
@@ -564,14 +561,10 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
                             narrow_src_in_place(g, segs, nseg, &src_at);
     const NarrowB narrow_b = b_in_place ? NarrowB{a.src + src_at, int64_t(g.h) * g.w, true}
                                         : NarrowB{bbuf, kGemmNr, false};
-    const int64_t next_item = items.likely_next(item);
-    const int64_t next_p = next_item >= 0 ? work.panel(next_item) : -1;
-    const bool has_next_panel = next_p >= 0 && next_p != p;  // a next item of this panel needs no B
-    int next_nseg = has_next_panel ? gemm_panel_segments(g, next_p * kGemmNr, next_segs) : 0;
-    const bool next_dense = has_next_panel && is_dense(next_p * kGemmNr);
-    const IndexRange next_rows = next_item >= 0 ? work.rows(next_item) : IndexRange{};
-    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;
-    const int next_item_nseg = has_next_panel ? next_nseg : nseg;
+    const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
+    const bool has_next_panel = next.new_panel;
+    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;  // the next item's residual
+    const int next_item_nseg = has_next_panel ? next.nseg : nseg;
     const int64_t nblocks = rows.size();
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + nblocks * kGemmMr * kGemmNr, 0.f);
@@ -580,8 +573,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       const bool last_chunk = k0 + kc >= k_total;
       // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
       const GemmSegment* pseg = last_chunk ? next_segs : segs;
-      const int pn = last_chunk ? next_nseg : nseg;
-      const bool pdense = last_chunk ? next_dense : dense_1x1;
+      const int pn = last_chunk ? next.nseg : nseg;
+      const bool pdense = last_chunk ? next.dense : dense_1x1;
       const int64_t nk0 = last_chunk ? 0 : k0 + kc;
       const int64_t nk1 = last_chunk ? (has_next_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
                                      : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
@@ -595,8 +588,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
         if (last_chunk && a.residual) {  // the residual of the blocks after these, one step ahead
           const int64_t nb = b + step;
           if (nb < rows.end) gemm_prefetch_residual(g, a, segs, nseg, nb, std::min(nb + step, rows.end));
-          else if (next_item >= 0)
-            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next_rows.begin, next_rows.begin + 1);
+          else if (next.item >= 0)
+            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next.rows.begin, next.rows.begin + 1);
           if (b == rows.begin && item != predicted) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
         }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
@@ -628,8 +621,8 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       }
     }
     if (k_total == 0) epilogue(g, a, segs, nseg, rows.begin, rows.end, cpanel);
-    if (has_next_panel) std::swap(segs, next_segs), nseg = next_nseg, seg_panel = next_p;
-    predicted = next_item;
+    if (has_next_panel) std::swap(segs, next_segs), nseg = next.nseg, seg_panel = next.panel;
+    predicted = next.item;
   }
 }
 

@@ -74,6 +74,27 @@ GemmWork gemm_work(const GemmConvGeom& g, int threads) {
   return w;
 }
 
+bool gemm_panel_is_dense(const GemmConvGeom& g, int64_t col0) {
+  const bool pointwise = g.kh == 1 && g.kw == 1 && g.stride == 1 && g.pad_y == 0 && g.pad_x == 0 &&
+                         g.out_h == g.h && g.out_w == g.w;
+  const int64_t plane_out = int64_t(g.out_h) * g.out_w;
+  return pointwise && col0 / plane_out == (col0 + kGemmNr - 1) / plane_out && col0 + kGemmNr <= g.cols();
+}
+
+GemmNext gemm_next(const GemmConvGeom& g, const GemmWork& w, int64_t next_item, int64_t panel, GemmSegment* next_segs) {
+  GemmNext n;
+  if (next_item < 0) return n;
+  n.item = next_item;
+  n.panel = w.panel(next_item);
+  n.rows = w.rows(next_item);
+  n.new_panel = n.panel != panel;  // a next item of the same panel needs no B
+  if (n.new_panel) {
+    n.nseg = gemm_panel_segments(g, n.panel * kGemmNr, next_segs);
+    n.dense = gemm_panel_is_dense(g, n.panel * kGemmNr);
+  }
+  return n;
+}
+
 int gemm_panel_segments(const GemmConvGeom& g, int64_t col0, GemmSegment* segs) {
   const int64_t plane = int64_t(g.out_h) * g.out_w, total = g.cols();
   int count = 0;

@@ -72,7 +72,9 @@ struct GemmShare {
 };
 GemmShare gemm_share(const GemmConvGeom& g, const ThreadSplit& t);
 
-// The AVX-512 engine's items (kernels/work_claims.h): each 32-column panel cut into `parts`
+struct GemmSegment;
+
+// The fast GEMM engines' items (kernels/work_claims.h): each 32-column panel cut into `parts`
 // ranges of row blocks, panel-major (item = panel * parts + part), so that a thread's own items
 // are whole panels where there are enough of them (as gemm_share) and the rows of one panel
 // otherwise (the 4x4 layers at batch 1), fine enough that a faster thread can take over some.
@@ -83,6 +85,22 @@ struct GemmWork {
   IndexRange rows(int64_t item) const { return split_range(blocks, ThreadSplit{int(item % parts), int(parts)}); }
 };
 GemmWork gemm_work(const GemmConvGeom& g, int threads);
+
+// Whether the panel at col0 of a 1x1 stride-1 layer lies inside one image (its B rows are then
+// 32 consecutive floats of each channel plane).
+bool gemm_panel_is_dense(const GemmConvGeom& g, int64_t col0);
+
+// What an engine prefetches for while it runs an item of `panel`: the item this thread will
+// likely run next (ClaimIterator::likely_next; -1: none) and, when that one is on another panel,
+// the new panel's segments (written to next_segs) for its B and residual.
+struct GemmNext {
+  int64_t item = -1, panel = -1;
+  IndexRange rows{};
+  bool new_panel = false;  // on another panel: its B is prefetched during this item's last chunk
+  bool dense = false;      // gemm_panel_is_dense of the new panel
+  int nseg = 0;            // the new panel's segments in next_segs
+};
+GemmNext gemm_next(const GemmConvGeom& g, const GemmWork& w, int64_t next_item, int64_t panel, GemmSegment* next_segs);
 
 // A run of columns of one panel that share (img, oy) with consecutive ox, inside one 16-lane
 // half: the unit im2col loads with one masked load (stride 1) or gather.
