@@ -13,6 +13,7 @@
 #include "kernels/maxpool2d/maxpool2d_fast.h"
 #include "kernels/mean/mean_fast.h"
 #include "kernels/softmax/softmax.h"
+#include "nets/team_barrier.h"
 
 namespace m2d {
 namespace {
@@ -137,10 +138,38 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
         const int64_t count = 512 * int64_t(batch);
         BenchBuffer x = bench_buffer(size_t(count), 0.1f), h = bench_buffer(size_t(count), 0.2f),
                     g = bench_buffer(size_t(count), 0.5f);
-        // One thread, as P runs it (a parallel region costs more than 512 x batch multiply-adds).
+        // One thread, as P runs it outside a team region (a parallel region costs more than 512 x
+        // batch multiply-adds); inside one (Model::run_chunk) it splits like the other layers.
         const Timing t = time_ms(repeat, [&] { gate_f32(isa, count, x.get(), h.get(), g.get(), x.get()); }, cpu_clock);
         report.add({name, t.median, t.best, 2.0 * double(count), 0, 1, "", 1, isa});
       }
+    }
+  }
+  // The barrier between the layers of a team region (nets/team_barrier.h) against OpenMP's, as
+  // exec_team would cross them: 1000 crossings per timed run, one region.
+  if (threads > 1) {
+    constexpr int kCrossings = 1000;
+    const std::string team_name = "barrier/team/x1000", omp_name = "barrier/omp/x1000";
+    if (std::regex_search(team_name, filter)) {
+      const Timing t = time_ms(repeat, [&] {
+        TeamBarrier barrier;
+#pragma omp parallel num_threads(threads)
+        {
+#pragma omp single
+          barrier.set_threads(omp_get_num_threads());
+          for (int i = 0; i < kCrossings; ++i) barrier.wait();
+        }
+      }, cpu_clock);
+      report.add({team_name, t.median, t.best, 0, 0, 1, "", threads, isa});
+    }
+    if (std::regex_search(omp_name, filter)) {
+      const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+        for (int i = 0; i < kCrossings; ++i) {
+#pragma omp barrier
+        }
+      }, cpu_clock);
+      report.add({omp_name, t.median, t.best, 0, 0, 1, "", threads, isa});
     }
   }
 }

@@ -1,7 +1,8 @@
 // m2d-bench's entries for the narrow transposed convolution and the small kernels (graph's
 // issue-3 work): conv_transpose2d/<D1 layer with c_out < 8>/bs<b>/deconv_narrow_f32_<isa>,
 // maxpool2d/E.pool, mean/E.width_mean, mean/E.step_mean, softmax/P.probs, gate/P.gate, each
-// /bs<b>/<kernel>_<isa>, at the paper graph's shapes.
+// /bs<b>/<kernel>_<isa>, at the paper graph's shapes; and barrier/team/x1000 and barrier/omp/x1000
+// (1000 crossings of the team region's barrier and of OpenMP's, with --threads > 1).
 #pragma once
 
 #include <regex>

@@ -11,6 +11,7 @@
 #include "kernels/cpu_features.h"
 #include "kernels/thread_split.h"
 #include "kernels/work_claims.h"
+#include "nets/team_barrier.h"
 
 #if defined(_OPENMP)
 #include <omp.h>
@@ -59,8 +60,20 @@ struct ExecContext {
   // Inside exec_team's region: every thread of the team runs the caller's code, and exec_parallel
   // runs its body on the calling thread, then a barrier, instead of opening a region of its own.
   bool in_team = false;
-  TeamClaims* team_claims = nullptr;  // exec_team's counters, shared by the team
+  TeamClaims* team_claims = nullptr;    // exec_team's counters, shared by the team
+  TeamBarrier* team_barrier = nullptr;  // exec_team's barrier between calls (null: omp barrier)
 };
+
+// The barrier after a call inside exec_team's region.
+inline void team_barrier_wait(const ExecContext& ctx) {
+  if (ctx.team_barrier) {
+    ctx.team_barrier->wait();
+    return;
+  }
+#if defined(_OPENMP)
+#pragma omp barrier
+#endif
+}
 
 // Runs body(split, scratch) on every thread of one parallel region (no region for 1 thread).
 // Every layer is one region: the region's end is the barrier between layers (inside exec_team the
@@ -71,7 +84,7 @@ void exec_parallel(const ExecContext& ctx, Body&& body) {
   if (ctx.in_team) {  // threads = the team's size (exec_team)
     const int t = omp_get_thread_num();
     body(ThreadSplit{t, ctx.threads}, ctx.scratch + ctx.scratch_stride * size_t(t));
-#pragma omp barrier
+    team_barrier_wait(ctx);
     return;
   }
   if (ctx.threads > 1) {
@@ -99,7 +112,7 @@ void exec_parallel_balanced(const ExecContext& ctx, Body&& body) {
       const int64_t call = tc.calls[t].count++;
       tc.slot[(call + 1) % 2].reset(t);
       body(ThreadSplit{t, ctx.threads, &tc.slot[call % 2]}, ctx.scratch + ctx.scratch_stride * size_t(t));
-#pragma omp barrier
+      team_barrier_wait(ctx);
       return;
     }
     if (!ctx.in_team) {
@@ -118,19 +131,24 @@ void exec_parallel_balanced(const ExecContext& ctx, Body&& body) {
 
 // Runs body(team) on every thread of one region of up to ctx.threads threads, team.in_team set:
 // the layers body runs then share the region, a barrier between layers instead of a region each
-// (here a fork/join costs ~2.8 us, a barrier ~1.3 us; the encoder has ~55 layers per phrase).
+// (here a fork/join costs ~2.8 us, an omp barrier ~1.3 us, the team's TeamBarrier ~0.4 us; the
+// encoder has ~55 layers per phrase).
 // body must run the same exec_parallel calls on every thread, must not throw (an exception may
 // not leave a region), and must not run anything with side effects outside exec_parallel.
 template <class Body>
 void exec_team(const ExecContext& ctx, Body&& body) {
 #if defined(_OPENMP)
   if (ctx.threads > 1 && !ctx.in_team) {
-    TeamClaims claims;  // shared by the team (declared outside the region)
+    TeamClaims claims;    // shared by the team (declared outside the region)
+    TeamBarrier barrier;  // sized once the region knows its team
 #pragma omp parallel num_threads(ctx.threads)
     {
+#pragma omp single
+      barrier.set_threads(omp_get_num_threads());  // single's own barrier publishes it
       ExecContext team = ctx;
       team.in_team = true;
       team.team_claims = &claims;
+      team.team_barrier = &barrier;
       team.threads = omp_get_num_threads();  // fewer than asked when nested or limited
       body(team);
     }

@@ -207,11 +207,22 @@ void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt
                       const ExecContext* ctx) const {
   float* ft = at(out.ft, first);
   float* u = at(out.u, first);
-  encoder_.run(n, x, ft, u, ws, ctx);
+  float* logits = at(out.logits, first);
+  // E and P in one team region (nets/exec.h exec_team) where the encoder would open one for itself:
+  // the predictor's ~16 layers then cost a team barrier each instead of a fork/join (graph/EP/bs1).
+  // The decoders (outputs of their own, the same whatever the order) run after it.
+  if (ctx && ctx->threads > 1 && !ctx->in_team && !ctx->dnnl && !ctx->weights) {
+    exec_team(*ctx, [&](const ExecContext& team) {
+      encoder_.run(n, x, ft, u, ws, &team);
+      if (logits) predictor_.run(n, u, logits, ws, &team);
+    });
+  } else {
+    encoder_.run(n, x, ft, u, ws, ctx);
+    if (logits) predictor_.run(n, u, logits, ws, ctx);
+  }
   if (float* dst = at(out.mel, first)) mel_->run(n, u, dst, ws, ctx);
   if (float* dst = at(out.melody, first)) melody_->run(n, ft, dst, ws, ctx);
   if (float* dst = at(out.rhythm, first)) rhythm_->run(n, ft, dst, ws, ctx);
-  if (float* dst = at(out.logits, first)) predictor_.run(n, u, dst, ws, ctx);
 }
 
 }  // namespace m2d

@@ -39,11 +39,14 @@ void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecC
   float* h = ws + 2 * slot;   // [n][E]
   float* gate = ws + 3 * slot;
   float* squeezed = hidden;   // [n][S]: hidden is free once h is computed
-  // The SE linears (E x S and S x E, S = 16) and the gate are too small for a parallel region:
-  // the fast backend runs them on the calling thread (docs/notes/issue-3.md, graph's section).
+  // The SE linears (E x S and S x E, S = 16) and the gate are too small for a parallel region of
+  // their own: outside a team the fast backend runs them on the calling thread (docs/notes/
+  // issue-3.md, graph's section). Inside exec_team's region (Model::run_chunk) every thread runs
+  // this code: they split like the other layers, a team barrier (~0.4 us) after each.
+  const bool team = ctx && ctx->in_team;
   ExecContext one;
   if (ctx) one = *ctx, one.threads = 1;
-  const ExecContext* small = ctx ? &one : nullptr;
+  const ExecContext* small = team ? ctx : ctx ? &one : nullptr;
   const int64_t count = int64_t(n) * input_.shape.out;
   input_.run(n, u, nullptr, x, ctx);
   for (const ResAtt& blk : blocks_) {
@@ -51,8 +54,10 @@ void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecC
     blk.fc2.run(n, hidden, nullptr, h, ctx);
     blk.se_down.run(n, h, nullptr, squeezed, small);
     blk.se_up.run(n, squeezed, nullptr, gate, small);
-    if (ctx) gate_f32(ctx->isa, count, shortcut_ ? x : nullptr, h, gate, x);
-    else gate_f32_ref(count, shortcut_ ? x : nullptr, h, gate, x);
+    const float* shortcut = shortcut_ ? x : nullptr;
+    if (team) exec_parallel(*ctx, [&](const ThreadSplit& t, float*) { gate_f32(ctx->isa, count, shortcut, h, gate, x, t); });
+    else if (ctx) gate_f32(ctx->isa, count, shortcut, h, gate, x);
+    else gate_f32_ref(count, shortcut, h, gate, x);
   }
   output_.run(n, x, nullptr, logits, ctx);
 }

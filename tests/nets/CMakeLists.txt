@@ -1,4 +1,4 @@
-m2d_test(test_nets SOURCES test_reference_kernels.cpp test_bn_fold.cpp test_model.cpp)
+m2d_test(test_nets SOURCES test_reference_kernels.cpp test_bn_fold.cpp test_model.cpp test_team_barrier.cpp)
 # Load options and weight storage (issue 8): what is loaded and kept never changes a result.
 m2d_test(test_footprint SOURCES test_footprint.cpp)
 
