@@ -536,7 +536,7 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
   // One panel (batch-1 4x4 layers): tiny outputs, streamed weights; the owner's last item may go too.
   ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
-  int64_t item = 0, predicted = -1;  // predicted: the item the previous one prefetched for
+  int64_t item = 0;
   while (items.next(&item)) {
     const int64_t p = work.panel(item);
     const IndexRange rows = work.rows(item);
@@ -563,8 +563,6 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
                                         : NarrowB{bbuf, kGemmNr, false};
     const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
     const bool has_next_panel = next.new_panel;
-    const GemmSegment* next_item_segs = has_next_panel ? next_segs : segs;  // the next item's residual
-    const int next_item_nseg = has_next_panel ? next.nseg : nseg;
     const int64_t nblocks = rows.size();
     if (k_total == 0)  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + nblocks * kGemmMr * kGemmNr, 0.f);
@@ -585,12 +583,18 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
       for (int64_t b = rows.begin; b < rows.end; b += step) {
         const int64_t i = b - rows.begin;
         const float* ab = a.packed + (b * k_total + k0) * kGemmMr;
-        if (last_chunk && a.residual) {  // the residual of the blocks after these, one step ahead
-          const int64_t nb = b + step;
-          if (nb < rows.end) gemm_prefetch_residual(g, a, segs, nseg, nb, std::min(nb + step, rows.end));
-          else if (next.item >= 0)
-            gemm_prefetch_residual(g, a, next_item_segs, next_item_nseg, next.rows.begin, next.rows.begin + 1);
-          if (b == rows.begin && item != predicted) gemm_prefetch_residual(g, a, segs, nseg, b, b + step);
+        // The next row block's residual, one block ahead of its epilogue, where the tile is stored
+        // from registers: each half of a row is one 64-byte line, 16 prefetches. The general walk
+        // over the panel's segments (gemm_prefetch_residual), for every path and for the next
+        // item's first block too, cost more than it saved once the activations stayed in L2:
+        // without it E+P was 1-2% faster at batch 1 and 8, with this one 2-3% (the stage-0 conv3
+        // layers -15%; docs/notes/issue-3.md, session 8).
+        if (direct && last_chunk && a.residual && b + 1 < rows.end) {
+          const int64_t next_ch = (b + 1) * kGemmMr * g.dst_ch;
+          for (int r = 0; r < kGemmMr; ++r) {
+            _mm_prefetch(reinterpret_cast<const char*>(a.residual + half_at[0] + next_ch + r * g.dst_ch), _MM_HINT_T0);
+            _mm_prefetch(reinterpret_cast<const char*>(a.residual + half_at[1] + next_ch + r * g.dst_ch), _MM_HINT_T0);
+          }
         }
         float* cb = cpanel + i * kGemmMr * kGemmNr;
         const int64_t blocks_here = std::min(step, rows.end - b);  // this call's row blocks
@@ -622,7 +626,6 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
     }
     if (k_total == 0) epilogue(g, a, segs, nseg, rows.begin, rows.end, cpanel);
     if (has_next_panel) std::swap(segs, next_segs), nseg = next.nseg, seg_panel = next.panel;
-    predicted = next.item;
   }
 }
 
