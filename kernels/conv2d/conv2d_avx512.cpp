@@ -509,6 +509,38 @@ void epilogue(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* s
     }
 }
 
+// Which microkernel and store path a panel's row blocks take (gemm_conv_f32_avx512), from its
+// segments: the same for every item of the panel.
+struct PanelPaths {
+  bool dense_1x1 = false;      // gemm_panel_is_dense
+  bool narrow = false;         // only the first 16 lanes have columns
+  bool direct = false;         // whole K, each 16-lane half contiguous in dst, no sigmoid: micro_8x32_direct
+  bool direct_x2 = false;      // the same per 8-lane quarter for a transposed conv's column phase
+  bool narrow_direct = false;  // the same for a narrow panel (narrow_contiguous)
+  bool b_in_place = false;     // B read from src: every row block takes the narrow direct path (whole blocks)
+  int64_t half_at[2] = {0, 0};          // dst index of lanes 0 and 16 (channel 0)
+  int64_t quarter_at[4] = {0, 0, 0, 0}; // dst index of lanes 0, 8, 16, 24
+  int64_t narrow_at = 0;                // dst index of lane 0
+  int narrow_lanes = 0;
+  NarrowB narrow_b{nullptr, kGemmNr, false};
+};
+
+PanelPaths panel_paths(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg, int64_t col0,
+                       bool pointwise, const float* bbuf) {
+  PanelPaths r;
+  const int64_t k_total = g.k();
+  const bool whole_k = k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid;
+  r.dense_1x1 = gemm_panel_is_dense(g, col0);
+  r.narrow = g.cols() - col0 <= kGemmNr / 2;
+  r.direct = whole_k && halves_contiguous(g, segs, nseg, r.half_at);
+  r.direct_x2 = !r.direct && whole_k && !a.residual && quarters_every_other(g, segs, nseg, r.quarter_at);
+  r.narrow_direct = r.narrow && whole_k && narrow_contiguous(g, segs, nseg, &r.narrow_at, &r.narrow_lanes);
+  int64_t src_at = 0;
+  r.b_in_place = r.narrow_direct && pointwise && g.c_out % kGemmMr == 0 && narrow_src_in_place(g, segs, nseg, &src_at);
+  r.narrow_b = r.b_in_place ? NarrowB{a.src + src_at, int64_t(g.h) * g.w, true} : NarrowB{bbuf, kGemmNr, false};
+  return r;
+}
+
 }  // namespace
 
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
@@ -536,31 +568,23 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
   const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
   // One panel (batch-1 4x4 layers): tiny outputs, streamed weights; the owner's last item may go too.
   ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
+  PanelPaths paths;
+  int64_t paths_panel = -1;  // the panel paths describes
   int64_t item = 0;
   while (items.next(&item)) {
     const int64_t p = work.panel(item);
     const IndexRange rows = work.rows(item);
     if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
-    const int64_t col0 = p * kGemmNr;
-    const bool dense_1x1 = gemm_panel_is_dense(g, col0);
-    const bool narrow = g.cols() - col0 <= kGemmNr / 2;  // only the first half has columns
-    // Whole K in one chunk, each 16-lane half contiguous in dst, no sigmoid: micro_8x32_direct.
-    int64_t half_at[2];  // dst index of lanes 0 and 16 (channel 0)
-    const bool direct = k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
-                        halves_contiguous(g, segs, nseg, half_at);
-    int64_t quarter_at[4];  // the same per 8-lane quarter for a transposed conv's column phase
-    const bool direct_x2 = !direct && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
-                           !a.residual && quarters_every_other(g, segs, nseg, quarter_at);
-    int64_t narrow_at = 0;  // the same for a narrow panel (narrow_contiguous)
-    int narrow_lanes = 0;
-    const bool narrow_direct = narrow && k_total > 0 && k_total <= kGemmKc && a.act != Activation::sigmoid &&
-                               narrow_contiguous(g, segs, nseg, &narrow_at, &narrow_lanes);
-    // B read in place: only when every row block takes the narrow direct path (whole blocks).
-    int64_t src_at = 0;
-    const bool b_in_place = narrow_direct && pointwise && g.c_out % kGemmMr == 0 &&
-                            narrow_src_in_place(g, segs, nseg, &src_at);
-    const NarrowB narrow_b = b_in_place ? NarrowB{a.src + src_at, int64_t(g.h) * g.w, true}
-                                        : NarrowB{bbuf, kGemmNr, false};
+    // How this panel's blocks are computed and stored: the same for all of its items, so worked
+    // out once per panel rather than per item (a one-panel layer's items are two row blocks).
+    if (paths_panel != p) paths = panel_paths(g, a, segs, nseg, p * kGemmNr, pointwise, bbuf), paths_panel = p;
+    const bool dense_1x1 = paths.dense_1x1, narrow = paths.narrow, direct = paths.direct;
+    const bool direct_x2 = paths.direct_x2, narrow_direct = paths.narrow_direct, b_in_place = paths.b_in_place;
+    const int64_t* half_at = paths.half_at;
+    const int64_t* quarter_at = paths.quarter_at;
+    const int64_t narrow_at = paths.narrow_at;
+    const int narrow_lanes = paths.narrow_lanes;
+    const NarrowB narrow_b = paths.narrow_b;
     const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
     const bool has_next_panel = next.new_panel;
     const int64_t nblocks = rows.size();
