@@ -144,7 +144,7 @@ void exec_team(const ExecContext& ctx, Body&& body) {
 #pragma omp parallel num_threads(ctx.threads)
     {
 #pragma omp single
-      barrier.set_threads(omp_get_num_threads());  // single's own barrier publishes it
+      barrier.set_threads(omp_get_num_threads(), omp_get_num_threads() <= omp_get_num_procs());  // single's barrier publishes it
       ExecContext team = ctx;
       team.in_team = true;
       team.team_claims = &claims;

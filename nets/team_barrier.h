@@ -38,7 +38,12 @@ class TeamBarrier {
   TeamBarrier& operator=(const TeamBarrier&) = delete;
 
   // The team's size, before anyone waits (exec_team: once the region knows it, under omp single).
-  void set_threads(int threads) { threads_ = threads; }
+  // spin false: more threads than CPUs, where a spinning waiter only delays the thread it waits
+  // for; it yields from the first poll (libgomp throttles its spin the same way).
+  void set_threads(int threads, bool spin = true) {
+    threads_ = threads;
+    spin_ = spin;
+  }
 
   // Returns once all `threads` threads have called wait() for this crossing.
   void wait() {
@@ -47,6 +52,10 @@ class TeamBarrier {
       // Last to arrive: nobody touches arrived_ again before seeing the new generation.
       arrived_.store(0, std::memory_order_relaxed);
       generation_.store(gen + 1, std::memory_order_release);
+      return;
+    }
+    if (!spin_) {
+      while (generation_.load(std::memory_order_acquire) == gen) std::this_thread::yield();
       return;
     }
     int polls = 0;
@@ -69,6 +78,7 @@ class TeamBarrier {
   }
 
   int threads_ = 1;
+  bool spin_ = true;
   // Separate lines: the waiters poll generation_ while the late threads' arrivals hit arrived_.
   alignas(64) std::atomic<int> arrived_{0};
   alignas(64) std::atomic<uint32_t> generation_{0};

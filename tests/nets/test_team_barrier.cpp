@@ -1,6 +1,7 @@
 // The team region's barrier (nets/team_barrier.h): nobody leaves a crossing before everyone has
 // arrived, and what a thread wrote before it is what the others read after it, over many
-// crossings, with 2-4 threads, and when a late thread makes the others wait past the spin (yield).
+// crossings, with 2-4 threads, when a late thread makes the others wait past the spin (yield), and
+// without the spin (more threads than CPUs).
 #include <doctest/doctest.h>
 #include <omp.h>
 
@@ -17,14 +18,14 @@ namespace {
 // Each crossing c: every thread writes c into its slot of a plain array, waits, checks every slot
 // holds c, waits again (so nobody overwrites a slot another is still reading). Returns the number
 // of wrong reads.
-int run_crossings(int threads, int crossings, int late_every) {
+int run_crossings(int threads, int crossings, int late_every, bool spin = true) {
   m2d::TeamBarrier barrier;
   std::vector<int> slots(size_t(threads) * 16, -1);  // a cache line each
   std::atomic<int> wrong{0};
 #pragma omp parallel num_threads(threads)
   {
 #pragma omp single
-    barrier.set_threads(omp_get_num_threads());
+    barrier.set_threads(omp_get_num_threads(), spin);
     const int t = omp_get_thread_num(), team = omp_get_num_threads();
     for (int c = 0; c < crossings; ++c) {
       // Past the spin (TeamBarrier::kSpin): the others go on to yield.
@@ -52,6 +53,12 @@ TEST_CASE("team barrier: every thread's writes before a crossing are seen by all
 TEST_CASE("team barrier: a thread that arrives after the spin has run out (the others yield)") {
   CHECK(run_crossings(2, 200, 10) == 0);
   CHECK(run_crossings(3, 200, 7) == 0);
+}
+
+TEST_CASE("team barrier: without the spin (more threads than CPUs) every wait yields") {
+  CHECK(run_crossings(2, 2000, 0, false) == 0);
+  CHECK(run_crossings(4, 500, 0, false) == 0);
+  CHECK(run_crossings(3, 100, 7, false) == 0);
 }
 
 TEST_CASE("team barrier: exec_team's calls are ordered by it (each call reads the previous one's output)") {
