@@ -1,9 +1,9 @@
 // The barrier between the layers of one exec_team region (nets/exec.h): a counter and a
 // generation word, spun on for a while, then waited on with sched_yield.
 //
-// Why not `#pragma omp barrier`: libgomp's barrier costs ~1.3 us per crossing for 2 threads on
-// the 2-vCPU hosts this targets, this one ~0.4 us (bench: barrier/team vs barrier/omp), and the
-// encoder crosses one per layer (~55 per phrase; the predictor's ~10 more once it runs in the team).
+// Why not `#pragma omp barrier`: libgomp's barrier costs ~1.1-1.3 us per crossing for 2 threads
+// on the 2-vCPU hosts this targets, this one 0.07-0.4 us (m2d-bench barrier/team vs barrier/omp),
+// and the encoder crosses one per layer (~55 per phrase; the predictor's ~17 more in the team).
 //
 // The yield after the spin keeps an oversubscribed host usable (several servers' teams on the same
 // cores: a thread whose partner is descheduled gives its core away instead of spinning through the
