@@ -143,8 +143,9 @@ void exec_team(const ExecContext& ctx, Body&& body) {
     TeamBarrier barrier;  // sized once the region knows its team
 #pragma omp parallel num_threads(ctx.threads)
     {
+      // No spin with more threads than CPUs (TeamBarrier::set_threads); single's barrier publishes it.
 #pragma omp single
-      barrier.set_threads(omp_get_num_threads(), omp_get_num_threads() <= omp_get_num_procs());  // single's barrier publishes it
+      barrier.set_threads(omp_get_num_threads(), omp_get_num_threads() <= omp_get_num_procs());
       ExecContext team = ctx;
       team.in_team = true;
       team.team_claims = &claims;
