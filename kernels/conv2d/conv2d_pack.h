@@ -119,7 +119,9 @@ void gemm_prefetch_b(const GemmConvGeom& g, const float* src, const GemmSegment*
                      int64_t k0, int64_t k1);
 // The residual lines (if any) of row blocks [block0, block1): issued one row block ahead of the
 // epilogue. In the graph the residual was written several layers earlier and comes from L3/DRAM:
-// 75% of the epilogue's time was that load (perf, graph/EP/bs8).
+// 75% of the epilogue's time was that load (perf, graph/EP/bs8). The AVX2 engine's; the AVX-512
+// one prefetches only its direct path's 16 lines inline, this walk having cost it more than it
+// saved (conv2d_avx512.cpp).
 void gemm_prefetch_residual(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
                             int64_t block0, int64_t block1);
 
