@@ -13,7 +13,7 @@
 #include "kernels/maxpool2d/maxpool2d_fast.h"
 #include "kernels/mean/mean_fast.h"
 #include "kernels/softmax/softmax.h"
-#include "nets/team_barrier.h"
+#include "nets/exec.h"
 
 namespace m2d {
 namespace {
@@ -155,8 +155,7 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
         TeamBarrier barrier;
 #pragma omp parallel num_threads(threads)
         {
-#pragma omp single
-          barrier.set_threads(omp_get_num_threads());
+          team_barrier_setup(barrier);  // as exec_team sets it up
           for (int i = 0; i < kCrossings; ++i) barrier.wait();
         }
       }, cpu_clock);

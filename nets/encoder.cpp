@@ -83,7 +83,7 @@ size_t Encoder::widen_floats(size_t budget) const {
 void Encoder::run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx) const {
   // The fast backend's fp32 layers run in one team region (nets/exec.h exec_team); 16-bit weights
   // (their widening checks its scratch and may throw) and oneDNN open a region per layer.
-  if (ctx && ctx->threads > 1 && !ctx->in_team && !ctx->dnnl && !ctx->weights) {
+  if (opens_team(ctx)) {
     exec_team(*ctx, [&](const ExecContext& team) { run_layers(n, x, ft, u, ws, &team); });
     return;
   }

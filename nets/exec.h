@@ -129,6 +129,24 @@ void exec_parallel_balanced(const ExecContext& ctx, Body&& body) {
   exec_parallel(ctx, std::forward<Body>(body));
 }
 
+// Whether a fast-backend run should open exec_team's region at this level: more than one thread,
+// not inside a team already, and fp32 layers only (16-bit weights widen with a scratch check that
+// may throw, and oneDNN opens a region per layer).
+inline bool opens_team(const ExecContext* ctx) {
+  return ctx && ctx->threads > 1 && !ctx->in_team && !ctx->dnnl && !ctx->weights;
+}
+
+// Sizes the team region's barrier, once per region, from inside it (every thread calls this; one
+// sets it, and omp single's own barrier publishes it): no spin with more threads than CPUs.
+inline void team_barrier_setup(TeamBarrier& barrier) {
+#if defined(_OPENMP)
+#pragma omp single
+  barrier.set_threads(omp_get_num_threads(), omp_get_num_threads() <= omp_get_num_procs());
+#else
+  barrier.set_threads(1);
+#endif
+}
+
 // Runs body(team) on every thread of one region of up to ctx.threads threads, team.in_team set:
 // the layers body runs then share the region, a barrier between layers instead of a region each
 // (here a fork/join costs ~2.8 us, an omp barrier ~1.3 us, the team's TeamBarrier ~0.4 us; the
@@ -143,9 +161,7 @@ void exec_team(const ExecContext& ctx, Body&& body) {
     TeamBarrier barrier;  // sized once the region knows its team
 #pragma omp parallel num_threads(ctx.threads)
     {
-      // No spin with more threads than CPUs (TeamBarrier::set_threads); single's barrier publishes it.
-#pragma omp single
-      barrier.set_threads(omp_get_num_threads(), omp_get_num_threads() <= omp_get_num_procs());
+      team_barrier_setup(barrier);
       ExecContext team = ctx;
       team.in_team = true;
       team.team_claims = &claims;

@@ -211,7 +211,7 @@ void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt
   // E and P in one team region (nets/exec.h exec_team) where the encoder would open one for itself:
   // the predictor's ~16 layers then cost a team barrier each instead of a fork/join (graph/EP/bs1).
   // The decoders (outputs of their own, the same whatever the order) run after it.
-  if (ctx && ctx->threads > 1 && !ctx->in_team && !ctx->dnnl && !ctx->weights) {
+  if (opens_team(ctx)) {
     exec_team(*ctx, [&](const ExecContext& team) {
       encoder_.run(n, x, ft, u, ws, &team);
       if (logits) predictor_.run(n, u, logits, ws, &team);

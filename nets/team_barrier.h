@@ -33,7 +33,6 @@ class TeamBarrier {
   static constexpr std::chrono::microseconds kSpin{100};
 
   TeamBarrier() = default;
-  explicit TeamBarrier(int threads) : threads_(threads) {}
   TeamBarrier(const TeamBarrier&) = delete;
   TeamBarrier& operator=(const TeamBarrier&) = delete;
 
