@@ -123,6 +123,74 @@ bool pack_b_small_images(const GemmConvGeom& g, const float* src, const GemmSegm
   return true;
 }
 
+// im2col for stride-2 layers 1 or 3 taps wide with up to kTableSegs segments (E's strided 3x3
+// and 1x1 entries of stages 1 and 2; stage 3's go through pack_b_small_images at batch 1): lane
+// l of a segment reads column base + kx + 2 l of its input row, so each (channel, kernel row)
+// of a segment is one window of 33 floats, loaded with masks that zero the padding columns
+// (fixed per panel, like the stride-1 table below), and its kw B rows are two-source permutes
+// of it: even elements for kx = 0, odd for kx = 1, and kx = 2 the kx = 0 row moved by one lane
+// with element 32 in the last. The general loop below decided bounds per segment, tap and k
+// row (and 4+ segments took gathers): skipping the pack altogether (timing only) made
+// E.s1.b0.conv2 19% and E.s2.b0.conv2 14% faster at batch 1, 18% / 13% at batch 8. The same
+// lanes read the same elements, so B is equal.
+bool pack_b_stride2(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, int64_t k0,
+                    int64_t k1, float* bbuf) {
+  if (g.stride != 2 || (g.kw != 1 && g.kw != 3) || nseg == 0 || nseg > kTableSegs) return false;
+  const int64_t plane = int64_t(g.h) * g.w;
+  struct Window {
+    int64_t img;       // src index of this segment's image, channel 0
+    int y0;            // input row of kernel row 0
+    int base;          // input column of window element 0 (lane 0, kx = 0)
+    int half;
+    __mmask16 lanes;   // the segment's lanes
+    __mmask16 m0, m1;  // window elements 0-15 / 16-31 the lanes read that lie inside the row
+    __mmask16 m32;     // element 32 (kx = 2 of lane 15), if read and inside the row
+  } win[kTableSegs];
+  for (int i = 0; i < nseg; ++i) {
+    const GemmSegment& sg = segs[i];
+    const int half = sg.lane0 >> 4, l0 = sg.lane0 & 15, l1 = sg.lane1 - 16 * half;
+    const int base = sg.ox0 * 2 - g.pad_x - 2 * l0;
+    // Elements [2 l0, 2 (l1 - 1) + kw - 1] are read; those whose column lies outside [0, w) are zeros.
+    const int first = std::max(2 * l0, -base), last = std::min(2 * (l1 - 1) + g.kw - 1, g.w - 1 - base);
+    uint64_t bits = 0;
+    for (int e = first; e <= last; ++e) bits |= uint64_t(1) << e;
+    win[i] = {int64_t(sg.img) * g.c_in * plane, sg.oy * 2 - g.pad_y, base, half, lane_mask(l0, l1),
+              __mmask16(bits & 0xffff), __mmask16((bits >> 16) & 0xffff), __mmask16((bits >> 32) & 1)};
+  }
+  const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd = _mm512_add_epi32(even, _mm512_set1_epi32(1));
+  const int kw = g.kw;
+  // Rows of B come in groups of kw (one channel, one kernel row); a chunk may start or end inside one.
+  for (int64_t grp = k0 / kw; grp * kw < k1; ++grp) {
+    const int ic = int(grp / g.kh), ky = int(grp % g.kh);
+    __m512 v[3][2];
+    for (auto& t : v) t[0] = t[1] = _mm512_setzero_ps();
+    for (int i = 0; i < nseg; ++i) {
+      const Window& w = win[i];
+      const int y = w.y0 + ky;
+      if (unsigned(y) >= unsigned(g.h)) continue;  // a padding row: zeros
+      const float* row = src + w.img + int64_t(ic) * plane + int64_t(y) * g.w + w.base;
+      const __m512 lo = _mm512_maskz_loadu_ps(w.m0, row), hi = _mm512_maskz_loadu_ps(w.m1, row + 16);
+      const __m512 t0 = _mm512_permutex2var_ps(lo, even, hi);
+      v[0][w.half] = _mm512_mask_mov_ps(v[0][w.half], w.lanes, t0);
+      if (kw == 3) {
+        v[1][w.half] = _mm512_mask_mov_ps(v[1][w.half], w.lanes, _mm512_permutex2var_ps(lo, odd, hi));
+        const __m512 e32 = _mm512_maskz_loadu_ps(w.m32, row + 32);
+        const __m512 t2 = _mm512_castsi512_ps(_mm512_alignr_epi32(_mm512_castps_si512(e32), _mm512_castps_si512(t0), 1));
+        v[2][w.half] = _mm512_mask_mov_ps(v[2][w.half], w.lanes, t2);
+      }
+    }
+    for (int kx = 0; kx < kw; ++kx) {
+      const int64_t k = grp * kw + kx;
+      if (k < k0 || k >= k1) continue;
+      float* out = bbuf + (k - k0) * kGemmNr;
+      _mm512_store_ps(out, v[kx][0]);
+      _mm512_store_ps(out + 16, v[kx][1]);
+    }
+  }
+  return true;
+}
+
 // im2col of rows [k0, k1) of B for one panel into bbuf [k1-k0][32]; lanes no segment covers
 // (past the last column) and taps in the padding are zeros.
 void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg, bool dense_1x1,
@@ -140,6 +208,7 @@ void pack_b(const GemmConvGeom& g, const float* src, const GemmSegment* segs, in
   }
   const int taps_all = g.kh * g.kw;
   if (pack_b_small_images(g, src, segs, nseg, k0, k1, bbuf)) return;
+  if (pack_b_stride2(g, src, segs, nseg, k0, k1, bbuf)) return;
   // Stride 1, a small kernel, up to kTableSegs segments (the transposed convs' 2x2 phases, the
   // 3x3 and 1x1 layers on 4x4 and 8x8 planes): per (tap, segment) the load's offset within a
   // channel plane and its lane mask are the same for every input channel, so they are tabled once

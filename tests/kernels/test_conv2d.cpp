@@ -67,6 +67,13 @@ std::vector<Case> edge_cases() {
   cases.push_back({{1, 70, 4, 4, 17, 3, 3, 1, 1}, false, Activation::none});
   cases.push_back({{1, 60, 8, 8, 16, 3, 3, 2, 1}, true, Activation::relu});
   cases.push_back({{2, 20, 32, 32, 12, 1, 1, 2, 0}, false, Activation::relu});
+  // Stride-2 windows (pack_b_stride2): 16-wide output rows (a segment per half, lane 15's kx = 2
+  // at the row's end), 20- and 12-wide ones (segments crossing the halves, padding columns on
+  // both sides, odd input widths), 17-wide 1x1 ones, images folded in panels.
+  cases.push_back({{2, 7, 32, 32, 9, 3, 3, 2, 1}, true, Activation::relu});
+  cases.push_back({{1, 5, 16, 40, 8, 3, 3, 2, 1}, false, Activation::none});
+  cases.push_back({{2, 4, 15, 23, 16, 3, 3, 2, 1}, true, Activation::none});
+  cases.push_back({{3, 6, 34, 34, 10, 1, 1, 2, 0}, false, Activation::relu});
   // One input channel (the single-channel engine, conv2d_mono.h): the stem's 7x7 s2 p3 at its
   // size and on a plane whose output row is not a multiple of the 32-column tile (43 -> 22
   // columns, odd rows), stride 1, a kernel wider than its pad allows on one side, c_out tails,
