@@ -57,7 +57,7 @@ bool conv2d_mono_maxpool_applies(const Conv2dShape& s, const Maxpool2dShape& p, 
 
 size_t conv2d_mono_maxpool_scratch_floats(const Conv2dShape& s) {
   const size_t rows = (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;  // the phase rows, then the ring
-  return rows + 3 * size_t(s.c_out) * size_t(s.out_w());
+  return rows + 3 * size_t(s.c_out) * size_t(s.out_w() / 2);  // the ring of horizontally pooled rows
 }
 
 void conv2d_f32_mono_scalar(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {

@@ -44,11 +44,13 @@ void conv2d_f32_mono_avx512(const Conv2dShape& s, const Conv2dArgs& a, const Thr
 
 // The stem and the max-pool after it (3x3, stride 2, pad 1: E's) in one pass, dst = the pooled
 // [n][c_out][out_h / 2][out_w / 2]. Per pooled row, the (up to three) convolution rows it needs
-// are computed into a ring of three rows in scratch (each once per thread share, one more at a
-// share's start) and pooled from there (kernels/maxpool2d/maxpool_row_avx512.h, the max-pool
-// kernel's row code), so the convolution's output (1 MiB per image on E) is never written and
-// the pool needs no pass of its own. Bit-equal to conv2d_f32_mono_avx512 then
-// maxpool2d_f32_3x3s2_avx512. Takes no residual; even out_h and out_w a multiple of 32.
+// are computed (each once per thread share, one more at a share's start), each tile pooled
+// horizontally in registers as it leaves the k loop, into a ring of three such half-width rows
+// in scratch, and the pooled row is their maximum top to bottom: the convolution's output (1 MiB
+// per image on E) is never written and the pool needs no pass of its own. Bit-equal to
+// conv2d_f32_mono_avx512 then maxpool2d_f32_3x3s2_avx512, NaNs included (the same maxima in the
+// same order: kernels/maxpool2d/maxpool_row_avx512.h). Takes no residual; even out_h and out_w a
+// multiple of 32.
 bool conv2d_mono_maxpool_applies(const Conv2dShape& s, const Maxpool2dShape& p, std::string* why_not);
 size_t conv2d_mono_maxpool_scratch_floats(const Conv2dShape& s);  // per thread
 #if M2D_HAS_AVX512

@@ -14,6 +14,7 @@
 #endif
 
 #include <algorithm>
+#include <limits>
 
 #include "kernels/activation_avx512.h"
 #include "kernels/conv2d/conv2d_pack.h"
@@ -68,9 +69,12 @@ void zero_tails(const Conv2dShape& s, const MonoGeom& m, float* scratch) {
 }
 
 // 8 output channels x 32 output columns of one row: acc = sum over taps of w[tap][r] x phase
-// row at off[tap] + lane, in tap order.
-inline void tile_8x32(int taps, const float* w, const float* rows, const int64_t* off, const float* bias, int oc0,
-                      int c_out, const float* residual, float* dst, int64_t ch_stride, int lanes, Activation act) {
+// row at off[tap] + lane, in tap order; then row(r, lanes 0-15, lanes 16-31) for r = 0..7.
+// Everything inlines; row must not call anything (a call would keep the 16 accumulators on the
+// stack through the loop: every zmm is caller-saved).
+template <class Row>
+__attribute__((always_inline)) inline void tile_8x32_rows(int taps, const float* w, const float* rows,
+                                                          const int64_t* off, Row&& row) {
   __m512 c0a, c0b, c1a, c1b, c2a, c2b, c3a, c3b, c4a, c4b, c5a, c5b, c6a, c6b, c7a, c7b;
   c0a = c0b = c1a = c1b = c2a = c2b = c3a = c3b = _mm512_setzero_ps();
   c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
@@ -87,8 +91,15 @@ inline void tile_8x32(int taps, const float* w, const float* rows, const int64_t
 #undef M2D_FMA
     w += kGemmMr;
   }
+  row(0, c0a, c0b); row(1, c1a, c1b); row(2, c2a, c2b); row(3, c3a, c3b);
+  row(4, c4a, c4b); row(5, c5a, c5b); row(6, c6a, c6b); row(7, c7a, c7b);
+}
+
+// The tile's epilogue to dst: bias, residual, activation; the row's tail (lanes) masked.
+inline void tile_8x32(int taps, const float* w, const float* rows, const int64_t* off, const float* bias, int oc0,
+                      int c_out, const float* residual, float* dst, int64_t ch_stride, int lanes, Activation act) {
   const __mmask16 mlo = bits_in(0, lanes), mhi = bits_in(0, lanes - 16);
-  const auto put = [&](int r, __m512 lo, __m512 hi) {
+  tile_8x32_rows(taps, w, rows, off, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
     const int oc = oc0 + r;
     if (oc >= c_out) return;
     const int64_t at = int64_t(r) * ch_stride;
@@ -101,9 +112,30 @@ inline void tile_8x32(int taps, const float* w, const float* rows, const int64_t
     }
     _mm512_mask_storeu_ps(dst + at, mlo, avx512_epilogue::activate(lo, act));
     _mm512_mask_storeu_ps(dst + at + 16, mhi, avx512_epilogue::activate(hi, act));
-  };
-  put(0, c0a, c0b); put(1, c1a, c1b); put(2, c2a, c2b); put(3, c3a, c3b);
-  put(4, c4a, c4b); put(5, c5a, c5b); put(6, c6a, c6b); put(7, c7a, c7b);
+  });
+}
+
+// The tile's epilogue for the fused max-pool: bias and activation, then each row's 16 horizontal
+// pool maxima (avx512_pool::hmax3 of columns 2j-1, 2j, 2j+1 of the tile's 32) to hdst + r *
+// h_stride. Column 2j-1 of j = 0 is the previous tile's last (its odd columns are kept in
+// prev_odd[r]: -inf before a row's first tile). A full 32-column tile (out_w % 32 == 0).
+inline void tile_8x32_pooled(int taps, const float* w, const float* rows, const int64_t* off, const float* bias,
+                             int oc0, int c_out, float* hdst, int64_t h_stride, Activation act, __m512* prev_odd) {
+  const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
+  const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  tile_8x32_rows(taps, w, rows, off, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
+    const int oc = oc0 + r;
+    if (oc >= c_out) return;
+    const __m512 bv = _mm512_set1_ps(bias ? bias[oc] : 0.f);
+    lo = avx512_epilogue::activate(_mm512_add_ps(lo, bv), act);
+    hi = avx512_epilogue::activate(_mm512_add_ps(hi, bv), act);
+    const __m512 mid = _mm512_permutex2var_ps(lo, even, hi), right = _mm512_permutex2var_ps(lo, odd, hi);
+    // left[j] = right[j - 1]; lane 0 = lane 15 of the previous tile's right.
+    const __m512 left = _mm512_castsi512_ps(_mm512_alignr_epi32(_mm512_castps_si512(right),
+                                                                _mm512_castps_si512(prev_odd[r]), 15));
+    prev_odd[r] = right;
+    _mm512_storeu_ps(hdst + int64_t(r) * h_stride, avx512_pool::hmax3(left, mid, right));
+  });
 }
 
 // The tap offsets of s in the phase rows (conv2d_mono_tap_offset), off[ky * kw + kx].
@@ -123,6 +155,23 @@ void conv_row(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const
     for (int ox0 = 0; ox0 < ow; ox0 += 32)
       tile_8x32(taps, w, rows + ox0, off, a.bias, b * kGemmMr, s.c_out, residual ? residual + at + ox0 : nullptr,
                 out + at + ox0, ch_stride, std::min(32, ow - ox0), a.act);
+  }
+}
+
+// Output row oy of image img, every channel, pooled horizontally (tile_8x32_pooled): h row at
+// hrow + oc * (ow / 2) + j.
+void conv_row_pooled(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const Conv2dArgs& a, int img, int oy,
+                     float* hrow, float* rows) {
+  const int ow = s.out_w(), pw = ow / 2, taps = s.kh * s.kw, blocks = (s.c_out + kGemmMr - 1) / kGemmMr;
+  build_rows(s, m, a.src + int64_t(img) * s.h * s.w, oy, rows);
+  const __m512 ninf = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
+  for (int b = 0; b < blocks; ++b) {
+    const float* w = a.weights + int64_t(b) * taps * kGemmMr;
+    __m512 prev_odd[kGemmMr];
+    for (__m512& v : prev_odd) v = ninf;  // column -1: the padding
+    for (int ox0 = 0; ox0 < ow; ox0 += 32)
+      tile_8x32_pooled(taps, w, rows + ox0, off, a.bias, b * kGemmMr, s.c_out,
+                       hrow + int64_t(b) * kGemmMr * pw + ox0 / 2, pw, a.act, prev_odd);
   }
 }
 
@@ -152,8 +201,11 @@ void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, c
   int64_t off[kMaxTaps];
   tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
-  float* ring = scratch + (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;  // 3 x [c_out][ow]
-  const int64_t ring_row = int64_t(s.c_out) * ow;
+  // A ring of three convolution rows, each already pooled horizontally: 3 x [c_out][pw] (24 KiB
+  // on E; the full rows were 48 KiB, all of L1 next to the weights and phase rows: this layer ran
+  // at 61-65% of the peak, the plain single-channel engine at 81%).
+  float* ring = scratch + (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;
+  const int64_t ring_row = int64_t(s.c_out) * pw;
   int64_t held[3] = {-1, -1, -1};  // the convolution row (img * oh + y) each ring slot holds
   for (int64_t prow = prows.begin; prow < prows.end; ++prow) {
     const int img = int(prow / ph), py = int(prow % ph);
@@ -161,14 +213,19 @@ void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, c
     for (int y = y0; y <= y1; ++y) {
       const int64_t want = int64_t(img) * oh + y;
       if (held[y % 3] == want) continue;
-      conv_row(s, m, off, a, img, y, nullptr, ring + (y % 3) * ring_row, ow, scratch);
+      conv_row_pooled(s, m, off, a, img, y, ring + (y % 3) * ring_row, scratch);
       held[y % 3] = want;
     }
+    // The rows' maxima top to bottom, as maxpool_row_3x3s2 takes them.
     float* dst = a.dst + (int64_t(img) * s.c_out * ph + py) * pw;
     for (int oc = 0; oc < s.c_out; ++oc) {
       const float* window[3];
-      for (int y = y0; y <= y1; ++y) window[y - y0] = ring + (y % 3) * ring_row + int64_t(oc) * ow;
-      avx512_pool::maxpool_row_3x3s2(window, y1 - y0 + 1, ow, pw, dst + int64_t(oc) * ph * pw);
+      for (int y = y0; y <= y1; ++y) window[y - y0] = ring + (y % 3) * ring_row + int64_t(oc) * pw;
+      for (int j = 0; j < pw; j += 16) {
+        __m512 v = _mm512_loadu_ps(window[0] + j);
+        for (int i = 1; i <= y1 - y0; ++i) v = avx512_pool::vmax(v, _mm512_loadu_ps(window[i] + j));
+        _mm512_storeu_ps(dst + int64_t(oc) * ph * pw + j, v);
+      }
     }
   }
 }

@@ -3,6 +3,8 @@
 // and 1- and 2-way thread splits. Variants the CPU can't run are skipped, not failed.
 #include <doctest/doctest.h>
 
+#include <cmath>
+#include <cstring>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -340,6 +342,35 @@ TEST_CASE("conv2d: the stem fused with its max-pool equals the two in turn (bit 
       CHECK(fused == two_pass);
       CHECK(max_rel_error(fused.data(), want.data(), pooled) <= kKernelRelTolerance);
     }
+  }
+  // NaNs in the input (no activation, so they reach the pool): both take the maxima in the same
+  // order (maxpool_row_avx512.h), so even which windows come out NaN agrees, bit for bit.
+  {
+    const Conv2dShape s{2, 1, 40, 64, 8, 5, 5, 2, 2};
+    const Maxpool2dShape p{s.n, s.c_out, s.out_h(), s.out_w(), 3, 2, 1};
+    auto src = random_floats(size_t(s.n) * s.h * s.w, 1300);
+    for (size_t i : {size_t(5), size_t(700), size_t(1999), size_t(3000), size_t(5050)}) src[i] = std::nanf("");
+    const auto oihw = random_floats(size_t(s.c_out) * s.kh * s.kw, 1301);
+    const auto bias = random_floats(s.c_out, 1302);
+    const size_t conv_out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+    const size_t pooled = size_t(s.n) * s.c_out * p.out_h() * p.out_w();
+    AlignedFloats packed = aligned_floats(gemm_packed_floats(s.c_out, int64_t(s.kh) * s.kw));
+    gemm_pack_oihw(s.c_out, int64_t(s.kh) * s.kw, oihw.data(), packed.get());
+    AlignedFloats scratch = aligned_floats(conv2d_mono_maxpool_scratch_floats(s) + 16);
+    std::vector<float> conv_fast(conv_out), two_pass(pooled, -5.f), fused(pooled, -7.f);
+    const Activation act = Activation::none;
+    for_each_share(2, [&](const ThreadSplit& t) {
+      conv2d_f32_mono_avx512(s, {src.data(), packed.get(), bias.data(), nullptr, conv_fast.data(), act}, t, scratch.get());
+    });
+    for_each_share(2, [&](const ThreadSplit& t) { maxpool2d_f32_3x3s2_avx512(p, {conv_fast.data(), two_pass.data()}, t); });
+    for_each_share(2, [&](const ThreadSplit& t) {
+      conv2d_f32_mono_maxpool_avx512(s, {src.data(), packed.get(), bias.data(), nullptr, fused.data(), act}, t,
+                                     scratch.get());
+    });
+    size_t nans = 0;
+    for (float v : fused) nans += std::isnan(v);
+    CHECK(nans > 0);
+    CHECK(std::memcmp(fused.data(), two_pass.data(), pooled * sizeof(float)) == 0);
   }
 #endif
 }
