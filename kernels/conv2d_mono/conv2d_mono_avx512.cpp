@@ -4,6 +4,8 @@
 // per tap 2 loads from the phase rows and 8 broadcasts of the packed weights) and its epilogue
 // (bias, residual, activation), stored to dst with the row's tail masked. Bit-equal to
 // conv2d_f32_mono_scalar (same taps in the same order, fused multiply-adds; tests/kernels).
+// Fused with the max-pool after it, the same tile's epilogue pools its row horizontally in
+// registers (tile_8x32_pooled) and only those half-width rows are kept (conv2d_mono.h).
 #include <immintrin.h>
 
 // gcc 12's intrinsics pass _mm512_undefined_ps() as the unused source of masked builtins
