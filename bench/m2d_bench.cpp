@@ -39,6 +39,7 @@
 #include "kernels/linear/linear_pack.h"
 #include "kernels/cpu_features.h"
 #include "kernels/peak/fma_peak.h"
+#include "kernels/winograd/winograd_deconv.h"
 #include "nets/exec.h"
 
 namespace m2d {
@@ -292,6 +293,30 @@ int main(int argc, char** argv) {
             }
           }, cpu_clock);
           report.add({wname, t.median, t.best, 2 * double(ws.macs()), 0, 1, "", threads, isa});
+        }
+        // The k4 s2 p1 layers on 8x8+ planes (D1.3, D1.5) also on the F(3x3, 2x2) engine the fast
+        // backend runs them on; GFLOP/s count the phases' multiply-adds, as deconv_f32_phases'.
+        const std::string sname = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) + "/winograd_deconv_f32_" +
+                                  isa_name(isa);
+        if (winograd_deconv_applies(s, nullptr) && std::regex_search(sname, re)) {
+          BenchBuffer w = bench_buffer(size_t(s.c_in) * s.c_out * 16, -0.05f);
+          BenchBuffer src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
+          BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.out_h() * s.out_w());
+          BenchBuffer packed = bench_buffer(winograd_deconv_packed_floats(s.c_in, s.c_out));
+          winograd_deconv_pack(s.c_in, s.c_out, w.get(), packed.get());
+          const size_t stride = (winograd_deconv_scratch_floats(s) + 15) / 16 * 16;
+          BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+          const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+            {
+              const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
+              conv_transpose2d_f32_winograd(isa, s, {src.get(), packed.get(), bias.get(), dst.get(), Activation::relu},
+                                            split, scratch.get() + stride * size_t(split.index));
+            }
+          }, cpu_clock);
+          double macs = 0;
+          for (int ph = 0; ph < deconv_phase_count(deconv_geom(s)); ++ph) macs += double(deconv_phase_geom(deconv_geom(s), ph).macs());
+          report.add({sname, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
         }
         const std::string name = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) + "/" +
                                  (as_linear ? "linear_f32_panels_" : "deconv_f32_phases_") + isa_name(isa);

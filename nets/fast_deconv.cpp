@@ -2,7 +2,9 @@
 // stride^2 phase convolutions on the GEMM engine (kernels/conv_transpose2d/conv_transpose2d_pack.h),
 // D1's 1x1-input first layer as a linear layer, and layers with c_out < 8 (D1's last, 64 -> 1)
 // on the direct narrow kernel (kernels/conv_transpose2d/deconv_narrow.h), the k3 stride-1 layers
-// (D1.4, D1.6) as 3x3 convolutions on the Winograd engine (kernels/winograd/winograd.h).
+// (D1.4, D1.6) as 3x3 convolutions on the Winograd engine (kernels/winograd/winograd.h), and the
+// stride-2 4x4 layers on 8x8+ planes (D1.3, D1.5) on its F(3x3, 2x2) twin
+// (kernels/winograd/winograd_deconv.h).
 #include <algorithm>
 #include <vector>
 
@@ -10,6 +12,7 @@
 #include "kernels/conv_transpose2d/deconv_narrow.h"
 #include "kernels/linear/linear_pack.h"
 #include "kernels/winograd/winograd.h"
+#include "kernels/winograd/winograd_deconv.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
 
@@ -52,6 +55,13 @@ void ConvTranspose2dLayer::pack_fast() {
     winograd_pack_transposed(winograd, shape.c_in, shape.c_out, weights.data(), packed.data());
     return;
   }
+  // As the k3 layers: the choice depends on the shape and the machine, never on the batch.
+  winograd_s2 = best_isa() == Isa::avx512 && winograd_deconv_applies(shape, nullptr);
+  if (winograd_s2) {
+    packed.assign(winograd_deconv_packed_floats(shape.c_in, shape.c_out), 0.f);
+    winograd_deconv_pack(shape.c_in, shape.c_out, weights.data(), packed.data());
+    return;
+  }
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
   if (deconv_narrow_applies(d)) {
@@ -66,6 +76,7 @@ void ConvTranspose2dLayer::pack_fast() {
 size_t ConvTranspose2dLayer::scratch_floats() const {
   if (deconv_is_linear(shape)) return 0;
   if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, winograd_shape());
+  if (winograd_s2) return winograd_deconv_scratch_floats(shape);
   DeconvGeom d = deconv_geom(shape);
   d.n = 1;
   return deconv_narrow_applies(d) ? deconv_narrow_scratch_floats(d) : deconv_scratch_floats(d);
@@ -84,6 +95,13 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
     s.n = n;
     const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
     exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_winograd(winograd, ctx.isa, s, a, t, scratch); });
+    return;
+  }
+  if (winograd_s2) {
+    ConvTranspose2dShape s = shape;
+    s.n = n;
+    const ConvTranspose2dArgs a{src, packed.data(), or_null(bias), dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv_transpose2d_f32_winograd(ctx.isa, s, a, t, scratch); });
     return;
   }
   DeconvGeom d = deconv_geom(shape);

@@ -128,6 +128,9 @@ struct ConvTranspose2dLayer {
   // 3x3 convolution (kernels/winograd/winograd.h), as Conv2dLayer::winograd.
   WinogradTile winograd = WinogradTile::none;
   Conv2dShape winograd_shape() const { return {0, shape.c_in, shape.h, shape.w, shape.c_out, 3, 3, 1, 1}; }
+  // k4 s2 p1 where winograd_deconv_applies, AVX-512 at load: packed is the F(3x3, 2x2) transform of
+  // the four phases (kernels/winograd/winograd_deconv.h).
+  bool winograd_s2 = false;
   void pack_fast();
   void run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const;
   size_t scratch_floats() const;

@@ -1,11 +1,13 @@
-// Winograd F(2x2, 3x3) and F(4x4, 3x3) engines, AVX-512 (winograd.h), one panel loop
-// (run_engine) for both. Per 32-tile panel: the input transform of every channel into V
-// [xi][c_in][32] (the 16 tiles of a half are 16 lanes: each patch row is three masked loads and
-// two permutes for 2x2 tiles, five loads and eight permutes for 4x4), then per block of 8 output
-// channels the 16 or 36 GEMMs (avx512_micro::micro_8x32 over K = c_in; two blocks x 16 lanes on
-// a narrow panel) into M [xi][8][32], and the output transform with bias, residual and
-// activation straight into dst. Checked against the scalar twins and the direct reference
-// (tests/kernels/test_conv2d.cpp).
+// Winograd engines, AVX-512: F(2x2, 3x3) and F(4x4, 3x3) (winograd.h) and F(3x3, 2x2) of the
+// stride-2 transposed convolutions (winograd_deconv.h), one panel loop (run_engine) for all
+// three. Per 32-tile panel: the input transform of every channel into V [xi][c_in][32] (the 16
+// tiles of a half are 16 lanes: each patch row is three masked loads and two permutes for 2x2
+// tiles, five loads and eight permutes for 4x4, four loads and eight permutes for the 4x4
+// patches 3 pixels apart), then per block of 8 output channels (GEMM rows) the 16 or 36 GEMMs
+// (avx512_micro::micro_8x32 over K = c_in; two blocks x 16 lanes on a narrow panel) into M
+// [xi][8][32], and the output transform with bias, residual and activation straight into dst.
+// Checked against the scalar twins and the direct references (tests/kernels/test_conv2d.cpp,
+// test_conv_transpose.cpp).
 #include <immintrin.h>
 
 // gcc 12's intrinsics pass _mm512_undefined_ps() as the unused source of masked builtins
@@ -21,6 +23,7 @@
 #include "kernels/activation_avx512.h"
 #include "kernels/conv2d/gemm_micro_avx512.h"
 #include "kernels/winograd/winograd.h"
+#include "kernels/winograd/winograd_deconv.h"
 #include "kernels/winograd/winograd_tiles.h"
 #include "kernels/work_claims.h"
 
@@ -50,26 +53,45 @@ struct InSeg {
   bool whole;  // the segment fills its half
 };
 
-// Tile 2: a window of 34 columns (3 masks), tile 4: 66 (5 masks).
-template <int Tile>
+// Patches of Patch x Patch input pixels every Step pixels (Step 2, 4: the output tile; 3: the
+// transposed convolutions' 4x4 patches per 6x6 output block), from row / column -1: a window of
+// 16 Step + Patch - Step columns, 34 (3 masks), 66 (5) or 49 (4).
+template <int Step, int Patch>
 InSeg in_seg(const Conv2dShape& s, const float* src, const GemmSegment& g) {
   const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
   InSeg r;
   r.img = src + int64_t(g.img) * s.c_in * s.h * s.w;
-  r.y0 = Tile * g.oy - 1;
-  r.xs = Tile * (g.ox0 - l0) - 1;
-  const int j0 = std::max(0, Tile * g.ox0 - 1) - r.xs, j1 = std::min(s.w, Tile * (g.ox0 + len) + 1) - r.xs;
+  r.y0 = Step * g.oy - 1;
+  r.xs = Step * (g.ox0 - l0) - 1;
+  const int j0 = std::max(0, Step * g.ox0 - 1) - r.xs;
+  const int j1 = std::min(s.w, Step * (g.ox0 + len) + Patch - Step - 1) - r.xs;
   for (int k = 0; k < 5; ++k) r.m[k] = bits_in(j0 - 16 * k, j1 - 16 * k);
   r.lanes = bits_in(l0, l0 + len);
   r.whole = len == 16;
   return r;
 }
 
-// V of every channel for the panel's tiles: vbuf [16][c_in][32].
+// V of every channel for the panel's 4x4 patches, Step 2 (F(2x2, 3x3)) or 3 (winograd_deconv.h)
+// pixels apart: vbuf [16][c_in][32]. Step 2: patch columns 0, 1 are the window's even and odd
+// elements, 2, 3 those one lane on. Step 3: column c of lane l is element 3 l + c, picked from
+// (w0, w1) below element 32 and from (w2, w3) with the same index from there on.
+template <int Step>
 void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+  static_assert(Step == 2 || Step == 3, "4x4 patches every 2 or 3 pixels");
   const int64_t plane = int64_t(s.h) * s.w, xi_stride = winograd_v_stride(s.c_in);
   const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
+  __m512i third[4];  // Step 3: (3 l + c) mod 32, and the lanes where 3 l + c >= 32
+  __mmask16 upper[4];
+  for (int c = 0; c < 4; ++c) {
+    alignas(64) int32_t idx[16];
+    upper[c] = 0;
+    for (int l = 0; l < 16; ++l) {
+      idx[l] = (3 * l + c) & 31;
+      if (3 * l + c >= 32) upper[c] = __mmask16(upper[c] | (1u << l));
+    }
+    third[c] = _mm512_load_si512(idx);
+  }
   for (int ic = 0; ic < s.c_in; ++ic) {
     const int64_t chan = int64_t(ic) * plane;
     for (int half = 0; half < 2; ++half) {
@@ -89,8 +111,18 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
           const float* row = g.img + chan + int64_t(y) * s.w + g.xs;
           const __m512 w0 = _mm512_maskz_loadu_ps(g.m[0], row), w1 = _mm512_maskz_loadu_ps(g.m[1], row + 16);
           const __m512 w2 = _mm512_maskz_loadu_ps(g.m[2], row + 32);
-          const __m512 c0 = _mm512_permutex2var_ps(w0, even, w1), c1 = _mm512_permutex2var_ps(w0, odd, w1);
-          const __m512 c2 = shift_in(c0, w2), c3 = shift_in(c1, shift_in(w2, w2));
+          __m512 c0, c1, c2, c3;
+          if constexpr (Step == 2) {
+            c0 = _mm512_permutex2var_ps(w0, even, w1), c1 = _mm512_permutex2var_ps(w0, odd, w1);
+            c2 = shift_in(c0, w2), c3 = shift_in(c1, shift_in(w2, w2));
+          } else {
+            const __m512 w3 = _mm512_maskz_loadu_ps(g.m[3], row + 48);
+            __m512 c[4];
+            for (int k = 0; k < 4; ++k)
+              c[k] = _mm512_mask_blend_ps(upper[k], _mm512_permutex2var_ps(w0, third[k], w1),
+                                          _mm512_permutex2var_ps(w2, third[k], w3));
+            c0 = c[0], c1 = c[1], c2 = c[2], c3 = c[3];
+          }
           if (g.whole) {
             d[r][0] = c0, d[r][1] = c1, d[r][2] = c2, d[r][3] = c3;
           } else {
@@ -316,12 +348,108 @@ void output_transform43(const Conv2dShape& s, const Conv2dArgs& a, const GemmSeg
   });
 }
 
-// ---- the panel loop of both ----
+// ---- F(3x3, 2x2) of the stride-2 transposed convolutions (winograd_deconv.h) ----
 
+// A^T on four vectors (winograd32_at).
+inline void at4(const __m512 x[4], __m512 y[3]) {
+  const __m512 p12 = _mm512_add_ps(x[1], x[2]);
+  y[0] = _mm512_add_ps(_mm512_add_ps(x[0], x[1]), x[2]);
+  y[1] = _mm512_sub_ps(x[1], x[2]);
+  y[2] = _mm512_add_ps(p12, x[3]);
+}
+
+// The 16 tiles of a half make 96 consecutive outputs of a block row, element 6 l + e being lane
+// l of column vector e. Output vector q (elements 16 q .. 16 q + 15) takes each element from the
+// pair (e0, e1), (e2, e3) or (e4, e5) that holds it, with one index (l + 16 (e & 1)) for all
+// three pairs, then blends them by e / 2.
+struct Interleave6 {
+  __m512i index[6];
+  __mmask16 pair1[6], pair2[6];
+  Interleave6() {
+    for (int q = 0; q < 6; ++q) {
+      alignas(64) int32_t idx[16];
+      pair1[q] = pair2[q] = 0;
+      for (int i = 0; i < 16; ++i) {
+        const int k = 16 * q + i, l = k / 6, e = k % 6;
+        idx[i] = l + 16 * (e & 1);
+        if (e / 2 == 1) pair1[q] = __mmask16(pair1[q] | (1u << i));
+        if (e / 2 == 2) pair2[q] = __mmask16(pair2[q] | (1u << i));
+      }
+      index[q] = _mm512_load_si512(idx);
+    }
+  }
+};
+
+// Y = A^T M A of the 4 phases of row block b's 2 output channels (rows 4 c + phase of M), +
+// bias, activation, into dst. s is the input side (Conv2dShape{n, c_in, h, w, c_out, ...}), the
+// output plane 2h x 2w. Per block row e (output row 6 ty - 1 + e) the six column vectors of the
+// phases interleave into 96 consecutive outputs, stored per segment with its columns masked
+// (the grid's cropped column -1 and those past 2 w included).
+void output_transform_deconv(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                             const float* mbuf) {
+  const int oh = 2 * s.h, ow = 2 * s.w;
+  const int64_t plane = int64_t(oh) * ow;
+  constexpr int64_t xi_floats = kGemmMr * kGemmNr;
+  const Interleave6 ilv;
+  for (int c2 = 0; c2 < 2; ++c2) {
+    const int oc = 2 * int(b) + c2;
+    if (oc >= s.c_out) return;
+    const __m512 bias = _mm512_set1_ps(a.bias ? a.bias[oc] : 0.f);
+    for (int half = 0; half < 2; ++half) {
+      const int i0 = first_in_half(segs, nseg, half);
+      if (i0 == nseg) continue;
+      __m512 y[4][3][3];  // [phase][jy][jx], the scalar twin's order (winograd32_output_tile)
+      for (int ph = 0; ph < 4; ++ph) {
+        const float* m = mbuf + (4 * c2 + ph) * kGemmNr + 16 * half;
+        __m512 sm[3][4];
+        for (int j = 0; j < 4; ++j) {
+          __m512 col[4], sj[3];
+          for (int i = 0; i < 4; ++i) col[i] = _mm512_load_ps(m + (4 * i + j) * xi_floats);
+          at4(col, sj);
+          for (int i = 0; i < 3; ++i) sm[i][j] = sj[i];
+        }
+        for (int i = 0; i < 3; ++i) at4(sm[i], y[ph][i]);
+      }
+      for (int e = 0; e < 6; ++e) {
+        // Block row e is phase row parity 1 - e % 2, its row e / 2; the same for columns.
+        const int py = 1 - (e & 1), jy = e >> 1;
+        __m512 col[6];
+        for (int ex = 0; ex < 6; ++ex) col[ex] = _mm512_add_ps(y[2 * py + 1 - (ex & 1)][jy][ex >> 1], bias);
+        __m512 out[6];
+        for (int q = 0; q < 6; ++q) {
+          const __m512 p0 = _mm512_permutex2var_ps(col[0], ilv.index[q], col[1]);
+          const __m512 p1 = _mm512_permutex2var_ps(col[2], ilv.index[q], col[3]);
+          const __m512 p2 = _mm512_permutex2var_ps(col[4], ilv.index[q], col[5]);
+          out[q] = activate(_mm512_mask_blend_ps(ilv.pair2[q], _mm512_mask_blend_ps(ilv.pair1[q], p0, p1), p2), a.act);
+        }
+        for (int i = i0; i < nseg && (segs[i].lane0 >> 4) == half; ++i) {
+          const GemmSegment& g = segs[i];
+          const int row = 6 * g.oy - 1 + e;
+          if (unsigned(row) >= unsigned(oh)) continue;  // the grid's cropped rows
+          const int l0 = g.lane0 & 15, len = g.lane1 - g.lane0;
+          const int base = 6 * (g.ox0 - l0) - 1;  // output column of element 0
+          const int lo = std::max(6 * l0, -base), hi = std::min(6 * (l0 + len), ow - base);
+          const int64_t at = (int64_t(g.img) * s.c_out + oc) * plane + int64_t(row) * ow + base;
+          for (int q = 0; q < 6; ++q) {
+            const __mmask16 mq = bits_in(lo - 16 * q, hi - 16 * q);
+            if (mq) _mm512_mask_storeu_ps(a.dst + at + 16 * q, mq, out[q]);
+          }
+        }
+      }
+    }
+  }
+}
+
+// ---- the panel loop of all three ----
+
+// What run_engine takes from each: the tile grid, the patches (every kStep pixels, kPatch wide)
+// and the two transforms.
 struct F2x2 {
-  static constexpr int kTile = 2, kXi = kWinogradXi;
+  static constexpr int kStep = 2, kPatch = 4, kXi = kWinogradXi;
+  static GemmConvGeom geom(const Conv2dShape& s) { return winograd_tile_geom(s, 2); }
+  static InSeg seg(const Conv2dShape& s, const float* src, const GemmSegment& g) { return in_seg<2, 4>(s, src, g); }
   static void input(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
-    input_transform(s, segs, nseg, nseg0, vbuf);
+    input_transform<2>(s, segs, nseg, nseg0, vbuf);
   }
   static void output(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
                      const float* mbuf) {
@@ -330,7 +458,9 @@ struct F2x2 {
 };
 
 struct F4x4 {
-  static constexpr int kTile = 4, kXi = kWinograd43Xi;
+  static constexpr int kStep = 4, kPatch = 6, kXi = kWinograd43Xi;
+  static GemmConvGeom geom(const Conv2dShape& s) { return winograd_tile_geom(s, 4); }
+  static InSeg seg(const Conv2dShape& s, const float* src, const GemmSegment& g) { return in_seg<4, 6>(s, src, g); }
   static void input(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
     input_transform43(s, segs, nseg, nseg0, vbuf);
   }
@@ -340,10 +470,26 @@ struct F4x4 {
   }
 };
 
+// The stride-2 4x4 transposed convolution; s is its input side, Conv2dShape{n, c_in, h, w, c_out, 4, 4, 2, 1}.
+struct Deconv3x3 {
+  static constexpr int kStep = 3, kPatch = 4, kXi = kWinogradXi;
+  static GemmConvGeom geom(const Conv2dShape& s) {
+    return winograd_deconv_tile_geom(ConvTranspose2dShape{s.n, s.c_in, s.h, s.w, s.c_out, 4, 2, 1});
+  }
+  static InSeg seg(const Conv2dShape& s, const float* src, const GemmSegment& g) { return in_seg<3, 4>(s, src, g); }
+  static void input(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg0, float* vbuf) {
+    input_transform<3>(s, segs, nseg, nseg0, vbuf);
+  }
+  static void output(const Conv2dShape& s, const Conv2dArgs& a, const GemmSegment* segs, int nseg, int64_t b,
+                     const float* mbuf) {
+    output_transform_deconv(s, a, segs, nseg, b, mbuf);
+  }
+};
+
 template <class F>
 void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
-  constexpr int xis = F::kXi, patch = F::kTile + 2;
-  const GemmConvGeom tg = winograd_tile_geom(s, F::kTile);
+  constexpr int xis = F::kXi, patch = F::kPatch;
+  const GemmConvGeom tg = F::geom(s);
   const GemmWork work = gemm_work(tg, t.count);  // items as the GEMM engine's (kernels/work_claims.h)
   if (work.items() <= 0) return;
   float* vbuf = scratch;                                        // [xis][c_in][32]
@@ -356,11 +502,11 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
   // per row block, while this panel multiplies. Their channel planes are 16 KiB apart, which the
   // hardware prefetchers do not follow: the input transform was 26% of D1.6 (D1.6 -5 to -15%,
   // graph/D1/bs8 -1.5%). On smaller planes it lost (D1.4, E's layers: 2-10% slower). The patches
-  // as gemm_prefetch_b sees them: a patch x patch window of stride Tile per tile.
+  // as gemm_prefetch_b sees them: a patch x patch window of stride kStep per tile.
   const bool prefetch = int64_t(s.h) * s.w >= kWinogradPrefetchPlane;
   GemmConvGeom pg = tg;
   pg.kh = pg.kw = patch;
-  pg.stride = F::kTile;
+  pg.stride = F::kStep;
   const int64_t pf_rows = int64_t(s.c_in) * patch * patch;
   ClaimIterator items(t, work.items());
   int64_t item = 0, transformed = -1;  // transformed: the panel whose V is in vbuf
@@ -373,7 +519,7 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
       nseg = gemm_panel_segments(tg, p * kGemmNr, segs);
       int nseg0 = 0;
       for (int i = 0; i < nseg; ++i) {
-        pre[i] = in_seg<F::kTile>(s, a.src, segs[i]);
+        pre[i] = F::seg(s, a.src, segs[i]);
         nseg0 += segs[i].lane0 < 16;
       }
       F::input(s, pre, nseg, nseg0, vbuf);
@@ -414,6 +560,12 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
 
 void conv2d_f32_winograd43_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   run_engine<F4x4>(s, a, t, scratch);
+}
+
+void conv_transpose2d_f32_winograd_avx512(const ConvTranspose2dShape& s, const ConvTranspose2dArgs& a,
+                                          const ThreadSplit& t, float* scratch) {
+  run_engine<Deconv3x3>(Conv2dShape{s.n, s.c_in, s.h, s.w, s.c_out, 4, 4, 2, 1},
+                        Conv2dArgs{a.src, a.weights, a.bias, nullptr, a.dst, a.act}, t, scratch);
 }
 
 }  // namespace m2d

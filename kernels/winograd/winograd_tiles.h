@@ -1,6 +1,6 @@
-// The F(2x2, 3x3) and F(4x4, 3x3) tile transforms in scalar form (winograd.h has the matrices), and what the
-// engines of kernels/winograd/ share. The AVX-512 engine does the same adds in the same order on
-// 16 tiles at a time.
+// The F(2x2, 3x3), F(4x4, 3x3) and F(3x3, 2x2) tile transforms in scalar form (winograd.h and
+// winograd_deconv.h have the matrices), and what the engines of kernels/winograd/ share. The
+// AVX-512 engine does the same adds in the same order on 16 tiles at a time.
 #pragma once
 
 #include "kernels/conv2d/conv2d_pack.h"
@@ -46,6 +46,26 @@ inline void winograd_output_tile(const float m[16], float y[2][2]) {
   y[0][1] = s0[1] - s0[2] - s0[3];
   y[1][0] = s1[0] + s1[1] + s1[2];
   y[1][1] = s1[1] - s1[2] - s1[3];
+}
+
+// ---- F(3x3, 2x2) of the stride-2 transposed convolutions (winograd_deconv.h) ----
+// The input transform is winograd_input_tile's; the output one: Y = A^T M A with
+// A^T = [1 1 1 0; 0 1 -1 0; 0 1 1 1], m[4 i + j].
+inline void winograd32_at(const float x[4], float y[3]) {
+  y[0] = (x[0] + x[1]) + x[2];
+  y[1] = x[1] - x[2];
+  y[2] = (x[1] + x[2]) + x[3];
+}
+
+inline void winograd32_output_tile(const float m[16], float y[3][3]) {
+  float s[3][4];  // A^T M, column by column
+  for (int j = 0; j < 4; ++j) {
+    const float col[4] = {m[j], m[4 + j], m[8 + j], m[12 + j]};
+    float sj[3];
+    winograd32_at(col, sj);
+    for (int i = 0; i < 3; ++i) s[i][j] = sj[i];
+  }
+  for (int i = 0; i < 3; ++i) winograd32_at(s[i], y[i]);
 }
 
 // ---- F(4x4, 3x3) (winograd.h: winograd43_*) ----

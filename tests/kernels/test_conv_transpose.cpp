@@ -2,7 +2,8 @@
 // ConvTranspose2d/1d references: D1's k4 s2 p1 and k3 s1 p1 layers, kernels smaller than and
 // not a multiple of the stride, channel and column tails, batch folding, 1- and 2-way splits,
 // several bands of phase rows;
-// the k3 s1 p1 layers also through the Winograd engine, as the fast backend runs them.
+// the k3 s1 p1 layers also through the Winograd engine, as the fast backend runs them, and the
+// k4 s2 p1 layers through the F(3x3, 2x2) Winograd engine (winograd_deconv.h).
 #include <doctest/doctest.h>
 
 #include <string>
@@ -11,6 +12,7 @@
 #include "kernels/conv_transpose2d/conv_transpose2d_pack.h"
 #include "kernels/cpu_features.h"
 #include "kernels/winograd/winograd.h"
+#include "kernels/winograd/winograd_deconv.h"
 #include "tests/kernels/kernel_test_util.h"
 
 namespace {
@@ -115,4 +117,55 @@ TEST_CASE("conv_transpose1d: phases on every engine match the reference") {
     }
   }
 }
+
+TEST_CASE("conv_transpose2d: k4 s2 p1 on the F(3x3, 2x2) Winograd engine matches the reference") {
+  // D1.3 / D1.5's route: ragged grids (2h + 1 not a multiple of 6, the cropped row and column
+  // -1), tiles of one panel from several images and tile rows, a narrow last panel, several
+  // panels per image, channel counts that are not multiples of 8, 1- and 2-way splits; the
+  // AVX-512 engine and its scalar twin.
+  const std::vector<ConvTranspose2dShape> shapes = {{2, 16, 8, 8, 12, 4, 2, 1},   {1, 9, 8, 10, 6, 4, 2, 1},
+                                                    {3, 5, 16, 10, 8, 4, 2, 1},   {2, 7, 9, 13, 10, 4, 2, 1},
+                                                    {1, 24, 32, 32, 8, 4, 2, 1},  {1, 40, 16, 16, 16, 4, 2, 1},
+                                                    {4, 3, 11, 8, 2, 4, 2, 1}};
+  uint32_t seed = 400;
+  for (Isa isa : {Isa::avx512, Isa::scalar}) {
+    if (!cpu_supports(isa)) continue;
+    for (const ConvTranspose2dShape& s : shapes) {
+      REQUIRE(winograd_deconv_applies(s, nullptr));
+      const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
+      const auto w = random_floats(size_t(s.c_in) * s.c_out * 16, ++seed);
+      const auto bias = random_floats(size_t(s.c_out), ++seed);
+      const size_t out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
+      std::vector<float> want(out);
+      conv_transpose2d_f32_nchw_ref(s, {src.data(), w.data(), bias.data(), want.data(), Activation::relu});
+      AlignedFloats packed = aligned_floats(winograd_deconv_packed_floats(s.c_in, s.c_out));
+      winograd_deconv_pack(s.c_in, s.c_out, w.data(), packed.get());
+      AlignedFloats scratch = aligned_floats(winograd_deconv_scratch_floats(s));
+      for (int threads : {1, 2}) {
+        CAPTURE(std::string(isa_name(isa)));
+        CAPTURE(threads); CAPTURE(s.n); CAPTURE(s.c_in); CAPTURE(s.h); CAPTURE(s.w); CAPTURE(s.c_out);
+        std::vector<float> got(out, -777.f);  // every output written: a missed one stays -777
+        for_each_share(threads, [&](const ThreadSplit& t) {
+          conv_transpose2d_f32_winograd(isa, s, {src.data(), packed.get(), bias.data(), got.data(), Activation::relu}, t,
+                                        scratch.get());
+        });
+        CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
+      }
+    }
+  }
+}
+
+TEST_CASE("conv_transpose2d: the F(3x3, 2x2) Winograd engine takes only the shapes it is built for") {
+  std::string why;
+  CHECK(winograd_deconv_applies({8, 256, 16, 16, 256, 4, 2, 1}, &why));  // D1.3
+  CHECK(winograd_deconv_applies({8, 128, 32, 32, 128, 4, 2, 1}, &why));  // D1.5
+  CHECK_FALSE(winograd_deconv_applies({8, 512, 4, 4, 512, 4, 2, 1}, &why));  // D1.1: 4x4 input
+  CHECK(why.find("8x8") != std::string::npos);
+  CHECK_FALSE(winograd_deconv_applies({8, 512, 8, 8, 256, 4, 2, 1}, &why));  // D1.2: V would leave L2
+  CHECK(why.find("256 input channels") != std::string::npos);
+  CHECK_FALSE(winograd_deconv_applies({1, 8, 8, 8, 7, 4, 2, 1}, &why));
+  CHECK_FALSE(winograd_deconv_applies({1, 8, 8, 8, 8, 3, 1, 1}, &why));
+  CHECK_FALSE(winograd_deconv_applies({1, 8, 8, 8, 8, 4, 2, 0}, &why));
+}
+
 }
