@@ -16,7 +16,13 @@ constexpr int kMr = 8, kNr = 32;  // equal to kGemmMr / kGemmNr (conv2d_pack.h),
 // many floats (4 KiB, ~128 k steps, ~1000 cycles) ahead, so batch-1 layers stream their cold
 // weights from DRAM (2 KiB measured 3-4% slower on graph/EP/bs1 and bs8, 8 KiB no better).
 // Running past the end of A only prefetches (no fault, no effect on results).
+// Non-temporal (prefetchnta): at batch 1 E streams ~94 MB of weights per phrase, which as
+// ordinary lines flush L3 three times over; marked non-temporal they leave L3 to what the next
+// phrase reads again, P's 16 MB of weights (kernels/linear keeps ordinary prefetches) and the
+// activations. graph/EP/bs1 -4.7% (5 alternating pairs, 5/5 faster); bs8, bs32, D1/bs8 and the
+// per-layer figures unchanged (a panel's A is still in L1/L2 for the next panel).
 constexpr int kPrefetchA = 1024;
+constexpr auto kPrefetchAHint = _MM_HINT_NTA;
 
 // The 8x32 tile's k loop: acc = c_init (or zero when null) + a [kc][8] x b [kc][32], then
 // out(c0a, c0b, ..., c7b) with row r's lanes 0-15 / 16-31. 16 zmm accumulators, per k 2 loads of
@@ -35,7 +41,7 @@ __attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const flo
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), kPrefetchAHint);
     const __m512 b0 = _mm512_load_ps(b), b1 = _mm512_load_ps(b + 16);
 #define M2D_FMA(r)                                 \
   {                                                \
@@ -106,8 +112,8 @@ __attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const fl
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
-    _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), _MM_HINT_T0);
-    _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), kPrefetchAHint);
+    _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), kPrefetchAHint);
     const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
 #define M2D_FMA(r)                                                 \
   x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
@@ -147,7 +153,7 @@ __attribute__((always_inline)) inline void micro_8x16_then(int64_t kc, const flo
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), _MM_HINT_T0);
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), kPrefetchAHint);
     const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
 #define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
     M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)

@@ -24,7 +24,10 @@ inline __m512 activate(__m512 v, Activation act) {
   return v;
 }
 
-constexpr int64_t kPrefetchW = 1024;  // floats ahead in the panel stream (past the end: prefetch only)
+// Floats ahead in the panel stream (past the end: prefetch only). Ordinary (T0) prefetches, unlike
+// the convolutions' non-temporal ones (gemm_micro_avx512.h): P's weights, 16 MB read once per
+// phrase at batch 1, then stay in L3 for the next phrase.
+constexpr int64_t kPrefetchW = 1024;
 
 template <int R>
 void tile(const LinearShape& s, const LinearArgs& a, int64_t p, int r0) {
