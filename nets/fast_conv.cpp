@@ -74,7 +74,7 @@ bool Conv2dLayer::run_fast_with_maxpool(int n, const float* src, const Maxpool2d
   Conv2dShape s = shape;
   s.n = n;
   const Conv2dArgs a{src, packed.data(), or_null(bias), nullptr, dst, act};
-  exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_maxpool_avx512(s, a, t, scratch); });
+  exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_maxpool_avx512(s, a, t, scratch); });
   return true;
 #else
   (void)n, (void)src, (void)pool, (void)dst, (void)ctx;
@@ -120,7 +120,7 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
 #if M2D_HAS_AVX512
   if (mono && ctx.isa == Isa::avx512) {
     const Conv2dArgs a{src, packed.data(), or_null(bias), residual, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_avx512(s, a, t, scratch); });
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_f32_mono_avx512(s, a, t, scratch); });
     return;
   }
 #endif

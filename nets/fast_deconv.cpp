@@ -87,7 +87,7 @@ void ConvTranspose2dLayer::run_fast(int n, const float* src, float* dst, const E
   if (deconv_is_linear(shape)) {
     const LinearShape s{n, shape.c_in, shape.c_out * shape.k * shape.k};
     const LinearArgs a{src, packed.data(), or_null(packed_bias), nullptr, dst, act};
-    exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
     return;
   }
   if (winograd != WinogradTile::none) {

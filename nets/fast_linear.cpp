@@ -42,7 +42,7 @@ void LinearLayer::run_fast(int n, const float* src, const float* residual, float
     return;
   }
   const LinearArgs a{src, packed.data(), or_null(bias), residual, dst, act};
-  exec_parallel(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
+  exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float*) { linear_f32_panels(ctx.isa, s, a, t); });
 }
 
 }  // namespace m2d

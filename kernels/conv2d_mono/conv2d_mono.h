@@ -5,8 +5,9 @@
 // Here each output row's kh input rows are split once into their stride phases (phase ph holds
 // input columns s*j + ph at j, zero-padded), so that every tap reads its 32 output pixels as two
 // plain loads at a fixed offset; the 8x32 tile's k loop runs over the taps straight from those
-// rows, and its epilogue stores to dst. The work is split by output rows (any batch, any split:
-// each element is computed alike, so results do not depend on either).
+// rows, and its epilogue stores to dst. The work is split by output rows, claimed where t.claims
+// is set (kernels/work_claims.h; any batch, any split: each element is computed alike, so
+// results do not depend on either).
 // Weights: the GEMM engine's [ceil(c_out/8)][kh*kw][8] (gemm_pack_oihw with K = kh*kw).
 #pragma once
 

@@ -22,6 +22,7 @@
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/conv2d_mono/conv2d_mono.h"
 #include "kernels/maxpool2d/maxpool_row_avx512.h"
+#include "kernels/work_claims.h"
 
 namespace m2d {
 namespace {
@@ -182,13 +183,14 @@ void conv_row_pooled(const Conv2dShape& s, const MonoGeom& m, const int64_t* off
 void conv2d_f32_mono_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   const MonoGeom m = conv2d_mono_geom(s);
   const int oh = s.out_h(), ow = s.out_w();
-  const IndexRange rows = split_range(int64_t(s.n) * oh, t);
-  if (rows.size() <= 0) return;
+  const int64_t rows = int64_t(s.n) * oh;
+  if (split_range(rows, t).size() <= 0) return;
   int64_t off[kMaxTaps];
   tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
   const int64_t plane_out = int64_t(oh) * ow;
-  for (int64_t row = rows.begin; row < rows.end; ++row) {
+  ClaimIterator items(t, rows);  // output rows (kernels/work_claims.h)
+  for (int64_t row = 0; items.next(&row);) {
     const int img = int(row / oh), oy = int(row % oh);
     const int64_t at = int64_t(img) * s.c_out * plane_out + int64_t(oy) * ow;
     conv_row(s, m, off, a, img, oy, a.residual ? a.residual + at : nullptr, a.dst + at, plane_out, scratch);
@@ -198,8 +200,8 @@ void conv2d_f32_mono_avx512(const Conv2dShape& s, const Conv2dArgs& a, const Thr
 void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   const MonoGeom m = conv2d_mono_geom(s);
   const int oh = s.out_h(), ow = s.out_w(), ph = oh / 2, pw = ow / 2;
-  const IndexRange prows = split_range(int64_t(s.n) * ph, t);
-  if (prows.size() <= 0) return;
+  const int64_t prows = int64_t(s.n) * ph;
+  if (split_range(prows, t).size() <= 0) return;
   int64_t off[kMaxTaps];
   tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
@@ -209,7 +211,11 @@ void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, c
   float* ring = scratch + (conv2d_mono_scratch_floats(s) + 15) / 16 * 16;
   const int64_t ring_row = int64_t(s.c_out) * pw;
   int64_t held[3] = {-1, -1, -1};  // the convolution row (img * oh + y) each ring slot holds
-  for (int64_t prow = prows.begin; prow < prows.end; ++prow) {
+  // Pooled rows, claimed (kernels/work_claims.h): rows taken from the back of another thread's
+  // share come in descending order, and the ring serves them as it serves ascending ones (each
+  // needs two new convolution rows, three at a jump).
+  ClaimIterator items(t, prows);
+  for (int64_t prow = 0; items.next(&prow);) {
     const int img = int(prow / ph), py = int(prow % ph);
     const int y0 = std::max(2 * py - 1, 0), y1 = 2 * py + 1;  // y1 < oh: oh is even
     for (int y = y0; y <= y1; ++y) {

@@ -13,6 +13,7 @@
 #include <cmath>
 
 #include "kernels/linear/linear_pack.h"
+#include "kernels/work_claims.h"
 #include "kernels/softmax/vexp_avx512.h"
 
 namespace m2d {
@@ -87,8 +88,8 @@ void tile(const LinearShape& s, const LinearArgs& a, int64_t p, int r0) {
 }  // namespace
 
 void linear_f32_panels_avx512(const LinearShape& s, const LinearArgs& a, const ThreadSplit& t) {
-  const IndexRange share = split_range((s.out + kLinearNr - 1) / kLinearNr, t);
-  for (int64_t p = share.begin; p < share.end; ++p)
+  ClaimIterator panels(t, (s.out + kLinearNr - 1) / kLinearNr, kLinearLeave);
+  for (int64_t p = 0; panels.next(&p);)
     for (int r0 = 0; r0 < s.n; r0 += kLinearMr) {
       switch (s.n - r0 >= kLinearMr ? kLinearMr : s.n - r0) {
         case 1: tile<1>(s, a, p, r0); break;

@@ -1,5 +1,6 @@
 // Linear panels: packing, the scalar engine over the packed layout and the ISA switch.
 #include "kernels/linear/linear_pack.h"
+#include "kernels/work_claims.h"
 
 #include <cmath>
 
@@ -28,8 +29,8 @@ void linear_pack_in_out(int in, int out, const float* w, float* packed) {
 }
 
 void linear_f32_panels_scalar(const LinearShape& s, const LinearArgs& a, const ThreadSplit& t) {
-  const IndexRange share = split_range((s.out + kLinearNr - 1) / kLinearNr, t);
-  for (int64_t p = share.begin; p < share.end; ++p)
+  ClaimIterator panels(t, (s.out + kLinearNr - 1) / kLinearNr, kLinearLeave);
+  for (int64_t p = 0; panels.next(&p);)
     for (int r = 0; r < s.n; ++r)
       for (int j = 0; j < kLinearNr; ++j) {
         const int64_t o = p * kLinearNr + j;

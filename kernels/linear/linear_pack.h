@@ -23,7 +23,12 @@ void linear_pack_out_in(int in, int out, const float* w, float* packed);
 // From a [in][out] matrix (ConvTranspose2d weights [c_in][c_out*k*k] on a 1x1 input).
 void linear_pack_in_out(int in, int out, const float* w, float* packed);
 
-// a.weights = the packed panels. Each thread takes a contiguous share of panels; no scratch.
+// a.weights = the packed panels; no scratch. Each thread takes a contiguous share of panels and,
+// where t.claims is set (nets/exec.h exec_parallel_balanced), the unclaimed panels of a slower
+// thread's share down to the last (kernels/work_claims.h, leave 0): a panel's work is streaming
+// its weights, its outputs are a few floats, so there is nothing to keep in the owner's cache.
+// Who computes a panel changes no bit.
+constexpr int64_t kLinearLeave = 0;
 void linear_f32_panels_avx512(const LinearShape& s, const LinearArgs& a, const ThreadSplit& t);
 void linear_f32_panels_avx2(const LinearShape& s, const LinearArgs& a, const ThreadSplit& t);
 void linear_f32_panels_scalar(const LinearShape& s, const LinearArgs& a, const ThreadSplit& t);

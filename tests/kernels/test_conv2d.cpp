@@ -248,7 +248,7 @@ TEST_CASE("conv2d: items another thread took over (work claims) give the same bi
     for (const Conv2dShape s : {Conv2dShape{1, 64, 16, 16, 64, 1, 1, 1, 0}, Conv2dShape{1, 70, 4, 4, 24, 3, 3, 1, 1},
                                 Conv2dShape{1, 600, 4, 4, 40, 1, 1, 1, 0}, Conv2dShape{2, 20, 8, 8, 24, 3, 3, 1, 1},
                                 Conv2dShape{1, 40, 8, 8, 24, 3, 3, 2, 1}, Conv2dShape{1, 24, 16, 16, 40, 3, 3, 1, 1},
-                                Conv2dShape{3, 16, 32, 32, 24, 3, 3, 1, 1}}) {
+                                Conv2dShape{3, 16, 32, 32, 24, 3, 3, 1, 1}, Conv2dShape{2, 1, 32, 40, 16, 7, 7, 2, 3}}) {
       if (!v.applies(s, nullptr)) continue;
       const size_t in = size_t(s.n) * s.c_in * s.h * s.w, out = size_t(s.n) * s.c_out * s.out_h() * s.out_w();
       const auto src = random_floats(in, ++seed);
@@ -341,6 +341,15 @@ TEST_CASE("conv2d: the stem fused with its max-pool equals the two in turn (bit 
       });
       CHECK(fused == two_pass);
       CHECK(max_rel_error(fused.data(), want.data(), pooled) <= kKernelRelTolerance);
+      // Pooled rows claimed by another thread (taken from the back, in descending order).
+      WorkClaims claims;
+      std::vector<float> taken(pooled, -7.f);
+      for_each_share(threads, [&](ThreadSplit t) {
+        t.claims = &claims;
+        conv2d_f32_mono_maxpool_avx512(s, {src.data(), packed.get(), bias.data(), nullptr, taken.data(), act}, t,
+                                       scratch.get());
+      });
+      CHECK(taken == two_pass);
     }
   }
   // NaNs in the input (no activation, so they reach the pool): both take the maxima in the same

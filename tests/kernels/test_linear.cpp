@@ -1,11 +1,13 @@
 // The linear panel engines against linear_f32_ref: batch 1..9 and 32 (every row-tile size),
-// feature tails around the 16-lane half and 32-column panel, residual and the activations.
+// feature tails around the 16-lane half and 32-column panel, residual and the activations; and
+// the same bits when panels are claimed by another thread.
 #include <doctest/doctest.h>
 
 #include <vector>
 
 #include "kernels/cpu_features.h"
 #include "kernels/linear/linear_pack.h"
+#include "kernels/work_claims.h"
 #include "tests/kernels/kernel_test_util.h"
 
 using namespace m2d;
@@ -41,4 +43,38 @@ TEST_CASE("linear: panels on every engine match the reference") {
         }
   }
 }
+
+TEST_CASE("linear: panels another thread took over (work claims, leave 0) give the same bits") {
+  // for_each_share runs the last thread first: with claims it takes every panel of the other
+  // shares, so most panels run on the "wrong" thread.
+  uint32_t seed = 700;
+  for (Isa isa : {Isa::avx512, Isa::avx2, Isa::scalar}) {
+    if (!cpu_supports(isa)) continue;
+    for (int n : {1, 8, 9})
+      for (int out : {16, 100, 1101}) {
+        const LinearShape s{n, 64, out};
+        const auto src = random_floats(size_t(n) * s.in, ++seed);
+        const auto w = random_floats(size_t(out) * s.in, ++seed);
+        const auto bias = random_floats(out, ++seed);
+        AlignedFloats packed = aligned_floats(linear_packed_floats(s.in, out));
+        linear_pack_out_in(s.in, out, w.data(), packed.get());
+        const LinearArgs base{src.data(), packed.get(), bias.data(), nullptr, nullptr, Activation::relu};
+        for (int threads : {2, 3}) {
+          std::vector<float> fixed(size_t(n) * out, -777.f), taken(size_t(n) * out, -777.f);
+          LinearArgs a = base;
+          a.dst = fixed.data();
+          for_each_share(threads, [&](const ThreadSplit& t) { linear_f32_panels(isa, s, a, t); });
+          WorkClaims claims;
+          a.dst = taken.data();
+          for_each_share(threads, [&](ThreadSplit t) {
+            t.claims = &claims;
+            linear_f32_panels(isa, s, a, t);
+          });
+          CAPTURE(isa_name(isa)); CAPTURE(n); CAPTURE(out); CAPTURE(threads);
+          CHECK(taken == fixed);
+        }
+      }
+  }
+}
+
 }
