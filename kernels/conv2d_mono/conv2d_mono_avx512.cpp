@@ -1,9 +1,10 @@
-// Single-input-channel convolution, AVX-512 (conv2d_mono.h). Per output row: its kh input rows
-// split into stride phases in scratch (two masked loads and one permute per 16 phase columns at
-// stride 2), then per 8 output channels and 32 output columns the 8x32 tile (16 zmm accumulators;
-// per tap 2 loads from the phase rows and 8 broadcasts of the packed weights) and its epilogue
-// (bias, residual, activation), stored to dst with the row's tail masked. Bit-equal to
-// conv2d_f32_mono_scalar (same taps in the same order, fused multiply-adds; tests/kernels).
+// Single-input-channel convolution, AVX-512 (conv2d_mono.h). Each input row split into its
+// stride phases once per thread share, in a ring of kh such rows (two masked loads and one permute
+// per 16 phase columns at stride 2; PhaseRing), then per output row, 8 output channels and 32
+// output columns the 8x32 tile (16 zmm accumulators; per tap 2 loads from the phase rows and 8
+// broadcasts of the packed weights) and its epilogue (bias, residual, activation), stored to dst
+// with the row's tail masked. Bit-equal to conv2d_f32_mono_scalar (same taps in the same order,
+// fused multiply-adds; tests/kernels).
 // Fused with the max-pool after it, the same tile's epilogue pools its row horizontally in
 // registers (tile_8x32_pooled) and only those half-width rows are kept (conv2d_mono.h).
 #include <immintrin.h>
@@ -36,38 +37,75 @@ inline __mmask16 bits_in(int lo, int hi) {  // bits [lo, hi) of 16, clipped; emp
   return __mmask16(((1u << hi) - 1u) & ~((1u << lo) - 1u));
 }
 
-// The phase rows of output row oy: row (ky, ph) column j = input (s oy + ky - pad, s (j - left) + ph),
-// zero outside the plane. Columns [used, width) are zeroed once per call (zero_tails).
-void build_rows(const Conv2dShape& s, const MonoGeom& m, const float* plane, int oy, float* scratch) {
+// The phase rows of input row y, zero outside the plane: phase ph column j = input (y, s (j - left)
+// + ph), at out + ph * width. Columns [used, width) are zeroed once per call (zero_tails).
+void build_row(const Conv2dShape& s, const MonoGeom& m, const float* plane, int y, float* out) {
   const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
-  for (int ky = 0; ky < s.kh; ++ky) {
-    const int y = oy * s.stride + ky - s.pad;
-    const bool inside = y >= 0 && y < s.h;
-    const float* row = plane + int64_t(y) * s.w;  // only read when inside
-    for (int ph = 0; ph < s.stride; ++ph) {
-      float* prow = scratch + int64_t(ky * s.stride + ph) * m.width;
-      for (int j0 = 0; j0 < m.used; j0 += 16) {
-        __m512 v = _mm512_setzero_ps();
-        if (inside) {
-          // Input columns x0 + e (e < 16 s): in the plane when -x0 <= e < w - x0. Masked-off
-          // lanes are not read (the window may start before the row or run past it).
-          const int x0 = s.stride * (j0 - m.left) + ph;
-          if (s.stride == 1) {
-            v = _mm512_maskz_loadu_ps(bits_in(-x0, s.w - x0), row + x0);
-          } else {
-            const __m512 w0 = _mm512_maskz_loadu_ps(bits_in(-x0, s.w - x0), row + x0);
-            const __m512 w1 = _mm512_maskz_loadu_ps(bits_in(-x0 - 16, s.w - x0 - 16), row + x0 + 16);
-            v = _mm512_permutex2var_ps(w0, even, w1);
-          }
+  const bool inside = y >= 0 && y < s.h;
+  const float* row = plane + int64_t(y) * s.w;  // only read when inside
+  for (int ph = 0; ph < s.stride; ++ph) {
+    float* prow = out + int64_t(ph) * m.width;
+    for (int j0 = 0; j0 < m.used; j0 += 16) {
+      __m512 v = _mm512_setzero_ps();
+      if (inside) {
+        // Input columns x0 + e (e < 16 s): in the plane when -x0 <= e < w - x0. Masked-off
+        // lanes are not read (the window may start before the row or run past it).
+        const int x0 = s.stride * (j0 - m.left) + ph;
+        if (s.stride == 1) {
+          v = _mm512_maskz_loadu_ps(bits_in(-x0, s.w - x0), row + x0);
+        } else {
+          const __m512 w0 = _mm512_maskz_loadu_ps(bits_in(-x0, s.w - x0), row + x0);
+          const __m512 w1 = _mm512_maskz_loadu_ps(bits_in(-x0 - 16, s.w - x0 - 16), row + x0 + 16);
+          v = _mm512_permutex2var_ps(w0, even, w1);
         }
-        _mm512_storeu_ps(prow + j0, v);
       }
+      _mm512_storeu_ps(prow + j0, v);
     }
   }
 }
 
+// The input rows' phase rows in a ring of kh slots (input row y of image img in slot y mod kh):
+// consecutive output rows share kh - stride of their kh input rows, so each input row is split
+// once per thread share, not once per output row that reads it (that was 13% of the stem, perf).
+// Any output row order works (rows claimed from the back come in descending order).
+class PhaseRing {
+ public:
+  PhaseRing(const Conv2dShape& s, const MonoGeom& m, float* scratch) : s_(s), m_(m), scratch_(scratch) {
+    for (int kx = 0; kx < s.kw; ++kx) {
+      // As conv2d_mono_tap_offset, less the row: tap kx of output column 0 in its input row's slot.
+      const int c = kx - s.pad, q = c >= 0 ? c / s.stride : -((-c + s.stride - 1) / s.stride), ph = c - q * s.stride;
+      col_[kx] = int64_t(ph) * m.width + m.left + q;
+    }
+    std::fill(held_, held_ + kMaxRows, int64_t(-1));
+  }
+  // Makes output row oy of image img readable: its input rows in the ring, off[ky * kw + kx] =
+  // where tap (ky, kx) of output column 0 lies in scratch.
+  void prepare(const float* src, int img, int oy, int64_t* off) {
+    const int64_t slot_floats = int64_t(s_.stride) * m_.width;
+    for (int ky = 0; ky < s_.kh; ++ky) {
+      const int y = oy * s_.stride - s_.pad + ky;
+      const int slot = ((y % s_.kh) + s_.kh) % s_.kh;
+      const int64_t key = int64_t(img) * (s_.h + 2 * s_.pad + s_.kh) + (y + s_.pad);  // y + pad >= 0
+      float* at = scratch_ + slot * slot_floats;
+      if (held_[slot] != key) {
+        build_row(s_, m_, src + int64_t(img) * s_.h * s_.w, y, at);
+        held_[slot] = key;
+      }
+      for (int kx = 0; kx < s_.kw; ++kx) off[ky * s_.kw + kx] = slot * slot_floats + col_[kx];
+    }
+  }
+
+ private:
+  static constexpr int kMaxRows = kMaxTaps;  // kh <= kh * kw <= 64
+  const Conv2dShape& s_;
+  const MonoGeom& m_;
+  float* scratch_;
+  int64_t col_[kMaxTaps];
+  int64_t held_[kMaxRows];
+};
+
 void zero_tails(const Conv2dShape& s, const MonoGeom& m, float* scratch) {
-  const int from = (m.used + 15) / 16 * 16;  // build_rows writes whole 16-column chunks
+  const int from = (m.used + 15) / 16 * 16;  // build_row writes whole 16-column chunks
   for (int r = 0; r < s.kh * s.stride; ++r) std::fill(scratch + int64_t(r) * m.width + from, scratch + int64_t(r + 1) * m.width, 0.f);
 }
 
@@ -141,17 +179,12 @@ inline void tile_8x32_pooled(int taps, const float* w, const float* rows, const 
   });
 }
 
-// The tap offsets of s in the phase rows (conv2d_mono_tap_offset), off[ky * kw + kx].
-void tap_offsets(const Conv2dShape& s, const MonoGeom& m, int64_t* off) {
-  for (int ky = 0; ky < s.kh; ++ky)
-    for (int kx = 0; kx < s.kw; ++kx) off[ky * s.kw + kx] = conv2d_mono_tap_offset(s, m, ky, kx);
-}
-
 // Output row oy of image img, every channel: out (+ residual) at out + oc * ch_stride + ox.
-void conv_row(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const Conv2dArgs& a, int img, int oy,
-              const float* residual, float* out, int64_t ch_stride, float* rows) {
+void conv_row(const Conv2dShape& s, PhaseRing& ring, const Conv2dArgs& a, int img, int oy, const float* residual,
+              float* out, int64_t ch_stride, float* rows) {
   const int ow = s.out_w(), taps = s.kh * s.kw, blocks = (s.c_out + kGemmMr - 1) / kGemmMr;
-  build_rows(s, m, a.src + int64_t(img) * s.h * s.w, oy, rows);
+  int64_t off[kMaxTaps];
+  ring.prepare(a.src, img, oy, off);
   for (int b = 0; b < blocks; ++b) {
     const float* w = a.weights + int64_t(b) * taps * kGemmMr;
     const int64_t at = int64_t(b) * kGemmMr * ch_stride;
@@ -163,10 +196,11 @@ void conv_row(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const
 
 // Output row oy of image img, every channel, pooled horizontally (tile_8x32_pooled): h row at
 // hrow + oc * (ow / 2) + j.
-void conv_row_pooled(const Conv2dShape& s, const MonoGeom& m, const int64_t* off, const Conv2dArgs& a, int img, int oy,
-                     float* hrow, float* rows) {
+void conv_row_pooled(const Conv2dShape& s, PhaseRing& ring, const Conv2dArgs& a, int img, int oy, float* hrow,
+                     float* rows) {
   const int ow = s.out_w(), pw = ow / 2, taps = s.kh * s.kw, blocks = (s.c_out + kGemmMr - 1) / kGemmMr;
-  build_rows(s, m, a.src + int64_t(img) * s.h * s.w, oy, rows);
+  int64_t off[kMaxTaps];
+  ring.prepare(a.src, img, oy, off);
   const __m512 ninf = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
   for (int b = 0; b < blocks; ++b) {
     const float* w = a.weights + int64_t(b) * taps * kGemmMr;
@@ -185,15 +219,14 @@ void conv2d_f32_mono_avx512(const Conv2dShape& s, const Conv2dArgs& a, const Thr
   const int oh = s.out_h(), ow = s.out_w();
   const int64_t rows = int64_t(s.n) * oh;
   if (split_range(rows, t).size() <= 0) return;
-  int64_t off[kMaxTaps];
-  tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
+  PhaseRing ring(s, m, scratch);
   const int64_t plane_out = int64_t(oh) * ow;
   ClaimIterator items(t, rows);  // output rows (kernels/work_claims.h)
   for (int64_t row = 0; items.next(&row);) {
     const int img = int(row / oh), oy = int(row % oh);
     const int64_t at = int64_t(img) * s.c_out * plane_out + int64_t(oy) * ow;
-    conv_row(s, m, off, a, img, oy, a.residual ? a.residual + at : nullptr, a.dst + at, plane_out, scratch);
+    conv_row(s, ring, a, img, oy, a.residual ? a.residual + at : nullptr, a.dst + at, plane_out, scratch);
   }
 }
 
@@ -202,9 +235,8 @@ void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, c
   const int oh = s.out_h(), ow = s.out_w(), ph = oh / 2, pw = ow / 2;
   const int64_t prows = int64_t(s.n) * ph;
   if (split_range(prows, t).size() <= 0) return;
-  int64_t off[kMaxTaps];
-  tap_offsets(s, m, off);
   zero_tails(s, m, scratch);
+  PhaseRing phases(s, m, scratch);
   // A ring of three convolution rows, each already pooled horizontally: 3 x [c_out][pw] (24 KiB
   // on E; the full rows were 48 KiB, all of L1 next to the weights and phase rows: this layer ran
   // at 61-65% of the peak, the plain single-channel engine at 81%).
@@ -221,7 +253,7 @@ void conv2d_f32_mono_maxpool_avx512(const Conv2dShape& s, const Conv2dArgs& a, c
     for (int y = y0; y <= y1; ++y) {
       const int64_t want = int64_t(img) * oh + y;
       if (held[y % 3] == want) continue;
-      conv_row_pooled(s, m, off, a, img, y, ring + (y % 3) * ring_row, scratch);
+      conv_row_pooled(s, phases, a, img, y, ring + (y % 3) * ring_row, scratch);
       held[y % 3] = want;
     }
     // The rows' maxima top to bottom, as maxpool_row_3x3s2 takes them.
