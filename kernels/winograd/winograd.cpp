@@ -135,12 +135,7 @@ void scalar_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit&
         const int oc = int(b) * kGemmMr + r;
         if (oc >= s.c_out) break;
         float m[xis];
-        for (int xi = 0; xi < xis; ++xi) {
-          const float* u = a.weights + (b * xis + xi) * s.c_in * kGemmMr + r;
-          float acc = 0.f;
-          for (int ic = 0; ic < s.c_in; ++ic) acc += u[int64_t(ic) * kGemmMr] * v[int64_t(xi) * s.c_in + ic];
-          m[xi] = acc;
-        }
+        winograd_row_dots(a.weights, b, r, xis, s.c_in, v, m);
         float y[Tile][Tile];
         if constexpr (Tile == 2) winograd_output_tile(m, y);
         else winograd43_output_tile(m, y);

@@ -95,12 +95,7 @@ void conv_transpose2d_f32_winograd_scalar(const ConvTranspose2dShape& s, const C
         const int oc = 2 * int(b) + r / 4, py = r % 4 / 2, px = r % 2;
         if (oc >= s.c_out) break;
         float m[kWinogradXi];
-        for (int xi = 0; xi < kWinogradXi; ++xi) {
-          const float* u = a.weights + (b * kWinogradXi + xi) * s.c_in * kGemmMr + r;
-          float acc = 0.f;
-          for (int ic = 0; ic < s.c_in; ++ic) acc += u[int64_t(ic) * kGemmMr] * v[int64_t(xi) * s.c_in + ic];
-          m[xi] = acc;
-        }
+        winograd_row_dots(a.weights, b, r, kWinogradXi, s.c_in, v, m);
         float y[3][3];
         winograd32_output_tile(m, y);
         for (int jy = 0; jy < 3; ++jy)

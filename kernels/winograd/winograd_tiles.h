@@ -18,6 +18,17 @@ inline int64_t winograd_v_stride(int c_in) { return int64_t(c_in) * kGemmNr + 16
 // gemm_share and gemm_panel_segments split and walk it.
 GemmConvGeom winograd_tile_geom(const Conv2dShape& s, int tile = 2);
 
+// The scalar engines' GEMM for one row r of row block b: m[xi] = sum over ic of U[b][xi][ic][r] *
+// v[xi][ic] (weights packed [blocks][xis][c_in][8], v one tile's [xis][c_in]).
+inline void winograd_row_dots(const float* weights, int64_t b, int r, int xis, int c_in, const float* v, float* m) {
+  for (int xi = 0; xi < xis; ++xi) {
+    const float* u = weights + (b * xis + xi) * c_in * kGemmMr + r;
+    float acc = 0.f;
+    for (int ic = 0; ic < c_in; ++ic) acc += u[int64_t(ic) * kGemmMr] * v[int64_t(xi) * c_in + ic];
+    m[xi] = acc;
+  }
+}
+
 // V = B^T d B, v[4 i + j].
 inline void winograd_input_tile(const float d[4][4], float v[16]) {
   float t[4][4];  // rows of d combined: t = d B
