@@ -15,7 +15,13 @@ double fma_peak_avx512(int64_t iters, float* sink) {
   }
   __m512 s = acc[0];
   for (int i = 1; i < 16; ++i) s = _mm512_add_ps(s, acc[i]);
-  *sink = _mm512_reduce_add_ps(s);
+  // Summed through memory, not _mm512_reduce_add_ps: gcc 12's header makes that one warn
+  // (-Wuninitialized on the _mm256_undefined_pd it passes).
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, s);
+  float total = 0.f;
+  for (float v : lanes) total += v;
+  *sink = total;
   return double(iters) * 16 * 16 * 2;
 }
 
