@@ -20,7 +20,7 @@ constexpr int kMr = 8, kNr = 32;  // equal to kGemmMr / kGemmNr (conv2d_pack.h),
 // ordinary lines flush L3 three times over; marked non-temporal they leave L3 to what the next
 // phrase reads again, P's 16 MB of weights (kernels/linear keeps ordinary prefetches) and the
 // activations. graph/EP/bs1 -4.7% (5 alternating pairs, 5/5 faster); bs8, bs32, D1/bs8 and the
-// per-layer figures unchanged (a panel's A is still in L1/L2 for the next panel).
+// per-layer figures unchanged, the multi-panel layers (which re-read A per panel) included.
 constexpr int kPrefetchA = 1024;
 constexpr auto kPrefetchAHint = _MM_HINT_NTA;
 

@@ -71,11 +71,9 @@ void build_row(const Conv2dShape& s, const MonoGeom& m, const float* plane, int 
 class PhaseRing {
  public:
   PhaseRing(const Conv2dShape& s, const MonoGeom& m, float* scratch) : s_(s), m_(m), scratch_(scratch) {
-    for (int kx = 0; kx < s.kw; ++kx) {
-      // As conv2d_mono_tap_offset, less the row: tap kx of output column 0 in its input row's slot.
-      const int c = kx - s.pad, q = c >= 0 ? c / s.stride : -((-c + s.stride - 1) / s.stride), ph = c - q * s.stride;
-      col_[kx] = int64_t(ph) * m.width + m.left + q;
-    }
+    // Tap kx of output column 0 within its input row's slot: tap (0, kx)'s offset, as slot 0 lies
+    // where kernel row 0's phase rows did.
+    for (int kx = 0; kx < s.kw; ++kx) col_[kx] = conv2d_mono_tap_offset(s, m, 0, kx);
     std::fill(held_, held_ + kMaxRows, int64_t(-1));
   }
   // Makes output row oy of image img readable: its input rows in the ring, off[ky * kw + kx] =

@@ -13,8 +13,8 @@
 #include <cmath>
 
 #include "kernels/linear/linear_pack.h"
-#include "kernels/work_claims.h"
 #include "kernels/softmax/vexp_avx512.h"
+#include "kernels/work_claims.h"
 
 namespace m2d {
 namespace {

@@ -1,8 +1,9 @@
 // Linear panels: packing, the scalar engine over the packed layout and the ISA switch.
 #include "kernels/linear/linear_pack.h"
-#include "kernels/work_claims.h"
 
 #include <cmath>
+
+#include "kernels/work_claims.h"
 
 namespace m2d {
 

@@ -13,6 +13,7 @@
 #include "kernels/cpu_features.h"
 #include "kernels/winograd/winograd.h"
 #include "kernels/winograd/winograd_deconv.h"
+#include "kernels/work_claims.h"
 #include "tests/kernels/kernel_test_util.h"
 
 namespace {
@@ -121,8 +122,8 @@ TEST_CASE("conv_transpose1d: phases on every engine match the reference") {
 TEST_CASE("conv_transpose2d: k4 s2 p1 on the F(3x3, 2x2) Winograd engine matches the reference") {
   // D1.3 / D1.5's route: ragged grids (2h + 1 not a multiple of 6, the cropped row and column
   // -1), tiles of one panel from several images and tile rows, a narrow last panel, several
-  // panels per image, channel counts that are not multiples of 8, 1- and 2-way splits; the
-  // AVX-512 engine and its scalar twin.
+  // panels per image, channel counts that are not multiples of 8, 1- and 2-way splits, items
+  // claimed by another thread; the AVX-512 engine and its scalar twin.
   const std::vector<ConvTranspose2dShape> shapes = {{2, 16, 8, 8, 12, 4, 2, 1},   {1, 9, 8, 10, 6, 4, 2, 1},
                                                     {3, 5, 16, 10, 8, 4, 2, 1},   {2, 7, 9, 13, 10, 4, 2, 1},
                                                     {1, 24, 32, 32, 8, 4, 2, 1},  {1, 40, 16, 16, 16, 4, 2, 1},
@@ -150,6 +151,15 @@ TEST_CASE("conv_transpose2d: k4 s2 p1 on the F(3x3, 2x2) Winograd engine matches
                                         scratch.get());
         });
         CHECK(max_rel_error(got.data(), want.data(), out) <= kKernelRelTolerance);
+        // Items another thread took over (work claims): the same bits.
+        WorkClaims claims;
+        std::vector<float> taken(out, -777.f);
+        for_each_share(threads, [&](ThreadSplit t) {
+          t.claims = &claims;
+          conv_transpose2d_f32_winograd(isa, s, {src.data(), packed.get(), bias.data(), taken.data(), Activation::relu},
+                                        t, scratch.get());
+        });
+        CHECK(taken == got);
       }
     }
   }
