@@ -65,9 +65,7 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
             deconv_f32_phases(isa, one, src.get() + img * in_img, packed.get(), bias.get(), dst.get() + img * out_img,
                               Activation::relu, split, scratch.get() + stride * size_t(split.index));
         });
-        double macs = 0;
-        for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
-        report.add({pname, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+        report.add({pname, t.median, t.best, 2 * deconv_phase_macs(d), 0, 1, "", threads, isa});
         continue;
       }
       const std::string name = "conv_transpose2d/" + layer + "/bs" + std::to_string(batch) + "/deconv_narrow_f32" + tail;
@@ -84,9 +82,7 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
                           scratch.get() + stride * size_t(split.index));
       });
       // Useful multiply-adds, as the phase entries count them (cropped border taps excluded).
-      double macs = 0;
-      for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
-      report.add({name, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+      report.add({name, t.median, t.best, 2 * deconv_phase_macs(d), 0, 1, "", threads, isa});
     }
   }
 

@@ -314,9 +314,7 @@ int main(int argc, char** argv) {
                                             split, scratch.get() + stride * size_t(split.index));
             }
           }, cpu_clock);
-          double macs = 0;
-          for (int ph = 0; ph < deconv_phase_count(deconv_geom(s)); ++ph) macs += double(deconv_phase_geom(deconv_geom(s), ph).macs());
-          report.add({sname, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
+          report.add({sname, t.median, t.best, 2 * deconv_phase_macs(deconv_geom(s)), 0, 1, "", threads, isa});
         }
         const std::string name = "conv_transpose2d/" + row.first + "/bs" + std::to_string(batch) + "/" +
                                  (as_linear ? "linear_f32_panels_" : "deconv_f32_phases_") + isa_name(isa);
@@ -346,10 +344,7 @@ int main(int argc, char** argv) {
           }
         }, cpu_clock);
         // Useful multiply-adds only: a stride-2 4x4 layer's cropped border taps are not counted.
-        double macs = 0;
-        if (as_linear) macs = double(batch) * s.c_in * s.c_out * s.k * s.k;
-        else
-          for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
+        const double macs = as_linear ? double(batch) * s.c_in * s.c_out * s.k * s.k : deconv_phase_macs(d);
         report.add({name, t.median, t.best, 2 * macs, 0, 1, "", threads, isa});
       }
 
@@ -388,10 +383,9 @@ int main(int argc, char** argv) {
         for (const auto& row : read_table(shapes_dir + "/decoder_conv_transpose2d.txt", 7)) {
           const std::vector<int>& v = row.second;
           const ConvTranspose2dShape s{batch, v[0], v[1], v[2], v[3], v[4], v[5], v[6]};
-          double macs = 0;  // useful multiply-adds, as the m2d entry counts them
-          if (s.h == 1 && s.w == 1 && s.pad == 0) macs = double(batch) * s.c_in * s.c_out * s.k * s.k;
-          else
-            for (int ph = 0; ph < deconv_phase_count(deconv_geom(s)); ++ph) macs += double(deconv_phase_geom(deconv_geom(s), ph).macs());
+          // Useful multiply-adds, as the m2d entry counts them.
+          const double macs = s.h == 1 && s.w == 1 && s.pad == 0 ? double(batch) * s.c_in * s.c_out * s.k * s.k
+                                                                 : deconv_phase_macs(deconv_geom(s));
           bench_onednn_deconv2d(report, re, row.first, s, 2 * macs, threads, repeat, cpu_clock, isa);
         }
       }

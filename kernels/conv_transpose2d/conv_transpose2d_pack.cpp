@@ -69,6 +69,12 @@ GemmConvGeom deconv_phase_geom(const DeconvGeom& d, int phase) {
   return g;
 }
 
+double deconv_phase_macs(const DeconvGeom& d) {
+  double macs = 0;
+  for (int ph = 0; ph < deconv_phase_count(d); ++ph) macs += double(deconv_phase_geom(d, ph).macs());
+  return macs;
+}
+
 size_t deconv_packed_floats(const DeconvGeom& d) {
   size_t total = 0;
   for (int ph = 0; ph < deconv_phase_count(d); ++ph) total += gemm_packed_floats(d.c_out, deconv_phase_geom(d, ph).k());

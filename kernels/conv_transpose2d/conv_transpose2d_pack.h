@@ -29,6 +29,9 @@ void deconv_validate(const DeconvGeom& d, const char* what);
 int deconv_phase_count(const DeconvGeom& d);  // sy * sx
 GemmConvGeom deconv_phase_geom(const DeconvGeom& d, int phase);
 size_t deconv_packed_floats(const DeconvGeom& d);  // all phases
+// Multiply-adds of all phases: the useful ones (a stride-2 4x4 layer's cropped border taps are
+// not counted), what m2d-bench rates every engine of a transposed convolution by.
+double deconv_phase_macs(const DeconvGeom& d);
 // w: [c_in][c_out][ky][kx]; packed: deconv_packed_floats(d) floats.
 void deconv_pack(const DeconvGeom& d, const float* w, float* packed);
 size_t deconv_scratch_floats(const DeconvGeom& d);  // per thread
