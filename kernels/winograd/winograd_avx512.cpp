@@ -81,17 +81,17 @@ void input_transform(const Conv2dShape& s, const InSeg* segs, int nseg, int nseg
   const int64_t plane = int64_t(s.h) * s.w, xi_stride = winograd_v_stride(s.c_in);
   const __m512i even = _mm512_setr_epi32(0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 26, 28, 30);
   const __m512i odd = _mm512_setr_epi32(1, 3, 5, 7, 9, 11, 13, 15, 17, 19, 21, 23, 25, 27, 29, 31);
-  __m512i third[4];  // Step 3: (3 l + c) mod 32, and the lanes where 3 l + c >= 32
-  __mmask16 upper[4];
-  for (int c = 0; c < 4; ++c) {
-    alignas(64) int32_t idx[16];
-    upper[c] = 0;
-    for (int l = 0; l < 16; ++l) {
-      idx[l] = (3 * l + c) & 31;
-      if (3 * l + c >= 32) upper[c] = __mmask16(upper[c] | (1u << l));
+  __m512i third[4] = {};  // Step 3: (3 l + c) mod 32, and the lanes where 3 l + c >= 32
+  __mmask16 upper[4] = {};
+  if constexpr (Step == 3)
+    for (int c = 0; c < 4; ++c) {
+      alignas(64) int32_t idx[16];
+      for (int l = 0; l < 16; ++l) {
+        idx[l] = (3 * l + c) & 31;
+        if (3 * l + c >= 32) upper[c] = __mmask16(upper[c] | (1u << l));
+      }
+      third[c] = _mm512_load_si512(idx);
     }
-    third[c] = _mm512_load_si512(idx);
-  }
   for (int ic = 0; ic < s.c_in; ++ic) {
     const int64_t chan = int64_t(ic) * plane;
     for (int half = 0; half < 2; ++half) {
