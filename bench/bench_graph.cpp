@@ -5,11 +5,11 @@
 // ms is per phrase: the median batch time divided by the batch.
 #include "bench/bench_graph.h"
 
+#include <algorithm>
 #include <cmath>
-#include <memory>
 #include <random>
 
-#include "nets/model.h"
+#include "common/error.h"
 #include "nets/onednn_layers.h"
 #include "nets/weight_file.h"
 
@@ -43,65 +43,113 @@ std::unique_ptr<Model> random_paper_model() {
   return std::make_unique<Model>(cfg.arch, read);
 }
 
-struct GraphCase {
-  const char* net;
-  int batch;
-};
+constexpr int kMaxBatch = 32;  // the largest graph case; the one workspace is sized for it
 
 }  // namespace
 
-void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock, Backend backend, int warmup) {
-  const GraphCase cases[] = {{"EP", 1}, {"EP", 8}, {"EP", 32}, {"D1", 8}, {"full", 8}};
+struct GraphBench::Case {
+  std::string name, net;
+  int batch = 1;
+  double macs = 0;                 // per phrase; 0 off the paper configuration
+  std::vector<float> x, u, dst;    // filled on the first run
+  Outputs out;
+};
+
+GraphBench::GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend)
+    : isa_(isa), threads_(threads), backend_(backend),
+      model_(model_path.empty() ? random_paper_model() : std::make_unique<Model>(WeightFile::open(model_path))) {
   const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
-  bool any = false;
-  for (const GraphCase& c : cases)
-    any = any || std::regex_search("graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch) + suffix, filter);
-  if (!any) return;
-  std::unique_ptr<Model> model = model_path.empty() ? random_paper_model()
-                                                    : std::make_unique<Model>(WeightFile::open(model_path));
-  const ArchConfig& arch = model->arch();
   // MACs per phrase, from the check figures' definitions (SPEC §2): counted here from the layers
   // would need their shapes; the bench reports GFLOP/s against these fixed counts.
   const double macs_e = 1.326e9, macs_d1 = 1.351e9, macs_seq = 6.03e6, macs_p = 4.02e6;
+  const ArchConfig& arch = model_->arch();
   const bool paper = arch.base_width == 64 && arch.embed_dim == 512;
-  for (const GraphCase& c : cases) {
-    const std::string name = "graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch) + suffix;
-    if (!std::regex_search(name, filter)) continue;
-    const int n = c.batch;
-    std::vector<float> x(size_t(n) * arch.input_frames * arch.input_bands);
-    std::mt19937 rng(5);
-    std::uniform_real_distribution<float> dist(-1.f, 1.f);
-    for (float& v : x) v = dist(rng);
-    RunOptions opt;
-    opt.backend = backend;
-    opt.max_isa = isa;
-    opt.threads = threads;
-    const std::string net = c.net;
-    opt.logits = true;
-    opt.mel = net == "full";
-    opt.melody = opt.rhythm = net == "full";
-    Workspace ws(model->workspace_bytes(n, threads));
-    Outputs out;
-    double macs = 0;
-    Timing t;
-    if (net == "D1") {
-      const MelDecoder* mel = model->mel_decoder();
-      if (!mel) continue;
-      std::vector<float> u(size_t(n) * model->embed_dim(), 0.1f), dst(size_t(n) * mel->out_h() * mel->out_w());
-      ExecContext ctx{threads, isa, ws.data() + model->workspace_bytes(n) / sizeof(float), model->scratch_floats()};
-      std::unique_ptr<OnednnRun> dnnl;  // Backend::onednn: the convolutions through oneDNN
-      if (backend == Backend::onednn) dnnl = std::make_unique<OnednnRun>(model->onednn_engine(), ctx, nullptr, 0);
-      const ExecContext* run_ctx = backend == Backend::reference ? nullptr : &ctx;
-      t = time_ms(repeat, [&] { mel->run(n, u.data(), dst.data(), ws.data(), run_ctx); }, cpu_clock, warmup);
-      macs = macs_d1;
-    } else {
-      t = time_ms(repeat, [&] { model->run(x.data(), n, out, opt, ws); }, cpu_clock, warmup);
-      macs = macs_e + macs_p + (net == "full" ? macs_d1 + 2 * macs_seq : 0);
+  const struct {
+    const char* net;
+    int batch;
+    double macs;
+  } cases[] = {{"EP", 1, macs_e + macs_p},
+               {"EP", 8, macs_e + macs_p},
+               {"EP", 32, macs_e + macs_p},
+               {"D1", 8, macs_d1},
+               {"full", 8, macs_e + macs_p + macs_d1 + 2 * macs_seq}};
+  for (const auto& c : cases) {
+    if (std::string(c.net) == "D1" && !model_->mel_decoder()) continue;
+    auto p = std::make_unique<Case>();
+    p->net = c.net;
+    p->batch = c.batch;
+    p->macs = paper ? c.macs : 0;
+    p->name = "graph/" + p->net + "/bs" + std::to_string(c.batch) + suffix;
+    names_.push_back(p->name);
+    cases_.push_back(std::move(p));
+  }
+  ws_.reserve(model_->workspace_bytes(kMaxBatch, threads));
+}
+
+GraphBench::~GraphBench() = default;
+
+GraphBench::Case& GraphBench::find(const std::string& name) const {
+  for (const auto& c : cases_)
+    if (c->name == name) return *c;
+  std::string known;
+  for (const std::string& n : names_) known += (known.empty() ? "" : ", ") + n;
+  throw Error(Status::bad_argument, "no graph entry '" + name + "' (this model has: " + known + ")");
+}
+
+double GraphBench::macs_per_phrase(const std::string& name) const { return find(name).macs; }
+int GraphBench::batch(const std::string& name) const { return find(name).batch; }
+
+Timing GraphBench::run(const std::string& name, int repeat, int warmup, bool cpu_clock) {
+  Case& c = find(name);
+  const int n = c.batch;
+  const ArchConfig& arch = model_->arch();
+  Timing t;
+  if (c.net == "D1") {
+    const MelDecoder* mel = model_->mel_decoder();
+    if (c.u.empty()) {
+      c.u.assign(size_t(n) * model_->embed_dim(), 0.1f);
+      c.dst.resize(size_t(n) * mel->out_h() * mel->out_w());
     }
-    std::vector<double> per_phrase;
-    for (double ms : t.samples) per_phrase.push_back(ms / n);
-    report.add({name, t.median / n, t.best / n, paper ? 2 * macs * n : 0, 0, n, backend_name(backend), threads, isa, per_phrase});
+    ExecContext ctx{threads_, isa_, ws_.data() + model_->workspace_bytes(n) / sizeof(float), model_->scratch_floats()};
+    std::unique_ptr<OnednnRun> dnnl;  // Backend::onednn: the convolutions through oneDNN
+    if (backend_ == Backend::onednn) dnnl = std::make_unique<OnednnRun>(model_->onednn_engine(), ctx, nullptr, 0);
+    const ExecContext* run_ctx = backend_ == Backend::reference ? nullptr : &ctx;
+    t = time_ms(repeat, [&] { mel->run(n, c.u.data(), c.dst.data(), ws_.data(), run_ctx); }, cpu_clock, warmup);
+  } else {
+    if (c.x.empty()) {
+      c.x.resize(size_t(n) * arch.input_frames * arch.input_bands);
+      std::mt19937 rng(5);
+      std::uniform_real_distribution<float> dist(-1.f, 1.f);
+      for (float& v : c.x) v = dist(rng);
+    }
+    RunOptions opt;
+    opt.backend = backend_;
+    opt.max_isa = isa_;
+    opt.threads = threads_;
+    opt.logits = true;
+    opt.mel = opt.melody = opt.rhythm = c.net == "full";
+    t = time_ms(repeat, [&] { model_->run(c.x.data(), n, c.out, opt, ws_); }, cpu_clock, warmup);
+  }
+  t.median /= n;
+  t.best /= n;
+  for (double& ms : t.samples) ms /= n;
+  return t;
+}
+
+void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
+                       int threads, int repeat, bool cpu_clock, Backend backend, int warmup) {
+  const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
+  bool any = false;
+  for (const char* net : {"EP/bs1", "EP/bs8", "EP/bs32", "D1/bs8", "full/bs8"})
+    any = any || std::regex_search("graph/" + std::string(net) + suffix, filter);
+  if (!any) return;
+  GraphBench graph(model_path, isa, threads, backend);
+  for (const std::string& name : graph.names()) {
+    if (!std::regex_search(name, filter)) continue;
+    const Timing t = graph.run(name, repeat, warmup, cpu_clock);
+    const int n = graph.batch(name);
+    report.add({name, t.median, t.best, 2 * graph.macs_per_phrase(name) * n, 0, n, backend_name(backend), threads, isa,
+                t.samples});
   }
 }
 

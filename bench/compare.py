@@ -1,14 +1,15 @@
 #!/usr/bin/python3
 """m2d against PyTorch and ONNX Runtime on the same graph, shapes, weights and threads.
 
-    bench/compare.py [--rounds 5] [--repeat 5] [--threads 2] [--build build] [--out results.json]
+    bench/compare.py [--rounds 10] [--repeat 3] [--threads 2] [--build build] [--out results.json]
 
 Cases (ms per phrase): EP/bs1, EP/bs8, EP/bs32 (encoder + predictor, x -> logits) and D1/bs8
 (the mel decoder, u -> mel). Systems: m2d (m2d-bench, fast backend), PyTorch 1.13 with 2
 threads as frozen + optimize_for_inference TorchScript and as eager, and ONNX Runtime (CPU, via
-Node, bench/ort/ort_bench.js; install with bench/setup.sh). All run one after another inside
-every round, so that a noisy host slows them alike; each figure is the best and the median of
-all timed runs of all rounds. One random paper-configuration model (tools/m2d_torch.py
+Node, bench/ort/ort_bench.js; install with bench/setup.sh). m2d and ONNX Runtime run as
+servers (m2d-bench --serve, bench/bench_serve.h) with their models loaded once, and every round
+runs each case's blocks of all systems back to back, so that a noisy host slows both sides of a
+ratio alike; each figure is the best and the median of all timed runs of all rounds. One random paper-configuration model (tools/m2d_torch.py
 randomize_, converted with tools/convert.py) feeds every system. Run with Debian's OpenBLAS
 installed (libopenblas0-pthread) for the stronger PyTorch.
 """
@@ -29,6 +30,13 @@ import torch  # noqa: E402
 from m2d_torch import M2D  # noqa: E402
 
 CASES = [("EP", 1), ("EP", 8), ("EP", 32), ("D1", 8)]
+
+# How long each system's idle threads go on spinning after a run, measured here from their CPU
+# time in /proc/PID/task/*/stat: m2d-bench's none (under 10 ms), ONNX Runtime's ~30 ms, PyTorch's
+# ~100 ms (OpenBLAS's threads wait 2^28 cycles before they sleep). The next block waits 2.5 times
+# that: while they spin they hold a core, and a batch-1 m2d block behind a PyTorch block ran at
+# 28-32 ms a phrase instead of 5.5 (17 of 240 runs after a 20 ms pause, none after 250 ms).
+SPIN_AFTER_MS = {"onnxruntime": 30, "torch-frozen": 100, "torch-eager": 100}
 
 
 class EP(torch.nn.Module):
@@ -68,12 +76,61 @@ def time_torch(fn, x, repeat, warmup):
     return out
 
 
+class Server:
+    """A peer in its own process that times its cases on request: m2d-bench --serve and
+    bench/ort/ort_bench.js speak the same line protocol (bench/bench_serve.h)."""
+
+    def __init__(self, label, cmd, cwd=None):
+        self.label = label
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=cwd)
+        self.names = self._reply()["ready"]
+
+    def _reply(self):
+        line = self.proc.stdout.readline()
+        if not line:
+            sys.exit(f"compare.py: {self.label} stopped (exit status {self.proc.wait()})")
+        reply = json.loads(line)
+        if "error" in reply:
+            sys.exit(f"compare.py: {self.label}: {reply['error']}")
+        return reply
+
+    def time(self, name, repeat, warmup):
+        """ms per phrase of `repeat` timed runs after `warmup` untimed ones."""
+        self.proc.stdin.write(f"{name} {repeat} {warmup}\n")
+        self.proc.stdin.flush()
+        return self._reply()["samples_ms"]
+
+    def close(self):
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+class TorchPeer:
+    """PyTorch in this process, with the servers' interface."""
+
+    def __init__(self, fns):
+        self.fns = fns  # case -> (module, input)
+
+    def time(self, case, repeat, warmup):
+        fn, x = self.fns[case]
+        return [t / x.shape[0] for t in time_torch(fn, x, repeat, warmup)]
+
+    def close(self):
+        pass
+
+
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rounds", type=int, default=5)
-    ap.add_argument("--repeat", type=int, default=5, help="timed runs per case, system and round")
+    ap.add_argument("--rounds", type=int, default=10)
+    ap.add_argument("--repeat", type=int, default=3, help="timed runs per case, system and round")
     ap.add_argument("--warmup", type=int, default=1,
-                    help="untimed runs before them, the same for every system (steady state: 5 or more)")
+                    help="untimed runs before each block of timed ones, the same for every system")
+    ap.add_argument("--settle", type=int, default=5,
+                    help="untimed runs of every case and system before the first round (ONNX Runtime and "
+                         "PyTorch plan and allocate during their first runs)")
+    ap.add_argument("--gap-ms", type=float, default=20,
+                    help="the least pause before each block (after ONNX Runtime and PyTorch blocks, longer: "
+                         "SPIN_AFTER_MS)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--build", default=os.path.join(ROOT, "build"), help="build folder with bin/m2d-bench")
     ap.add_argument("--out", help="write every sample and the summary as JSON")
@@ -102,63 +159,79 @@ def measure(args, bench, node_dir, tmp):
                    stdout=subprocess.DEVNULL)
 
     nets = {"EP": EP(model).eval(), "D1": D1(model).eval()}
-    frozen, onnx_cases = {}, []
+    frozen, eager, onnx_cases = {}, {}, []
     for net, batch in CASES:
+        case = f"{net}/bs{batch}"
         x = inputs(net, batch)
         with torch.no_grad():
             traced = torch.jit.trace(nets[net], x)
-            frozen[(net, batch)] = torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval()))
+            frozen[case] = (torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval())), x)
+        eager[case] = (nets[net], x)
         path = os.path.join(tmp, f"{net}_bs{batch}.onnx")
         torch.onnx.export(nets[net], x, path, opset_version=13, input_names=["x"], output_names=["y"])
         dims = ",".join(str(d) for d in x.shape[1:])
-        onnx_cases.append(f"{net}/bs{batch}={path}:x:{batch}:{dims}")
+        onnx_cases.append(f"{case}={path}:x:{batch}:{dims}")
+
+    # m2d's entries are named graph/CASE; the others take CASE itself.
+    peers = {
+        "m2d": Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads", str(args.threads)]),
+        "onnxruntime": Server("ort_bench.js", ["node", os.path.join(node_dir, "ort_bench.js"), "--threads",
+                                               str(args.threads)] + onnx_cases, cwd=node_dir),
+        "torch-frozen": TorchPeer(frozen),
+    }
+    if not args.no_eager:
+        peers["torch-eager"] = TorchPeer(eager)
+    systems = list(peers)
+
+    last = [None]  # the system of the previous block
+
+    def run(system, case, repeat, warmup):
+        time.sleep(max(args.gap_ms, 2.5 * SPIN_AFTER_MS.get(last[0], 0)) * 1e-3)
+        last[0] = system
+        name = f"graph/{case}" if system == "m2d" else case
+        return peers[system].time(name, repeat, warmup)
 
     samples = {}  # (system, case) -> [ms per phrase]
-
-    def add(system, case, batch_ms, batch):
-        samples.setdefault((system, case), []).extend(t / batch for t in batch_ms)
-
-    for r in range(args.rounds):
-        # m2d: every timed run of m2d-bench's graph entries, already per phrase.
-        out = subprocess.run([bench, "--json", "--model", m2dw, "--threads", str(args.threads), "--repeat",
-                              str(args.repeat), "--warmup", str(args.warmup), "--filter", "graph/(EP|D1)/",
-                              "--batch", "1"],
-                             check=True, capture_output=True, text=True).stdout
-        for row in json.loads(out):
-            if row["name"].startswith("graph/"):
-                case = row["name"][len("graph/"):]
-                if any(case == f"{n}/bs{b}" for n, b in CASES):
-                    samples.setdefault(("m2d", case), []).extend(row["samples_ms"])
+    blocks = {}   # (system, case) -> [median of each round's block]
+    try:
         for net, batch in CASES:
-            x = inputs(net, batch)
-            add("torch-frozen", f"{net}/bs{batch}", time_torch(frozen[(net, batch)], x, args.repeat, args.warmup), batch)
-            if not args.no_eager:
-                add("torch-eager", f"{net}/bs{batch}", time_torch(nets[net], x, args.repeat, args.warmup), batch)
-        out = subprocess.run(["node", os.path.join(node_dir, "ort_bench.js"), "--threads", str(args.threads),
-                              "--repeat", str(args.repeat), "--warmup", str(args.warmup)] + onnx_cases, check=True, capture_output=True,
-                             text=True, cwd=node_dir).stdout
-        for name, ms in json.loads(out).items():
-            add("onnxruntime", name, ms, int(name.split("bs")[1]))
-        print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
+            for s in systems:
+                run(s, f"{net}/bs{batch}", 1, max(args.settle - 1, 0))
+        # Round r runs every case in turn, and each case's blocks back to back, the systems' order
+        # rotated by one per round: a block is tens of milliseconds to a second, so a noisy host's
+        # bursts (seconds) fall on the blocks of one comparison alike.
+        for r in range(args.rounds):
+            for net, batch in CASES:
+                case = f"{net}/bs{batch}"
+                for s in systems[r % len(systems):] + systems[:r % len(systems)]:
+                    ms = run(s, case, args.repeat, args.warmup)
+                    samples.setdefault((s, case), []).extend(ms)
+                    blocks.setdefault((s, case), []).append(statistics.median(ms))
+            print(f"round {r + 1}/{args.rounds} done", file=sys.stderr)
+    finally:
+        for p in peers.values():
+            p.close()
 
-    systems = ["m2d", "onnxruntime", "torch-frozen"] + ([] if args.no_eager else ["torch-eager"])
     summary = {}
-    print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs after {args.warmup} "
-          "warm-up (best / median)")
-    print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/torch-frozen (median) |")
-    print("|---" * (len(systems) + 3) + "|")
+    print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs, each block after "
+          f"{args.warmup} warm-up (best / median)")
+    print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) "
+          "| m2d/torch-frozen (median) |")
+    print("|---" * (len(systems) + 4) + "|")
     for net, batch in CASES:
         case = f"{net}/bs{batch}"
         cells = []
         for s in systems:
-            v = samples.get((s, case), [])
-            best, med = (min(v), statistics.median(v)) if v else (float("nan"), float("nan"))
-            summary[f"{s}/{case}"] = {"best": best, "median": med}
-            cells.append(f"{best:.2f} / {med:.2f}")
+            v = samples[(s, case)]
+            summary[f"{s}/{case}"] = {"best": min(v), "median": statistics.median(v)}
+            cells.append(f"{min(v):.2f} / {statistics.median(v):.2f}")
         m = summary[f"m2d/{case}"]["median"]
         ratio_ort = m / summary[f"onnxruntime/{case}"]["median"]
         ratio_pt = m / summary[f"torch-frozen/{case}"]["median"]
-        print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {ratio_pt:.2f} |")
+        per_round = [a / b for a, b in zip(blocks[("m2d", case)], blocks[("onnxruntime", case)])]
+        summary[f"m2d/onnxruntime/{case}/per_round"] = per_round
+        print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f} "
+              f"| {ratio_pt:.2f} |")
     if args.out:
         with open(args.out, "w") as f:
             json.dump({"summary": summary, "samples": {f"{s}/{c}": v for (s, c), v in samples.items()}}, f, indent=1)

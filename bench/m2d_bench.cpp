@@ -2,6 +2,7 @@
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N] [--warmup N]
 //             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
+//   m2d-bench --serve [--threads N] [--isa ...] [--model FILE] [--backend B]
 // --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
 // conv2d-sum/E/bsN/VARIANT sums one variant over E (when it takes every layer); .../selected sums
 // per layer the variant conv2d_select picks, which is what the graph runs.
@@ -10,6 +11,8 @@
 // (conv2d/E.s2.conv2/bs8/onednn), after m2d's own kernel entries, which always run.
 // Names paste back into --filter: conv2d/E.s2.conv2/bs8/conv2d_f32_nchw_gemm_avx512, graph/EP/bs8.
 // Graph entries report ms per phrase (the batch's time / batch).
+// --serve: no table; the graph entries on request over stdin/stdout (bench/bench_serve.h), for
+// bench/compare.py.
 #include <omp.h>
 
 #include <CLI/CLI.hpp>
@@ -30,6 +33,7 @@
 
 #include "bench/bench_graph.h"
 #include "bench/bench_onednn.h"
+#include "bench/bench_serve.h"
 #include "bench/bench_small.h"
 #include "bench/bench_util.h"
 #include "bench/bench_widen.h"
@@ -139,6 +143,10 @@ int main(int argc, char** argv) {
   std::string backends_text = "fast";
   app.add_option("--backend", backends_text, "fast | reference | onednn, or a list: fast,onednn")->capture_default_str();
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
+  bool serve = false;
+  app.add_flag("--serve", serve,
+               "serve the graph entries on request: 'NAME REPEAT WARMUP' lines in, one JSON line each out "
+               "(bench/bench_serve.h); the first --backend");
   CLI11_PARSE(app, argc, argv);
   try {
     // --isa X measures this machine as one that stops at X: the cap must hold before the first
@@ -171,6 +179,12 @@ int main(int argc, char** argv) {
         if (b < 1) throw Error(Status::bad_argument, "--batch: '" + item + "' is not a batch size >= 1");
         batches.push_back(b);
       }
+    }
+    if (backends.empty()) throw Error(Status::bad_argument, "--backend: no backend named");
+    if (serve) {
+      GraphBench graph(model_path, isa, threads, backends.front());
+      serve_graph_benches(graph, std::cin, std::cout);
+      return 0;
     }
     const std::regex re(filter);
     BenchReport report(json);
