@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """m2d against PyTorch and ONNX Runtime on the same graph, shapes, weights and threads.
 
-    bench/compare.py [--rounds 10] [--repeat 3] [--threads 2] [--build build] [--out results.json]
+    bench/compare.py [--rounds 15] [--repeat 2] [--threads 2] [--build build] [--out results.json]
 
 Cases (ms per phrase): EP/bs1, EP/bs8, EP/bs32 (encoder + predictor, x -> logits) and D1/bs8
 (the mel decoder, u -> mel). Systems: m2d (m2d-bench, fast backend), PyTorch 1.13 with 2
@@ -9,9 +9,10 @@ threads as frozen + optimize_for_inference TorchScript and as eager, and ONNX Ru
 Node, bench/ort/ort_bench.js; install with bench/setup.sh). m2d and ONNX Runtime run as
 servers (m2d-bench --serve, bench/bench_serve.h) with their models loaded once, and every round
 runs each case's blocks of all systems back to back, so that a noisy host slows both sides of a
-ratio alike; each figure is the best and the median of all timed runs of all rounds. One random paper-configuration model (tools/m2d_torch.py
-randomize_, converted with tools/convert.py) feeds every system. Run with Debian's OpenBLAS
-installed (libopenblas0-pthread) for the stronger PyTorch.
+ratio alike; each figure is the best and the median of all timed runs of all rounds, and the
+per-round column shows how far one round's ratio can stray. One random paper-configuration
+model (tools/m2d_torch.py randomize_, converted with tools/convert.py) feeds every system. Run
+with Debian's OpenBLAS installed (libopenblas0-pthread) for the stronger PyTorch.
 """
 import argparse
 import json
@@ -121,8 +122,8 @@ class TorchPeer:
 
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--rounds", type=int, default=10)
-    ap.add_argument("--repeat", type=int, default=3, help="timed runs per case, system and round")
+    ap.add_argument("--rounds", type=int, default=15)
+    ap.add_argument("--repeat", type=int, default=2, help="timed runs per case, system and round")
     ap.add_argument("--warmup", type=int, default=1,
                     help="untimed runs before each block of timed ones, the same for every system")
     ap.add_argument("--settle", type=int, default=5,
@@ -197,13 +198,14 @@ def measure(args, bench, node_dir, tmp):
         for net, batch in CASES:
             for s in systems:
                 run(s, f"{net}/bs{batch}", 1, max(args.settle - 1, 0))
-        # Round r runs every case in turn, and each case's blocks back to back, the systems' order
-        # rotated by one per round: a block is tens of milliseconds to a second, so a noisy host's
-        # bursts (seconds) fall on the blocks of one comparison alike.
+        # Round r runs every case in turn, each case's blocks back to back: m2d's and ONNX Runtime's
+        # next to each other, in turns first, then PyTorch's. A block is milliseconds to half a
+        # second, so a noisy host's bursts (seconds) fall on the two sides of the ratio alike.
         for r in range(args.rounds):
+            pair = ["m2d", "onnxruntime"] if r % 2 == 0 else ["onnxruntime", "m2d"]
             for net, batch in CASES:
                 case = f"{net}/bs{batch}"
-                for s in systems[r % len(systems):] + systems[:r % len(systems)]:
+                for s in pair + [s for s in systems if s not in pair]:
                     ms = run(s, case, args.repeat, args.warmup)
                     samples.setdefault((s, case), []).extend(ms)
                     blocks.setdefault((s, case), []).append(statistics.median(ms))
