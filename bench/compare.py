@@ -137,6 +137,8 @@ def main(argv):
     ap.add_argument("--out", help="write every sample and the summary as JSON")
     ap.add_argument("--no-eager", action="store_true", help="skip PyTorch eager (the slowest peer)")
     args = ap.parse_args(argv)
+    if args.rounds < 1 or args.repeat < 1 or args.warmup < 0 or args.settle < 1 or args.threads < 1:
+        ap.error("--rounds, --repeat, --settle and --threads must be at least 1, --warmup at least 0")
 
     bench = os.path.join(args.build, "bin", "m2d-bench")
     if not os.path.exists(bench):
@@ -235,8 +237,10 @@ def measure(args, bench, node_dir, tmp):
         print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f} "
               f"| {ratio_pt:.2f} |")
     if args.out:
-        with open(args.out, "w") as f:
+        partial = args.out + ".partial"  # renamed when complete: never a half-written file
+        with open(partial, "w") as f:
             json.dump({"summary": summary, "samples": {f"{s}/{c}": v for (s, c), v in samples.items()}}, f, indent=1)
+        os.replace(partial, args.out)
     return 0
 
 
