@@ -194,6 +194,13 @@ def measure(args, bench, node_dir, tmp):
         name = f"graph/{case}" if system == "m2d" else case
         return peers[system].time(name, repeat, warmup)
 
+    def fma_peak():
+        """m2d-bench's FMA peak (GFLOP/s, the threads of the run): how busy the host is now."""
+        out = subprocess.run([bench, "--json", "--filter", "^peak", "--threads", str(args.threads), "--repeat", "9"],
+                             check=True, capture_output=True, text=True).stdout
+        return json.loads(out)[0]["gflops"]
+
+    peak_before = fma_peak()
     samples = {}  # (system, case) -> [ms per phrase]
     blocks = {}   # (system, case) -> [median of each round's block]
     try:
@@ -216,9 +223,10 @@ def measure(args, bench, node_dir, tmp):
         for p in peers.values():
             p.close()
 
-    summary = {}
+    summary = {"fma_peak_gflops": [peak_before, fma_peak()]}
     print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs, each block after "
-          f"{args.warmup} warm-up (best / median)")
+          f"{args.warmup} warm-up (best / median); FMA peak {summary['fma_peak_gflops'][0]:.0f} GFLOP/s before, "
+          f"{summary['fma_peak_gflops'][1]:.0f} after (a quiet host: 500-580)")
     print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) "
           "| m2d/torch-frozen (median) |")
     print("|---" * (len(systems) + 4) + "|")
