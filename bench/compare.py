@@ -227,9 +227,10 @@ def measure(args, bench, node_dir, tmp):
     print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs, each block after "
           f"{args.warmup} warm-up (best / median); FMA peak {summary['fma_peak_gflops'][0]:.0f} GFLOP/s before, "
           f"{summary['fma_peak_gflops'][1]:.0f} after (a quiet host: 500-580)")
-    print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) "
-          "| m2d/torch-frozen (median) |")
-    print("|---" * (len(systems) + 4) + "|")
+    torches = [s for s in systems if s.startswith("torch")]
+    print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) | " +
+          " | ".join(f"m2d/{s} (median)" for s in torches) + " |")
+    print("|---" * (len(systems) + 3 + len(torches)) + "|")
     for net, batch in CASES:
         case = f"{net}/bs{batch}"
         cells = []
@@ -239,11 +240,11 @@ def measure(args, bench, node_dir, tmp):
             cells.append(f"{min(v):.2f} / {statistics.median(v):.2f}")
         m = summary[f"m2d/{case}"]["median"]
         ratio_ort = m / summary[f"onnxruntime/{case}"]["median"]
-        ratio_pt = m / summary[f"torch-frozen/{case}"]["median"]
+        ratios_pt = [m / summary[f"{s}/{case}"]["median"] for s in torches]
         per_round = [a / b for a, b in zip(blocks[("m2d", case)], blocks[("onnxruntime", case)])]
         summary[f"m2d/onnxruntime/{case}/per_round"] = per_round
-        print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f} "
-              f"| {ratio_pt:.2f} |")
+        print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f} | " +
+              " | ".join(f"{r:.2f}" for r in ratios_pt) + " |")
     if args.out:
         partial = args.out + ".partial"  # renamed when complete: never a half-written file
         with open(partial, "w") as f:
