@@ -45,6 +45,18 @@ std::unique_ptr<Model> random_paper_model() {
 
 constexpr int kMaxBatch = 32;  // the largest graph case; the one workspace is sized for it
 
+// The graph entries, in table order: net, batch (graph/NET/bsBATCH).
+struct GraphCase {
+  const char* net;
+  int batch;
+};
+constexpr GraphCase kCases[] = {{"EP", 1}, {"EP", 8}, {"EP", 32}, {"D1", 8}, {"full", 8}};
+
+std::string entry_name(const GraphCase& c, Backend backend) {
+  const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
+  return "graph/" + std::string(c.net) + "/bs" + std::to_string(c.batch) + suffix;
+}
+
 }  // namespace
 
 struct GraphBench::Case {
@@ -58,28 +70,20 @@ struct GraphBench::Case {
 GraphBench::GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend)
     : isa_(isa), threads_(threads), backend_(backend),
       model_(model_path.empty() ? random_paper_model() : std::make_unique<Model>(WeightFile::open(model_path))) {
-  const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
   // MACs per phrase, from the check figures' definitions (SPEC §2): counted here from the layers
   // would need their shapes; the bench reports GFLOP/s against these fixed counts.
   const double macs_e = 1.326e9, macs_d1 = 1.351e9, macs_seq = 6.03e6, macs_p = 4.02e6;
   const ArchConfig& arch = model_->arch();
   const bool paper = arch.base_width == 64 && arch.embed_dim == 512;
-  const struct {
-    const char* net;
-    int batch;
-    double macs;
-  } cases[] = {{"EP", 1, macs_e + macs_p},
-               {"EP", 8, macs_e + macs_p},
-               {"EP", 32, macs_e + macs_p},
-               {"D1", 8, macs_d1},
-               {"full", 8, macs_e + macs_p + macs_d1 + 2 * macs_seq}};
-  for (const auto& c : cases) {
-    if (std::string(c.net) == "D1" && !model_->mel_decoder()) continue;
+  for (const GraphCase& c : kCases) {
+    const std::string net = c.net;
+    if (net == "D1" && !model_->mel_decoder()) continue;
     auto p = std::make_unique<Case>();
-    p->net = c.net;
+    p->net = net;
     p->batch = c.batch;
-    p->macs = paper ? c.macs : 0;
-    p->name = "graph/" + p->net + "/bs" + std::to_string(c.batch) + suffix;
+    const double macs = net == "D1" ? macs_d1 : macs_e + macs_p + (net == "full" ? macs_d1 + 2 * macs_seq : 0);
+    p->macs = paper ? macs : 0;
+    p->name = entry_name(c, backend);
     names_.push_back(p->name);
     cases_.push_back(std::move(p));
   }
@@ -138,11 +142,9 @@ Timing GraphBench::run(const std::string& name, int repeat, int warmup, bool cpu
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
                        int threads, int repeat, bool cpu_clock, Backend backend, int warmup) {
-  const std::string suffix = backend == Backend::fast ? "" : std::string("/") + backend_name(backend);
   bool any = false;
-  for (const char* net : {"EP/bs1", "EP/bs8", "EP/bs32", "D1/bs8", "full/bs8"})
-    any = any || std::regex_search("graph/" + std::string(net) + suffix, filter);
-  if (!any) return;
+  for (const GraphCase& c : kCases) any = any || std::regex_search(entry_name(c, backend), filter);
+  if (!any) return;  // no model to build
   GraphBench graph(model_path, isa, threads, backend);
   for (const std::string& name : graph.names()) {
     if (!std::regex_search(name, filter)) continue;
