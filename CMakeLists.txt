@@ -12,6 +12,14 @@ option(M2D_BUILD_TESTS   "doctest suite" ON)
 option(M2D_SANITIZE      "AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
 option(M2D_BUILD_FUZZERS "libFuzzer targets in fuzz/ (clang; instruments everything with ASan+UBSan)" OFF)
 
+# ccache, when installed, caches compiles across build folders (release, sanitizer, worktrees):
+# a rebuild after a small change, or CI's second build of the same sources, costs seconds.
+find_program(M2D_CCACHE ccache)
+if(M2D_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_C_COMPILER_LAUNCHER ${M2D_CCACHE})
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${M2D_CCACHE})
+endif()
+
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
 endif()

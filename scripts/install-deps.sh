@@ -4,7 +4,7 @@
 set -euo pipefail
 
 PACKAGES=(
-  cmake make g++ clang pkg-config            # build (clang: libFuzzer targets)
+  cmake make g++ clang pkg-config ccache     # build (clang: libFuzzer targets; ccache: cached rebuilds)
   libomp-dev                                  # OpenMP runtime for clang builds
   libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
   libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev libcpp-httplib-dev
