@@ -2,6 +2,9 @@
 BUILD ?= build
 JOBS  ?= $(shell nproc)
 CMAKE_FLAGS ?=
+# ccache (when installed, CMakeLists.txt) hashes paths relative to the checkout, so any clone of the
+# same sources reuses the cache.
+export CCACHE_BASEDIR ?= $(CURDIR)
 # One clang build serves the sanitizer suite and the fuzz targets (docs/notes/issue-10.md):
 # ASan+UBSan and libFuzzer's coverage counters on every module, tool and test, libFuzzer's main
 # only on fuzz/'s executables; -O1 -gline-tables-only (ASan's usual level; the build is most of
