@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.22)
 project(m2d VERSION 0.1.0 LANGUAGES C CXX)
 
 # Music to dance: a hand-written SIMD + OpenMP inference engine, audio front end, phrase cutter,
-# predictor training and choreography tools. See README.md and ../shared/SPEC.md.
+# predictor training and choreography tools. See README.md and docs/design.md.
 
 option(M2D_WITH_ONEDNN   "convolutions through oneDNN, selectable at run time" OFF)
 option(M2D_WITH_OPENMP   "OpenMP threading" ON)
@@ -62,8 +62,15 @@ if(M2D_BUILD_FUZZERS)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
-get_filename_component(M2D_SHARED_DEFAULT "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
-set(M2D_SHARED_DIR "${M2D_SHARED_DEFAULT}" CACHE PATH "the shared corpus, dance data and seed (tests read fixtures from it)")
+# The suite's data lives in tests/data/. The whole audio corpus (every clip with its librosa
+# fixtures, tests/data/README.md) adds the long cases; without it they are reported as skipped.
+set(M2D_CORPUS_DIR "" CACHE PATH "the full audio corpus folder, for the long test cases (empty: they are skipped)")
+if(M2D_CORPUS_DIR AND NOT EXISTS "${M2D_CORPUS_DIR}/corpus_manifest.json")
+  message(FATAL_ERROR "M2D_CORPUS_DIR=${M2D_CORPUS_DIR}: no corpus_manifest.json there; pass the corpus folder itself")
+endif()
+if(NOT M2D_CORPUS_DIR)
+  message(STATUS "M2D_CORPUS_DIR not set: the full-corpus test cases (*_corpus) will be reported as skipped")
+endif()
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(M2dModule)
 

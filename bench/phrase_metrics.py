@@ -13,7 +13,7 @@ as the melody baseline, measured in the same run (issue 5).
              of a true downbeat; phrase lengths in beats; end reasons
   speed      m2d-analyze --phrase-tensors on 3-minute songs, median of runs: wall and CPU time
 
-usage: bench/phrase_metrics.py [--build build] [--corpus ../shared/corpus] [--no-essentia]
+usage: bench/phrase_metrics.py --corpus DIR [--build build] [--no-essentia]
        [--runs 5] [--json OUT.json] [--analyze-args "--segment-types 0"]
 Needs python3-mir-eval and python3-soundfile (scripts/install-deps.sh) and, for the baseline,
 `npm install --prefix bench` (essentia.js into bench/node_modules).
@@ -120,7 +120,7 @@ def timed_runs(binary, audio, work, runs):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--build", default=os.path.join(HERE, "..", "build"))
-    ap.add_argument("--corpus", default=os.path.join(HERE, "..", "..", "shared", "corpus"))
+    ap.add_argument("--corpus", required=True, help="the audio corpus folder (tests/data/README.md)")
     ap.add_argument("--no-essentia", action="store_true")
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--json", help="also write every number here")

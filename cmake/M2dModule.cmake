@@ -47,10 +47,14 @@ function(m2d_module name)
   endif()
 endfunction()
 
-# m2d_test(<name> SOURCES files... [LABELS fast|slow...] [TIMEOUT s]): one doctest executable,
-# registered with ctest. Tests find the repo, the shared corpus and the tools through macros.
+# m2d_test(<name> SOURCES files... [LABELS fast|slow...] [TIMEOUT s] [CORPUS]): one doctest
+# executable, registered with ctest. Tests find the repo, their data (tests/data), the optional
+# full corpus and the tools through macros. CORPUS: the executable's TEST_SUITE("corpus") cases
+# need the whole corpus (-DM2D_CORPUS_DIR); they become their own entry, <name>_corpus (label
+# slow), which ctest reports as skipped, with the reason in its output, when the corpus is not
+# configured (tests/corpus.h: M2D_REQUIRE_CORPUS).
 function(m2d_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LABELS;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "CORPUS" "TIMEOUT" "SOURCES;LABELS;DEPS" ${ARGN})
   # doctest's main() is compiled once for every suite (it is the slowest file to compile).
   if(NOT TARGET m2d_doctest_main)
     add_library(m2d_doctest_main OBJECT ${PROJECT_SOURCE_DIR}/tests/doctest_main.cpp)
@@ -60,16 +64,24 @@ function(m2d_test name)
   target_link_libraries(${name} PRIVATE m2d doctest::doctest ${ARG_DEPS})
   target_compile_definitions(${name} PRIVATE
     M2D_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-    M2D_SHARED_DIR="${M2D_SHARED_DIR}"
+    M2D_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
+    M2D_CORPUS_DIR="${M2D_CORPUS_DIR}"
     M2D_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
     M2D_PYTHON="/usr/bin/python3")
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
   if(NOT ARG_LABELS)
     set(ARG_LABELS fast)
   endif()
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 600)
+  endif()
+  if(ARG_CORPUS)
+    add_test(NAME ${name} COMMAND ${name} --test-suite-exclude=corpus WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+    add_test(NAME ${name}_corpus COMMAND ${name} --test-suite=corpus WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+    set_tests_properties(${name}_corpus PROPERTIES LABELS slow TIMEOUT 1800
+                         SKIP_REGULAR_EXPRESSION "not run: the full corpus")
+  else()
+    add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
   endif()
   set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}" TIMEOUT ${ARG_TIMEOUT})
 endfunction()

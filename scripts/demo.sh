@@ -11,7 +11,7 @@ if [ ! -x "$build/bin/m2d-infer" ]; then
   exit 1
 fi
 if [ ! -f models/demo.m2dw ]; then
-  echo "demo: models/demo.m2dw is missing; rebuild it with tools/train/build_demo.sh $build" >&2
+  echo "demo: models/demo.m2dw is missing; rebuild it with tools/train/build_demo.sh CORPUS_DIR $build" >&2
   exit 1
 fi
 mkdir -p "$out"

@@ -1,9 +1,9 @@
-// Every clip of ../shared/corpus against its librosa 0.9.2 fixture (.ref.npz), with the issue's
-// bars: mel dB (ref=max) median |err| <= 0.01 dB and p99 <= 0.1 dB over bins above -60 dB;
+// Corpus clips against their librosa 0.9.2 fixtures (.ref.npz): the clips bundled in
+// tests/data/corpus always, every clip of the full corpus (-DM2D_CORPUS_DIR) in the "corpus"
+// suite. The bars: mel dB (ref=max) median |err| <= 0.01 dB and p99 <= 0.1 dB over bins above -60 dB;
 // onset Pearson r >= 0.999; tempo within 1%; >= 95% of librosa's beats matched within one frame
 // and counts within 2. Also the decoded/resampled samples and the intermediates (tempogram mean,
-// beat local and cumulative score). Per-clip numbers are printed with MESSAGE for the notes, and
-// for clips with MIDI ground truth the beat F-measure (+-70 ms) of m2d and of the fixture.
+// beat local and cumulative score). Per-clip numbers are printed with MESSAGE, and for clips with MIDI ground truth the beat F-measure (+-70 ms) of m2d and of the fixture.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -20,31 +20,34 @@
 
 #include "audio/analysis.h"
 #include "npz.h"
+#include "tests/corpus.h"
 
 namespace fs = std::filesystem;
 
 namespace {
 
-const std::string kCorpus = M2D_SHARED_DIR "/corpus";
-
-std::vector<std::string> clips() {
-  std::vector<std::string> out;
-  for (const auto& e : fs::directory_iterator(kCorpus)) {
-    const std::string name = e.path().filename().string();
-    const std::string suffix = ".ref.npz";
-    if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
-      out.push_back(name.substr(0, name.size() - suffix.size()));
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-std::string audio_of(const std::string& clip) {
+std::string audio_of(const std::string& dir, const std::string& clip) {
   for (const char* ext : {".wav", ".flac", ".ogg", ".opus", ".mp3"}) {
-    const std::string p = kCorpus + "/" + clip + ext;
+    const std::string p = dir + "/" + clip + ext;
     if (fs::exists(p)) return p;
   }
   return "";
+}
+
+// The clips of `dir` that have both audio and a fixture (the bundled folder holds fixtures of a
+// few clips without their audio, for the segmentation tests).
+std::vector<std::string> clips(const std::string& dir) {
+  std::vector<std::string> out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    const std::string suffix = ".ref.npz";
+    if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0) {
+      const std::string clip = name.substr(0, name.size() - suffix.size());
+      if (!audio_of(dir, clip).empty()) out.push_back(clip);
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
 }
 
 double percentile(std::vector<double> v, double q) {  // numpy's default (linear)
@@ -94,23 +97,20 @@ double max_abs_diff(const float* a, const float* b, size_t n) {
   return m;
 }
 
-}  // namespace
-
-TEST_SUITE("audio") {
-TEST_CASE("corpus: every clip matches its librosa fixture") {
-  const std::vector<std::string> names = clips();
-  REQUIRE(names.size() >= 1);
+// Every clip of `dir` against its fixture; `min_clips` guards against an empty or misnamed folder.
+void check_clips(const std::string& dir, size_t min_clips) {
+  const std::vector<std::string> names = clips(dir);
+  REQUIRE(names.size() >= min_clips);
   m2d::AnalysisConfig cfg;
   cfg.threads = 2;
   for (const std::string& clip : names) {
     CAPTURE(clip);
-    const std::string audio = audio_of(clip);
-    REQUIRE(!audio.empty());
-    auto z = m2d_test::npz_read(kCorpus + "/" + clip + ".ref.npz",
+    const std::string audio = audio_of(dir, clip);
+    auto z = m2d_test::npz_read(dir + "/" + clip + ".ref.npz",
                                  {"y_head", "y_mid", "y_tail", "S", "S_db", "onset_env", "tempo", "beat_frames",
                                   "beat_times", "tempogram_mean", "beat_localscore", "beat_cumscore"});
     nlohmann::json meta;
-    std::ifstream(kCorpus + "/" + clip + ".ref.json") >> meta;
+    std::ifstream(dir + "/" + clip + ".ref.json") >> meta;
     const m2d::AnalysisResult r = m2d::analyze_file(audio, cfg);
 
     // Samples: decoder + downmix + resampler.
@@ -209,7 +209,7 @@ TEST_CASE("corpus: every clip matches its librosa fixture") {
     msg << ", tempo " << r.beats.bpm << "/" << tempo_ref << ", beats " << r.beats.frames.size() << "/" << bf.size()
         << " hit " << hit_rate << (exact ? " (identical)" : "") << std::scientific << std::setprecision(1)
         << ", tempogram max|err| " << e_tg << ", localscore rel " << e_ls << ", cumscore rel " << e_cs;
-    const std::string gt = kCorpus + "/" + clip + ".gt.json";
+    const std::string gt = dir + "/" + clip + ".gt.json";
     if (fs::exists(gt)) {
       nlohmann::json g;
       std::ifstream(gt) >> g;
@@ -221,5 +221,19 @@ TEST_CASE("corpus: every clip matches its librosa fixture") {
     }
     MESSAGE(msg.str());
   }
+}
+
+}  // namespace
+
+TEST_SUITE("audio") {
+TEST_CASE("corpus: the bundled clips match their librosa fixtures") {
+  check_clips(m2d_test::data_corpus(), 6);
+}
+}
+
+TEST_SUITE("corpus") {
+TEST_CASE("corpus: every clip of the full corpus matches its librosa fixture") {
+  M2D_REQUIRE_CORPUS();
+  check_clips(m2d_test::full_corpus(), 20);
 }
 }

@@ -106,7 +106,7 @@ TEST_CASE("errors: very short audio still analyses (one frame, no beats)") {
 }
 
 TEST_CASE("errors: truncated and bit-flipped FLAC files fail cleanly or decode, never crash") {
-  const std::string src = M2D_SHARED_DIR "/corpus/edge_hires_96k.flac";
+  const std::string src = M2D_TEST_DATA "/corpus/edge_hires_96k.flac";
   const std::string bytes = m2d::read_file(src);
   const std::string p = tmp_path("cut.flac");
   for (size_t cut : {size_t(0), size_t(4), size_t(42), size_t(100), size_t(5000), bytes.size() / 2}) {

@@ -44,7 +44,7 @@ TEST_CASE("m2d-infer: a batch with a broken file in the middle writes the rest, 
                        std::to_string(k) + " --transition --model-id test-random " + model);
   REQUIRE_MESSAGE(conv.rc == 0, conv.out);
   m2d::write_file_atomic(dir + "/broken.wav", std::string("RIFF\x10\0\0\0WAVEjunkjunkjunk", 24));
-  const std::string corpus = std::string(M2D_SHARED_DIR) + "/corpus/";
+  const std::string corpus = std::string(M2D_TEST_DATA) + "/corpus/";
   const std::string songs = corpus + "edge_hires_96k.flac " + dir + "/broken.wav " + corpus + "midi_say_what.flac";
   const Ran r = run(bin("m2d-infer") + " --model " + model + " --library " + lib + " --out-dir " + dir + "/out --threads 2" +
                     " --plot " + dir + "/out/{song}.svg --html " + dir + "/out/{song}.html --motion --top-k 3 " + songs);

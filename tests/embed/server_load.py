@@ -1,12 +1,12 @@
 """m2d-server over loopback: a choreography for an upload, 4xx for bad input, 413 over the size
 limit, health; then a bounded load test (REQUESTS uploads, CONCURRENCY at once) whose
 throughput and latency percentiles are printed (docs/notes/issue-8.md).
-Usage: server_load.py BIN_DIR SOURCE_DIR SHARED_DIR [REQUESTS CONCURRENCY]"""
+Usage: server_load.py BIN_DIR SOURCE_DIR [REQUESTS CONCURRENCY]"""
 import concurrent.futures, json, os, subprocess, sys, tempfile, time, urllib.error, urllib.request
 
-bin_dir, src, shared = sys.argv[1:4]
-requests = int(sys.argv[4]) if len(sys.argv) > 4 else 8
-concurrency = int(sys.argv[5]) if len(sys.argv) > 5 else 2
+bin_dir, src = sys.argv[1:3]
+requests = int(sys.argv[3]) if len(sys.argv) > 3 else 8
+concurrency = int(sys.argv[4]) if len(sys.argv) > 4 else 2
 tmp = tempfile.mkdtemp(prefix="m2d_server_")
 lib = os.path.join(src, "models", "demo_library")
 k = len(json.load(open(os.path.join(lib, "library.json")))["phrases"])
@@ -36,7 +36,7 @@ try:
 
     with urllib.request.urlopen(url + "/v1/health", timeout=10) as r:
         assert r.status == 200 and json.loads(r.read())["ok"] is True
-    audio = open(os.path.join(shared, "corpus", "edge_hires_96k.flac"), "rb").read()
+    audio = open(os.path.join(src, "tests", "data", "corpus", "edge_hires_96k.flac"), "rb").read()
     status, doc = post(audio)
     assert status == 200, (status, doc)
     assert doc["format"] == "m2d-choreography" and doc["phrases"], doc

@@ -1,9 +1,9 @@
 """m2d-infer --manifest/--shard/--resume: shards partition the manifest, and a run killed by
 SIGKILL after its first outputs, then resumed, ends with every song written exactly once.
-Usage: shard_resume.py BIN_DIR SOURCE_DIR SHARED_DIR"""
+Usage: shard_resume.py BIN_DIR SOURCE_DIR"""
 import json, os, signal, subprocess, sys, tempfile, time
 
-bin_dir, src, shared = sys.argv[1:4]
+bin_dir, src = sys.argv[1:3]
 infer = os.path.join(bin_dir, "m2d-infer")
 tmp = tempfile.mkdtemp(prefix="m2d_shard_")
 lib = os.path.join(src, "models", "demo_library")
@@ -12,8 +12,8 @@ model = os.path.join(tmp, "model.m2dw")
 subprocess.run([sys.executable, os.path.join(src, "tools", "convert.py"), "--random", "3", "--config", "small",
                 "--k", str(k), "--model-id", "shard", model], check=True, stdout=subprocess.DEVNULL)
 
-# Six songs: one short corpus clip under six names (symlinks), so the test stays fast.
-clip = os.path.join(shared, "corpus", "edge_hires_96k.flac")
+# Six songs: one short bundled clip under six names (symlinks), so the test stays fast.
+clip = os.path.join(src, "tests", "data", "corpus", "edge_hires_96k.flac")
 os.makedirs(os.path.join(tmp, "songs"))
 names = ["s%d" % i for i in range(6)]
 for n in names:

@@ -34,7 +34,7 @@ const std::string& model_path() {
   return path;
 }
 
-std::string song() { return std::string(M2D_SHARED_DIR) + "/corpus/edge_hires_96k.flac"; }
+std::string song() { return std::string(M2D_TEST_DATA) + "/corpus/edge_hires_96k.flac"; }
 
 }  // namespace
 

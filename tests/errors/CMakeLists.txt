@@ -11,10 +11,10 @@ set_target_properties(m2d-errors-fixture PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${C
 add_test(NAME bad_input_matrix
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_matrix.py
                  --bin ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --fixture $<TARGET_FILE:m2d-errors-fixture>
-                 --src ${PROJECT_SOURCE_DIR} --shared ${M2D_SHARED_DIR} --skip-slow)
+                 --src ${PROJECT_SOURCE_DIR} --skip-slow)
 set_tests_properties(bad_input_matrix PROPERTIES LABELS fast TIMEOUT 900 SKIP_RETURN_CODE 77)
 add_test(NAME bad_input_matrix_long_clip
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_matrix.py
                  --bin ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} --fixture $<TARGET_FILE:m2d-errors-fixture>
-                 --src ${PROJECT_SOURCE_DIR} --shared ${M2D_SHARED_DIR} --only-slow)
+                 --src ${PROJECT_SOURCE_DIR} --only-slow)
 set_tests_properties(bad_input_matrix_long_clip PROPERTIES LABELS slow TIMEOUT 1200 SKIP_RETURN_CODE 77)

@@ -66,8 +66,8 @@ def case(cid, kind, tool, what, slow=False):
 
 
 class Ctx:
-    def __init__(self, bin_dir, src, shared, tmp, fixture):
-        self.bin, self.src, self.shared, self.tmp, self.fixture = bin_dir, src, shared, tmp, fixture
+    def __init__(self, bin_dir, src, tmp, fixture):
+        self.bin, self.src, self.tmp, self.fixture = bin_dir, src, tmp, fixture
         self._cache = {}
         self.mounts = []  # tmpfs mounts of the current case, unmounted after it
         self.case_id = ""
@@ -256,7 +256,6 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--bin", required=True)
     ap.add_argument("--src", default=os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-    ap.add_argument("--shared", default=None)
     ap.add_argument("--only", default="")
     ap.add_argument("--fixture", required=True, help="the m2d-errors-fixture executable")
     ap.add_argument("--skip-slow", action="store_true")
@@ -264,7 +263,6 @@ def main():
     ap.add_argument("--table", action="store_true")
     ap.add_argument("--keep", action="store_true", help="keep the temporary folder")
     args = ap.parse_args()
-    shared = args.shared or os.path.join(os.path.dirname(args.src), "shared")
     only = set(filter(None, args.only.split(",")))
 
     import cases  # noqa: F401  (registers CASES)
@@ -275,7 +273,7 @@ def main():
         return 77
 
     tmp = tempfile.mkdtemp(prefix="m2d-errors-")
-    ctx = Ctx(os.path.abspath(args.bin), args.src, shared, tmp, os.path.abspath(args.fixture))
+    ctx = Ctx(os.path.abspath(args.bin), args.src, tmp, os.path.abspath(args.fixture))
     results, missing = [], set()
     failed = 0
     for c in CASES:

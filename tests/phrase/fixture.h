@@ -1,5 +1,6 @@
-// Corpus fixtures for the phrase tests: arrays of <clip>.ref.npz extracted once per run to .npy
-// by npz_extract.py (the engine has no zip reader of its own), then read with common/npy.h.
+// Corpus fixtures for the phrase tests: arrays of the bundled <clip>.ref.npz (tests/data/corpus)
+// extracted once per run to .npy by npz_extract.py (the engine has no zip reader of its own),
+// then read with common/npy.h.
 #pragma once
 
 #include <cstdlib>
@@ -9,10 +10,12 @@
 #include <Eigen/Dense>
 
 #include "common/npy.h"
+#include "tests/corpus.h"
 
 namespace m2d_test {
 
-inline std::string corpus(const std::string& file) { return std::string(M2D_SHARED_DIR) + "/corpus/" + file; }
+// A file of the bundled clips.
+inline std::string corpus(const std::string& file) { return data_corpus(file); }
 
 // Extracts `keys` of <clip>.ref.npz into phrase_fixtures/<clip>/ under the build folder.
 inline std::string extract(const std::string& clip, const std::vector<std::string>& keys) {

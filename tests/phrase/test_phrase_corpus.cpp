@@ -1,6 +1,7 @@
-// The corpus as judge (slow): melody against the MIDI ground truth with mir_eval as the metric
-// oracle, and phrase starts against the true downbeats. bench/phrase_metrics.py prints the full
-// tables; this guards the numbers the closing note relies on.
+// The corpus as judge: melody against the MIDI ground truth with mir_eval as the metric oracle,
+// and phrase starts against the true downbeats, on the bundled clips and (suite "corpus") on the
+// six MIDI renders of the full corpus. bench/phrase_metrics.py prints the full tables; this
+// guards the figures of docs/benchmarks.md.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -18,18 +19,14 @@
 
 namespace {
 
-const std::vector<std::string> kMidi = {"midi_city_blues", "midi_freedoom_shawn3", "midi_keep_on_rolling",
-                                        "midi_no_work_song", "midi_say_what", "midi_ultimate_run"};
-
-}  // namespace
-
-TEST_SUITE("phrase") {
-TEST_CASE("corpus: melody overall accuracy and phrase starts on downbeats") {
+// Melody overall accuracy (mean over `clips`, mir_eval) and the share of phrase starts within
+// 70 ms of a true downbeat, for clips of `dir` with MIDI ground truth.
+void check_clips(const std::string& dir, const std::vector<std::string>& clips, double min_share, double min_oa) {
   std::string script = "import numpy as np, mir_eval, warnings\nwarnings.simplefilter('ignore')\noa = []\n";
   int hits = 0, starts = 0;
-  for (const std::string& clip : kMidi) {
+  for (const std::string& clip : clips) {
     CAPTURE(clip);
-    const m2d::AnalysisResult r = m2d::analyze_file(m2d_test::corpus(clip + ".flac"));
+    const m2d::AnalysisResult r = m2d::analyze_file(dir + "/" + clip + ".flac");
     const m2d::SongPhrases s = m2d::analyze_phrases(r, m2d::SongConfig{}, 2);
     std::string csv;
     for (size_t k = 0; k < s.melody.f0_hz.size(); ++k) {
@@ -40,11 +37,11 @@ TEST_CASE("corpus: melody overall accuracy and phrase starts on downbeats") {
     }
     const std::string est = "phrase_melody_" + clip + ".csv";
     m2d::write_file_atomic(est, csv);
-    script += "g = np.loadtxt('" + m2d_test::corpus(clip + ".melody.csv") + "', delimiter=',', skiprows=1)\n"
+    script += "g = np.loadtxt('" + dir + "/" + clip + ".melody.csv', delimiter=',', skiprows=1)\n"
               "e = np.loadtxt('" + est + "', delimiter=',')\n"
               "oa.append(mir_eval.melody.evaluate(g[:, 0], g[:, 1], e[:, 0], e[:, 1])['Overall Accuracy'])\n";
 
-    std::ifstream f(m2d_test::corpus(clip + ".gt.json"));
+    std::ifstream f(dir + "/" + clip + ".gt.json");
     const nlohmann::json gt = nlohmann::json::parse(f);
     const std::vector<double> downs = gt["downbeats"].get<std::vector<double>>();
     for (size_t i = 1; i < s.phrases.size(); ++i) {
@@ -56,10 +53,30 @@ TEST_CASE("corpus: melody overall accuracy and phrase starts on downbeats") {
   }
   const double share = static_cast<double>(hits) / starts;
   MESSAGE("phrase starts within 70 ms of a downbeat: " << hits << " of " << starts << " = " << share);
-  CHECK(share > 0.5);
-  // Essentia's PredominantPitchMelodia (defaults) scores 0.299 on these six clips.
-  script += "print('melody OA per clip', np.round(oa, 3), 'mean', np.mean(oa))\nraise SystemExit(0 if np.mean(oa) >= 0.35 else 1)\n";
+  CHECK(share > min_share);
+  script += "print('melody OA per clip', np.round(oa, 3), 'mean', np.mean(oa))\n"
+            "raise SystemExit(0 if np.mean(oa) >= " + std::to_string(min_oa) + " else 1)\n";
   m2d::write_file_atomic("phrase_melody_eval.py", script);
   CHECK(std::system((std::string(M2D_PYTHON) + " phrase_melody_eval.py").c_str()) == 0);
+}
+
+}  // namespace
+
+TEST_SUITE("phrase") {
+TEST_CASE("corpus: melody and phrase starts on the bundled MIDI render") {
+  // The bundled edge_hires_96k has ground truth too, but 6 s are too short a melody to judge
+  // (overall accuracy 0.13); midi_say_what scores 0.405.
+  check_clips(m2d_test::data_corpus(), {"midi_say_what"}, 0.5, 0.35);
+}
+}
+
+TEST_SUITE("corpus") {
+TEST_CASE("corpus: melody overall accuracy and phrase starts on downbeats, six MIDI renders") {
+  M2D_REQUIRE_CORPUS();
+  // Essentia's PredominantPitchMelodia (defaults) scores 0.299 on these six clips.
+  check_clips(m2d_test::full_corpus(),
+              {"midi_city_blues", "midi_freedoom_shawn3", "midi_keep_on_rolling", "midi_no_work_song", "midi_say_what",
+               "midi_ultimate_run"},
+              0.5, 0.35);
 }
 }

@@ -1,8 +1,11 @@
 #!/usr/bin/python3
-"""Builds the demo dance-phrase library (models/demo_library/) from ../shared/dance/raw/.
+"""Builds the demo dance-phrase library (models/demo_library/) from the raw dance data.
 
-usage: tools/dance/build_library.py [--raw DIR] [--out DIR] [--fps 30] [--salsa-fps 60]
+usage: tools/dance/build_library.py --raw DIR [--out DIR] [--fps 30] [--salsa-fps 60]
                                     [--phrase-beats 8] [--takes all|lead|solo]
+
+--raw is the raw dance data folder: cmu/salsa/*.bvh.gz, cmu/solo/*.bvh.gz as listed in
+models/demo_library/LICENSE.md (the CMU takes, gzip'd BVH).
 
 Every CMU take (BVH: salsa, Indian, modern) is read with forward kinematics, reduced to the
 13 COCO joints (docs/dance_library.md), turned to face the audience (+z, the facing averaged
@@ -15,7 +18,7 @@ padded by half a beat on both sides for the crossfades and turned once more so t
 phrase's own mean facing is +z.
 
 Deterministic: the same raw files give byte-identical output. The MoCap Toolbox takes are
-GPL-2.0 and stay out of the library (shared/dance/NOTES.md); Cyril.tsv (20 Hz, 8 s) is left out
+GPL-2.0 and stay out of the library (docs/dance_library.md); Cyril.tsv (20 Hz, 8 s) is left out
 as too short and too coarse.
 """
 import argparse
@@ -32,7 +35,7 @@ JOINTS = ["head", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow"
           "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle"]
 PARENTS = [-1, -1, -1, 1, 2, 3, 4, -1, -1, 7, 8, 9, 10]
 
-# 13 joints per skeleton convention (shared/dance/NOTES.md, "2D projection").
+# 13 joints per skeleton convention (the 2D projection of docs/dance_library.md).
 MAPS = {
     "daz": ["head", "lShldr", "rShldr", "lForeArm", "rForeArm", "lHand", "rHand", "lThigh", "rThigh", "lShin", "rShin",
             "lFoot", "rFoot"],
@@ -246,10 +249,24 @@ def takes(raw, which, salsa_fps):
     return out
 
 
+def options_without_raw(argv):
+    """The command line minus --raw and its folder: the library records how it was cut, not
+    where the input lay on the machine that built it."""
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+        elif a == "--raw":
+            skip = True
+        elif not a.startswith("--raw="):
+            out.append(a)
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     root = pathlib.Path(__file__).resolve().parents[2]
-    ap.add_argument("--raw", default=str(root.parent / "shared" / "dance" / "raw"))
+    ap.add_argument("--raw", required=True, help="the raw dance data folder (cmu/salsa, cmu/solo)")
     ap.add_argument("--out", default=str(root / "models" / "demo_library"))
     ap.add_argument("--fps", type=float, default=30)
     ap.add_argument("--salsa-fps", type=float, default=60,
@@ -302,7 +319,7 @@ def main():
         "format": "m2d-dance-library", "version": 1, "name": "m2d demo library (CMU motion capture)",
         "skeleton": {"name": "coco13", "joints": JOINTS, "parents": PARENTS, "up_axis": "y", "facing": "+z",
                      "units": "body height"},
-        "built_by": "tools/dance/build_library.py " + " ".join(sys.argv[1:]),
+        "built_by": "tools/dance/build_library.py " + " ".join(options_without_raw(sys.argv[1:])),
         "phrases": phrases,
     }
     (out / "library.json").write_text(json.dumps(doc, indent=1) + "\n")

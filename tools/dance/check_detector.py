@@ -3,9 +3,11 @@
 library) against the C++ one (dance/beat_detect.cpp, through m2d-eval) on real motion capture:
 CMU 94_01 (Indian dance, 120 fps) as 13 joints at 30 fps, frontal projection.
 
-usage: tools/dance/check_detector.py M2D_EVAL_BINARY [SHARED_DIR]    exit 0 when they agree
+usage: tools/dance/check_detector.py M2D_EVAL_BINARY TAKE.bvh.gz    exit 0 when they agree
+TAKE is CMU 94_01 (tests/data/dance/94_01.bvh.gz, the copy the test suite uses).
 They must find the same beats to within one frame (float32 vs float64 arithmetic may move a
-near-tie), at least 95 % of them, and the median interval must be 0.5-0.6 s (NOTES.md: 0.508 s).
+near-tie), at least 95 % of them, and the median interval must be 0.5-0.6 s (the take's visible
+kinetic period is 0.508 s, about 118 per minute).
 """
 import json
 import pathlib
@@ -20,11 +22,10 @@ import build_library as bl  # noqa: E402
 
 
 def main():
-    if len(sys.argv) < 2:
+    if len(sys.argv) != 3:
         print(__doc__, file=sys.stderr)
         return 2
-    shared = pathlib.Path(sys.argv[2]) if len(sys.argv) > 2 else pathlib.Path(__file__).resolve().parents[3] / "shared"
-    names, pos, ft = bl.read_bvh(shared / "dance" / "raw" / "cmu" / "solo" / "94_01.bvh.gz")
+    names, pos, ft = bl.read_bvh(pathlib.Path(sys.argv[2]))
     p = pos[:, [names.index(n) for n in bl.MAPS["3dsmax"]], :]
     p, _ = bl.normalise(bl.resample(p, round(1 / ft), 30), 30)
     ours = bl.detect_beats(p[:, :, :2], 30)

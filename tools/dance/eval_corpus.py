@@ -1,9 +1,9 @@
 #!/usr/bin/python3
 """Dance-beat evaluation of m2d's dances against the two baselines on corpus songs.
 
-usage: tools/dance/eval_corpus.py --model FILE [--library DIR] [--bin DIR] [--out DIR] [--corpus DIR] [SONG...]
+usage: tools/dance/eval_corpus.py --model FILE [--library DIR] [--bin DIR] [--out DIR] (--corpus DIR | SONG...)
 
-Runs m2d-infer on the songs (default: every music clip of ../shared/corpus, no edge cases),
+Runs m2d-infer on the songs (or every music clip of the --corpus folder, no edge cases),
 then m2d-eval --choreography on each result, and prints a markdown table per song plus the mean
 of beat coverage, hit rate and beat-align score for m2d, the random-phrase baseline and the
 no-time-warp baseline. Songs m2d-infer could not handle are listed, not averaged.
@@ -26,11 +26,12 @@ def main():
     ap.add_argument("--out", default="/tmp/m2d_eval_corpus")
     ap.add_argument("--threads", default="2")
     ap.add_argument("--random-trials", default="10")
-    ap.add_argument("--corpus", default=str(ROOT.parent / "shared" / "corpus"))
+    ap.add_argument("--corpus", help="the audio corpus folder (tests/data/README.md); needed without SONGs")
     ap.add_argument("songs", nargs="*")
     a = ap.parse_args()
-    corpus = pathlib.Path(a.corpus)
-    songs = a.songs or sorted(str(p) for p in corpus.iterdir()
+    if not a.songs and not a.corpus:
+        ap.error("give the songs, or --corpus DIR for every music clip of the corpus")
+    songs = a.songs or sorted(str(p) for p in pathlib.Path(a.corpus).iterdir()
                               if p.suffix in (".flac", ".ogg", ".wav") and not p.name.startswith("edge_"))
     out = pathlib.Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

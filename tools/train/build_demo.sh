@@ -6,24 +6,29 @@
 #   (m2d-coascent) -> agreement on held-out songs (rule_labels.py agree) -> beat hit rate of the
 #   held-out songs' dances against m2d-eval's random baseline (eval_corpus.py) -> models/demo.m2dw
 #   (the predictor with the higher held-out top-1 agreement; co-ascent on a tie).
-# Usage: tools/train/build_demo.sh [BUILD_DIR]
-#   (needs m2d-analyze, m2d-infer, m2d-coascent, m2d-eval built in BUILD_DIR)
+# Usage: tools/train/build_demo.sh CORPUS_DIR [BUILD_DIR]
+#   CORPUS_DIR: the audio corpus folder (its music clips are the training and held-out songs;
+#   tests/data/README.md); needs m2d-analyze, m2d-infer, m2d-coascent, m2d-eval built in BUILD_DIR)
 # Environment: PRETRAIN_STEPS (length of the cosine schedule), PRETRAIN_STOP (stop after this
 #   many of them); the defaults are what the committed model used. PRETRAIN_BATCH (8), SEED (1),
 #   P_EPOCHS, P_WEIGHT_DECAY (the predictor's training, chosen by sweep_p.py; see docs/demo.md),
-#   CORPUS (../shared/corpus), DATA (BUILD_DIR/demo-data), INSTALL=0 to leave models/demo.m2dw alone.
+#   DATA (BUILD_DIR/demo-data), INSTALL=0 to leave models/demo.m2dw alone.
 # A DATA/pretrained.pt whose metadata says it is this pre-training (same steps, stop, batch, seed)
 # is reused, so a run stopped after the pre-training picks up from there.
-# Everything runs on one thread, niced: on a shared, loaded machine two OpenMP/torch threads
-# spin-wait on each other and were 10-30x slower in CPU time (docs/notes/issue-9.md).
+# Everything runs on one thread, niced: where other jobs compete for the cores, two OpenMP/torch
+# threads spin-wait on each other and cost 10-30x the CPU time (docs/decisions/).
 # Regenerable data goes to BUILD_DIR/demo-data (git-ignored with the build folder).
 set -euo pipefail
+if [ $# -lt 1 ] || [ ! -d "$1" ]; then
+  echo "usage: tools/train/build_demo.sh CORPUS_DIR [BUILD_DIR]   (CORPUS_DIR: the audio corpus folder)" >&2
+  exit 2
+fi
+corpus=$(cd "$1" && pwd)
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
-build=${1:-build}
+build=${2:-build}
 bin=$build/bin
 py=/usr/bin/python3
-corpus=${CORPUS:-$root/../shared/corpus}
 steps=${PRETRAIN_STEPS:-10000}
 stop=${PRETRAIN_STOP:-$steps}
 batch=${PRETRAIN_BATCH:-8}
