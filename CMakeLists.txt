@@ -34,7 +34,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(M2D_NATIVE)
   add_compile_options(-march=native)
 endif()
-# The sanitizer build (docs/notes/issue-10.md): ASan + UBSan on every module, tool and test; the
+# The sanitizer build (docs/decisions/010-sanitizer-build.md): ASan + UBSan on every module, tool and test; the
 # first UBSan report aborts. M2D_BUILD_FUZZERS implies it and adds libFuzzer's coverage counters
 # (fuzzer-no-link) everywhere, so one clang build serves both the sanitizer suite and fuzz/
 # (`make check-asan`). M2D_SANITIZER_FLAGS (compile and link) and M2D_SANITIZER_LIBS (end of the

@@ -5,7 +5,7 @@ CMAKE_FLAGS ?=
 # ccache (when installed, CMakeLists.txt) hashes paths relative to the checkout, so any clone of the
 # same sources reuses the cache.
 export CCACHE_BASEDIR ?= $(CURDIR)
-# One clang build serves the sanitizer suite and the fuzz targets (docs/notes/issue-10.md):
+# One clang build serves the sanitizer suite and the fuzz targets (docs/decisions/010-sanitizer-build.md):
 # ASan+UBSan and libFuzzer's coverage counters on every module, tool and test, libFuzzer's main
 # only on fuzz/'s executables; -O1 -gline-tables-only (ASan's usual level; the build is most of
 # the stage's time on CI, which has no ccache).
@@ -15,7 +15,7 @@ FUZZ_SECONDS ?= 20
 SAN_CMAKE_FLAGS = -DM2D_SANITIZE=ON -DM2D_BUILD_FUZZERS=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
                   "-DCMAKE_C_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only -DNDEBUG" \
                   "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -gline-tables-only -DNDEBUG"
-# The sanitizer stage (docs/notes/issue-10.md): the first report fails the test, as an abort, so
+# The sanitizer stage (docs/decisions/010-sanitizer-build.md): the first report fails the test, as an abort, so
 # that it can't be mistaken for a tool's documented exit code 1.
 # M2D_SANITIZED=1 lets a slow test pick a smaller configuration under the sanitizers.
 SANITIZER_ENV = ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:detect_stack_use_after_return=1 \

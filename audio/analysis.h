@@ -1,6 +1,7 @@
 // The front end in one call: decode -> mono -> resample to the analysis rate -> mel power
 // spectrogram -> power_to_db(ref=max) -> onset strength -> tempo and beats. Every step matches
-// the librosa 0.9.2 calls in ../shared/corpus/README.md with the default config (SPEC §3).
+// the librosa 0.9.2 calls of the corpus fixtures (each <clip>.ref.json lists them under "calls",
+// tests/data/corpus) with the default config (SPEC §3, docs/design.md).
 //
 // Memory: decoding and resampling are streamed (chunks of kDecodeChunk frames), so a song costs
 // its mono samples at the analysis rate, the mel spectrogram and the resampler's filter table

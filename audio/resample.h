@@ -4,7 +4,7 @@
 // filter='kaiser_best')`, which librosa 0.9.2 `load(sr=22050)` uses: band-limited sinc
 // interpolation (J. O. Smith) from a precomputed table of the right wing of a Kaiser-windowed
 // sinc, 50 zero crossings, 2^13 table points per crossing, rolloff 0.917347, Kaiser beta 12.9846
-// (the values resampy's filter file was built with; see docs/notes/issue-4.md for how they were
+// (the values resampy's filter file was built with; see docs/decisions/005-librosa-parity.md for how they were
 // checked against the fixtures), linear interpolation between table points, the table scaled by
 // sr_out/sr_in and stretched when downsampling. Output sample t sits at input time t*sr_in/sr_out;
 // the input is zero outside [0, n). The output has floor(n*sr_out/sr_in) samples, like resampy;

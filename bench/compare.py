@@ -226,7 +226,7 @@ def measure(args, bench, node_dir, tmp):
     summary = {"fma_peak_gflops": [peak_before, fma_peak()]}
     print(f"ms per phrase, {args.threads} threads, {args.rounds} rounds x {args.repeat} runs, each block after "
           f"{args.warmup} warm-up (best / median); FMA peak {summary['fma_peak_gflops'][0]:.0f} GFLOP/s before, "
-          f"{summary['fma_peak_gflops'][1]:.0f} after (a quiet host: 500-580)")
+          f"{summary['fma_peak_gflops'][1]:.0f} after (an idle machine: 500-580)")
     torches = [s for s in systems if s.startswith("torch")]
     print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) | " +
           " | ".join(f"m2d/{s} (median)" for s in torches) + " |")

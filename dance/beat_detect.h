@@ -18,7 +18,7 @@ struct DanceBeatConfig {
   float window_seconds = 0.4f;      // w: non-maximum suppression window, > 0
   // Gaussian smoothing of the positions before differencing, sigma in s; 0 = none. Finite
   // differences amplify pose jitter (a video pose estimator's or our own blends), so the
-  // default smooths by 50 ms, as docs/notes/issue-7.md explains.
+  // default smooths by 50 ms, as docs/decisions/006-dance-beat-detector.md explains.
   float smooth_seconds = 0.05f;
   void validate() const;  // throws Error(bad_argument)
 };

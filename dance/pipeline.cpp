@@ -87,7 +87,7 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
     validate_transition(transition_, k, o.model_path);
   }
   // E + P only, one resident copy of the weights (the choreography runs neither the decoders
-  // nor the reference backend; docs/notes/issue-8.md).
+  // nor the reference backend; docs/decisions/004-weight-footprint.md).
   model_ = std::make_shared<const Model>(file, LoadOptions::deploy());
 }
 

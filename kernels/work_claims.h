@@ -8,7 +8,7 @@
 // Why: on the 2-vCPU hosts this targets, one vCPU is often 15-30% slower than the other for
 // seconds at a time (its core shared with a neighbour). With a static split the faster thread
 // then waits at every layer's barrier: measured 1.3-1.6 ms of waiting per batch-1 phrase of ~8 ms
-// (docs/notes/issue-3.md, session 7). Taking from the back keeps the owner's order (and what it
+// (docs/decisions/002-conv-engine.md). Taking from the back keeps the owner's order (and what it
 // prefetched for its next item); leaving it one item keeps a nearly balanced layer static (a
 // stolen item's output then sits in the other core's cache for the next layer). Where outputs
 // are small and weights dominate (one 16-column panel: stage 3 at batch 1), leave = 0.

@@ -19,7 +19,7 @@ void Maxpool2dLayer::run_fast(int n, const float* src, float* dst, const ExecCon
 }
 
 // Rows this short or fewer run on the calling thread: a parallel region costs more (m2d-bench
-// mean/E.width_mean/bs8: 0.02 ms on one thread, docs/notes/issue-3.md).
+// mean/E.width_mean/bs8: 0.02 ms on one thread, docs/decisions/002-conv-engine.md).
 constexpr int64_t kMeanSerialFloats = int64_t(1) << 18;
 
 void MeanLayer::run_fast(int n, const float* src, float* dst, const ExecContext& ctx) const {

@@ -27,7 +27,7 @@ namespace m2d {
 // `shape`; throws Error(bad_file) naming the source and the tensor otherwise.
 using TensorReader = std::function<std::vector<float>(const std::string& name, const std::vector<int64_t>& shape)>;
 
-// How the layers keep their weights (docs/notes/issue-8.md, "footprint").
+// How the layers keep their weights (docs/decisions/004-weight-footprint.md).
 struct WeightStorage {
   bool reference = true;  // keep `weights` (folded fp32, what the reference backend reads)
   bool fast = true;       // pack them for the fast backend (`packed`, or `half`)

@@ -69,7 +69,7 @@ class Workspace {
   size_t bytes_ = 0;
 };
 
-// What a Model loads from a file and how it keeps the weights (docs/notes/issue-8.md).
+// What a Model loads from a file and how it keeps the weights (docs/decisions/004-weight-footprint.md).
 struct LoadOptions {
   // Decoders to load when the file has them (E and P are always loaded). A decoder not loaded
   // is as absent: has_mel() is false and run() leaves its output empty.

@@ -40,8 +40,8 @@ void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecC
   float* gate = ws + 3 * slot;
   float* squeezed = hidden;   // [n][S]: hidden is free once h is computed
   // The SE linears (E x S and S x E, S = 16) and the gate are too small for a parallel region of
-  // their own: outside a team the fast backend runs them on the calling thread (docs/notes/
-  // issue-3.md, graph's section). Inside exec_team's region (Model::run_chunk) every thread runs
+  // their own: outside a team the fast backend runs them on the calling thread (docs/decisions/
+  // 002-conv-engine.md). Inside exec_team's region (Model::run_chunk) every thread runs
   // this code: they split like the other layers, a team barrier (~0.4 us) after each.
   const bool team = ctx && ctx->in_team;
   ExecContext one;

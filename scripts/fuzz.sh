@@ -3,7 +3,7 @@
 # executions and coverage per target. Usage: scripts/fuzz.sh [BUILD_DIR] [SECONDS] [TARGET...]
 #   BUILD_DIR  a build configured with CC=clang CXX=clang++ -DM2D_BUILD_FUZZERS=ON (default build-san,
 #              the sanitizer build of `make check-asan`, which holds the fuzz targets too)
-#   SECONDS    per target (default 20; the closing campaign of issue 10 used 600)
+#   SECONDS    per target (default 20; 600 for a long campaign)
 #   TARGET     e.g. npy weight_file (default: every BUILD_DIR/fuzz/fuzz_* executable)
 # The committed seeds in fuzz/corpus/<target>/ are only read; what a run discovers goes to
 # BUILD_DIR/fuzz-corpus/<target>/ (kept between runs), crashes to BUILD_DIR/fuzz-artifacts/.

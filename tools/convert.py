@@ -181,7 +181,7 @@ def _gain(name: str) -> float:
     """He init keeps a conv-BN-ReLU chain's scale, but a bottleneck adds its branch to the
     shortcut, and at full scale the sum grows ~1.7x per block (std ~3000 after the paper's 16).
     The branch's last conv x0.3 and the projection x0.6 keep every block's output std within
-    0.84-1.14 on U(-1,1) input, paper configuration (docs/notes/issue-2-weights.md)."""
+    0.84-1.14 on U(-1,1) input, paper configuration (docs/decisions/009-random-weights.md)."""
     if name.startswith("encoder.stages.") and name.endswith(".conv3.weight"):
         return 0.3
     if name.startswith("encoder.stages.") and name.endswith(".downsample.0.weight"):

@@ -81,7 +81,7 @@ std::filesystem::path demo_models_dir(const char* argv0) {
 
 int run_tensor_mode(const TensorModeOptions& o) {
   // Every network (the outputs are written where the model has them), the fast backend's
-  // weights only: one resident copy (docs/notes/issue-8.md).
+  // weights only: one resident copy (docs/decisions/004-weight-footprint.md).
   m2d::LoadOptions load;
   load.storage.reference = o.backend != m2d::Backend::fast;  // reference and onednn read the fp32 weights
   const m2d::Model model(m2d::WeightFile::open(o.model_path), load);
@@ -121,7 +121,7 @@ int run_tensor_mode(const TensorModeOptions& o) {
 
 int main(int argc, char** argv) {
 #if defined(__GLIBC__)
-  // Footprint (docs/notes/issue-8.md): glibc raises its mmap threshold to the size of every
+  // Footprint (docs/decisions/004-weight-footprint.md): glibc raises its mmap threshold to the size of every
   // large buffer freed (up to 32 MiB), after which a song's analysis buffers come from the heap
   // and stay resident once freed. A fixed 1 MiB threshold hands them back: fp16 paper model,
   // 3-minute song: 141,180 -> 122,224 KiB peak RSS. A process-wide policy, so the tool sets it, not the library.

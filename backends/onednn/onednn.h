@@ -44,7 +44,7 @@ struct ConvSpec {
 // pass over dst adds the residual and applies the activation. sum / binary: oneDNN post-ops
 // (the residual copied into dst then a sum post-op; or a binary-add post-op reading it in
 // place): fused, but with plain NCHW oneDNN 2.6 picks x64:gemm:jit, whose residual post-ops
-// measured 2-180x slower than the convolution (docs/notes/issue-3.md, "oneDNN backend").
+// measured 2-180x slower than the convolution (docs/decisions/003-onednn-backend.md).
 enum class ResidualMode { separate, sum, binary };
 
 class Engine {

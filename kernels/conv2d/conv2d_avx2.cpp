@@ -167,7 +167,7 @@ void gemm_conv_f32_avx2(const GemmConvGeom& g, const GemmConvArgs& a, const Thre
   float* cpanel = scratch + std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc) * kGemmNr;  // after B (gemm_scratch_floats)
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
   // is prefetched a slice per row block, so the multiply hides the strided src reads; each row
-  // block's epilogue runs as soon as its last chunk is done (docs/notes/issue-3.md, conv engine).
+  // block's epilogue runs as soon as its last chunk is done (docs/decisions/002-conv-engine.md).
   // Items as in the AVX-512 engine (kernels/work_claims.h): "next" is this thread's likely next
   // item, and a panel's B, packed once (whole K), serves all of its items.
   GemmSegment seg_buf[2][kGemmNr];

@@ -622,7 +622,7 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
                          g.out_h == g.h && g.out_w == g.w;
   // The B chunk after the current one (next K chunk of this panel, or the next panel's first)
   // is prefetched a slice per row block, so the multiply hides the strided src reads; each row
-  // block's epilogue runs as soon as its last chunk is done (docs/notes/issue-3.md, conv engine).
+  // block's epilogue runs as soon as its last chunk is done (docs/decisions/002-conv-engine.md).
   // Items (kernels/work_claims.h): "next" is this thread's likely next item; a stolen item finds
   // nothing prefetched for it, and a panel's B, packed once (whole K), serves all of its items.
   GemmSegment seg_buf[2][kGemmNr];
@@ -681,7 +681,7 @@ void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const Th
         // over the panel's segments (gemm_prefetch_residual), for every path and for the next
         // item's first block too, cost more than it saved once the activations stayed in L2:
         // without it E+P was 1-2% faster at batch 1 and 8, with this one 2-3% (the stage-0 conv3
-        // layers -15%; docs/notes/issue-3.md, session 8).
+        // layers -15%; docs/decisions/002-conv-engine.md).
         if (direct && last_chunk && a.residual && b + 1 < rows.end) {
           const int64_t next_ch = (b + 1) * kGemmMr * g.dst_ch;
           for (int r = 0; r < kGemmMr; ++r) {

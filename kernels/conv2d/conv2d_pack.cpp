@@ -67,12 +67,12 @@ GemmWork gemm_work(const GemmConvGeom& g, int threads) {
   // chunk; a deeper layer keeps whole panels.
   if (g.k() > kGemmKc) return w;
   // At least this many items per thread: what a faster thread can take over comes in pieces of
-  // at most ~1/8 of a share (docs/notes/issue-3.md, session 7).
+  // at most ~1/8 of a share (docs/decisions/002-conv-engine.md).
   constexpr int64_t kItemsPerThread = 8;
   // One panel (stage 3 and the F(2x2) layers at batch 1): items of two row blocks (the narrow
   // tile's pair). Their weights stream from DRAM, ~25 us per eighth of a share, and a thread that
   // takes one over packs nothing new (B is the same panel): per phrase the barrier waits of stage
-  // 3 fell from ~160 to ~100 us, graph/EP/bs1 -0.9% (docs/notes/issue-3.md, session 8).
+  // 3 fell from ~160 to ~100 us, graph/EP/bs1 -0.9% (docs/decisions/002-conv-engine.md).
   if (w.panels == 1) {
     w.parts = std::max<int64_t>(1, w.blocks / 2);
     return w;

@@ -29,7 +29,7 @@ constexpr int kGemmNr = 32;    // output columns per micro-tile: 2 zmm (4 ymm)
 // K chunk: the B panel of a whole K (<= 4608 x 32 x 4 B = 576 KiB, in L2) is packed once, so each
 // row block runs its whole K with the tile in registers and reads A strictly in memory order
 // (the next row block's A follows), which the prefetchers stream from DRAM; 512 (B in L1/L2)
-// lost on the big-weight layers once weights are cold (docs/notes/issue-3.md, conv engine).
+// lost on the big-weight layers once weights are cold (docs/decisions/002-conv-engine.md).
 constexpr int kGemmKc = 4608;
 
 // One implicit-GEMM convolution. src [n][c_in][h][w]; the GEMM's output grid is

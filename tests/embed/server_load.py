@@ -1,6 +1,6 @@
 """m2d-server over loopback: a choreography for an upload, 4xx for bad input, 413 over the size
 limit, health; then a bounded load test (REQUESTS uploads, CONCURRENCY at once) whose
-throughput and latency percentiles are printed (docs/notes/issue-8.md).
+throughput and latency percentiles are printed (docs/benchmarks.md).
 Usage: server_load.py BIN_DIR SOURCE_DIR [REQUESTS CONCURRENCY]"""
 import concurrent.futures, json, os, subprocess, sys, tempfile, time, urllib.error, urllib.request
 

@@ -1,5 +1,5 @@
 // The synthetic semi-supervised benchmark on two seeds: co-ascent must not lose to
-// supervised-only training by more than a point (the 10-seed table is in docs/notes/issue-6.md).
+// supervised-only training by more than a point (the 10-seed table is in docs/benchmarks.md).
 #include <doctest/doctest.h>
 
 #include "train/simulate.h"

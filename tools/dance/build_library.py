@@ -270,7 +270,7 @@ def main():
     ap.add_argument("--out", default=str(root / "models" / "demo_library"))
     ap.add_argument("--fps", type=float, default=30)
     ap.add_argument("--salsa-fps", type=float, default=60,
-                    help="the salsa takes' real frame rate (their header says 120; see docs/notes/issue-7.md)")
+                    help="the salsa takes' real frame rate (their header says 120; see docs/decisions/006-dance-beat-detector.md)")
     ap.add_argument("--phrase-beats", type=int, default=8)
     ap.add_argument("--takes", choices=["all", "lead", "solo"], default="all")
     ap.add_argument("--trim", type=float, default=0.5, help="seconds dropped at each end of a take")

@@ -16,7 +16,7 @@
 # A DATA/pretrained.pt whose metadata says it is this pre-training (same steps, stop, batch, seed)
 # is reused, so a run stopped after the pre-training picks up from there.
 # Everything runs on one thread, niced: where other jobs compete for the cores, two OpenMP/torch
-# threads spin-wait on each other and cost 10-30x the CPU time (docs/decisions/).
+# threads spin-wait on each other and cost 10-30x the CPU time (docs/decisions/008-demo-model-training.md).
 # Regenerable data goes to BUILD_DIR/demo-data (git-ignored with the build folder).
 set -euo pipefail
 if [ $# -lt 1 ] || [ ! -d "$1" ]; then

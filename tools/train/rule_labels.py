@@ -17,7 +17,7 @@ For a music phrase m and a dance phrase d of the library the rule's cost is
                   numpy twin of dance/beat_detect.cpp, on d's frontal 2D projection) within 0.1 s
                   of d's marked beat_times: a choreographer does not pick a dance phrase whose
                   steps do not land on its own beats (time-warping puts the marks, not the
-                  steps, on the music's beats). Some demo clips score 0.25-0.5 (notes/issue-9).
+                  steps, on the music's beats). Some demo clips score 0.25-0.5 (docs/decisions/008-demo-model-training.md).
 
 and the label is the cheapest dance phrase (ties: the lower index). The reference music phrases
 are the training songs' m2d-analyze phrases, so the rule gives a held-out phrase the same label
