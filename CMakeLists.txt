@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.22)
-project(m2d VERSION 0.1.0 LANGUAGES C CXX)
+project(m2d VERSION 0.2.0 LANGUAGES C CXX)
 
 # Music to dance: a hand-written SIMD + OpenMP inference engine, audio front end, phrase cutter,
 # predictor training and choreography tools. See README.md and ../shared/SPEC.md.
@@ -139,6 +139,9 @@ add_subdirectory(capi)
 # one shared library (embedders). Object libraries linked directly contribute their objects;
 # consumers of m2d_static only inherit their usage requirements.
 get_property(M2D_MODULE_TARGETS GLOBAL PROPERTY M2D_MODULES)
+# The version reaches the code through this one file (common/version.h: m2d::version_string()).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp PROPERTIES
+                            COMPILE_DEFINITIONS "M2D_VERSION_STRING=\"${PROJECT_VERSION}\"")
 add_library(m2d_static STATIC ${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp)
 target_link_libraries(m2d_static PUBLIC ${M2D_MODULE_TARGETS})
 set_target_properties(m2d_static PROPERTIES OUTPUT_NAME m2d)

@@ -45,6 +45,7 @@
 #include "kernels/peak/fma_peak.h"
 #include "kernels/winograd/winograd_deconv.h"
 #include "nets/exec.h"
+#include "tools/tool_main.h"
 
 namespace m2d {
 namespace {
@@ -147,7 +148,8 @@ int main(int argc, char** argv) {
   app.add_flag("--serve", serve,
                "serve the graph entries on request: 'NAME REPEAT WARMUP' lines in, one JSON line each out "
                "(bench/bench_serve.h); the first --backend");
-  CLI11_PARSE(app, argc, argv);
+  tool::add_version_flag(app, "m2d-bench", {kWeightFile});
+  return tool::run_main("m2d-bench", app, argc, argv, [&] {
   try {
     // --isa X measures this machine as one that stops at X: the cap must hold before the first
     // best_isa() (it decides how the models' layers are packed, e.g. the Winograd layouts, which
@@ -407,12 +409,10 @@ int main(int argc, char** argv) {
     // ---- the graph, on every backend asked for ----
     for (Backend b : backends) run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b, warmup);
     report.finish();
-  } catch (const Error& e) {
-    std::fprintf(stderr, "m2d-bench: %s\n", e.what());
-    return exit_code(e.status());
   } catch (const std::regex_error& e) {
     std::fprintf(stderr, "m2d-bench: --filter '%s' is not a regular expression: %s\n", filter.c_str(), e.what());
     return exit_code(Status::bad_argument);
   }
   return 0;
+  });
 }

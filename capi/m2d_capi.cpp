@@ -13,6 +13,7 @@
 
 #include "audio/analysis.h"
 #include "common/error.h"
+#include "common/version.h"
 #include "dance/choreography.h"
 #include "dance/pipeline.h"
 #include "nets/model.h"
@@ -124,7 +125,7 @@ void finish(const m2d::Choreography& ch, m2d_result** out) {
 
 extern "C" {
 
-const char* m2d_version(void) { return "0.1.0"; }
+const char* m2d_version(void) { return m2d::version_string(); }
 
 m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err) {
   return guarded(err, [&] {

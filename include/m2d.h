@@ -52,7 +52,7 @@ typedef struct m2d_model m2d_model;
 typedef struct m2d_context m2d_context;
 typedef struct m2d_result m2d_result;
 
-/* The library version, e.g. "0.1.0". */
+/* The library version, e.g. "0.2.0" (CMake's project version). */
 M2D_API const char* m2d_version(void);
 
 /* Opens a weight file and a dance library folder (library.json); K must match.

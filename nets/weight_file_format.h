@@ -7,6 +7,7 @@
 #include <string>
 
 #include "common/error.h"
+#include "common/version.h"
 #include "nets/model_config.h"
 
 namespace m2d {
@@ -14,7 +15,7 @@ namespace m2dw {
 
 constexpr char kMagic[4] = {'M', '2', 'D', 'W'};
 constexpr char kEndMagic[8] = {'M', '2', 'D', 'W', '_', 'E', 'N', 'D'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = formats::weight_file;  // common/version.h
 constexpr uint32_t kByteOrder = 0x01020304;
 constexpr uint32_t kHeaderBytes = 64;       // v1 header size; header_bytes may be larger later
 constexpr uint32_t kTrailerBytes = 16;      // checksum + end magic

@@ -12,6 +12,7 @@
 #include "common/error.h"
 #include "common/npy.h"
 #include "phrase/song.h"
+#include "tools/tool_main.h"
 
 namespace {
 
@@ -84,23 +85,9 @@ int main(int argc, char** argv) {
   CLI::App app{"m2d-analyze: librosa-compatible audio front end (mel, onset, tempo, beats), melody, structure and music phrases"};
   Options o;
   add_options(app, o);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    // --help is CLI11's exit 0; every other parse error is a bad argument (docs/errors.md).
-    return app.exit(e) == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-  try {
+  m2d::tool::add_version_flag(app, "m2d-analyze", {m2d::kAnalysis, m2d::kNpy});
+  return m2d::tool::run_main("m2d-analyze", app, argc, argv, [&] {
     run(o);
-  } catch (const m2d::Error& e) {
-    std::fprintf(stderr, "m2d-analyze: %s\n", e.what());
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-analyze: out of memory\n");
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-analyze: %s\n", e.what());
-    return m2d::exit_code(m2d::Status::internal);
-  }
-  return 0;
+    return 0;
+  });
 }

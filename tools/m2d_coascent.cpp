@@ -21,6 +21,7 @@
 #include "train/phrase_jsonl.h"
 #include "train/predictor_io.h"
 #include "train/rng.h"
+#include "tools/tool_main.h"
 #include "train/simulate.h"
 
 namespace {
@@ -187,12 +188,8 @@ int main(int argc, char** argv) {
   app.add_option("--warmup", o.warmup, "bench: untimed steps first")->capture_default_str();
   app.add_option("--classes", o.classes, "bench: K")->capture_default_str();
   app.add_option("--config", o.config, "bench: paper | small predictor")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-  try {
+  m2d::tool::add_version_flag(app, "m2d-coascent", {m2d::kWeightFile, m2d::kPhraseJsonl});
+  return m2d::tool::run_main("m2d-coascent", app, argc, argv, [&] {
     if (o.bench_step) {
       run_bench(o);
     } else if (o.simulate_seed >= 0) {
@@ -213,15 +210,6 @@ int main(int argc, char** argv) {
     } else {
       run_coascent(o);
     }
-  } catch (const m2d::Error& e) {
-    std::fprintf(stderr, "m2d-coascent: %s\n", e.what());
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-coascent: out of memory\n");
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-coascent: %s\n", e.what());
-    return m2d::exit_code(m2d::Status::internal);
-  }
-  return 0;
+    return 0;
+  });
 }

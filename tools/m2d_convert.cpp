@@ -19,6 +19,7 @@
 #include "common/error.h"
 #include "common/npy.h"
 #include "nets/weight_file.h"
+#include "tools/tool_main.h"
 
 namespace {
 
@@ -222,14 +223,8 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("A", in)->required();
   compare_cmd->add_option("B", other)->required();
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-
-  try {
+  m2d::tool::add_version_flag(app, "m2d-convert", {m2d::kWeightFile, m2d::kNpy});
+  return m2d::tool::run_main("m2d-convert", app, argc, argv, [&] {
     if (*info_cmd) {
       info(in, list_tensors);
     } else if (*verify_cmd) {
@@ -272,15 +267,6 @@ int main(int argc, char** argv) {
         return t.name.rfind("decoder_", 0) == 0 ? -1 : int(t.dtype);
       });
     }
-  } catch (const m2d::Error& e) {
-    std::cerr << "m2d-convert: " << e.what() << "\n";
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::cerr << "m2d-convert: out of memory\n";
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::cerr << "m2d-convert: " << e.what() << "\n";
-    return m2d::exit_code(m2d::Status::internal);
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -27,6 +27,7 @@
 #include "phrase/phrase_cut.h"
 #include "phrase/phrase_tensor.h"
 #include "phrase/segment.h"
+#include "tools/tool_main.h"
 #include "train/phrase_jsonl.h"
 
 namespace {
@@ -149,21 +150,6 @@ int main(int argc, char** argv) {
   app.add_option("--song", o.song, "song name for --phrase-tensor (default: the file's stem)");
   app.add_option("--threads", o.threads, "OpenMP threads")->capture_default_str();
   app.add_option("audio", o.audio, "audio files");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : exit_code(Status::bad_argument);
-  }
-  try {
-    return run(o);
-  } catch (const Error& e) {
-    std::fprintf(stderr, "m2d-embed: %s\n", e.what());
-    return exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-embed: out of memory\n");
-    return exit_code(Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-embed: %s\n", e.what());
-    return exit_code(Status::internal);
-  }
+  tool::add_version_flag(app, "m2d-embed", {kWeightFile, kPhraseJsonl, kNpy});
+  return tool::run_main("m2d-embed", app, argc, argv, [&] { return run(o); });
 }

@@ -6,7 +6,7 @@
 //   m2d-infer [--model FILE] [--library DIR] [--out-dir DIR] [--threads N] AUDIO...
 //     the main job (dance/pipeline.h): one choreography OUT_DIR/<song>.json per song, and with
 //     --plot/--html/--motion its pictures and motion. Exit 1 when some songs failed. Without
-//     --model/--library: the bundled demo model and library (demo_models_dir(), docs/demo.md).
+//     --model/--library: the bundled demo model and library (tool::bundled_models_dir(), docs/demo.md).
 //   m2d-infer ... --manifest FILE [--shard I/N | env/N] [--resume]
 //     the songs of a manifest (one path per line), only shard I of N (song i when i mod N = I;
 //     env: I from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID), skipping with --resume the songs
@@ -33,6 +33,7 @@
 #include "dance/shard.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
+#include "tools/tool_main.h"
 
 namespace {
 
@@ -62,21 +63,6 @@ void write_outputs(const std::string& dir, const m2d::Outputs& out) {
   }
   for (auto& f : files) f->flush();
   for (auto& f : files) f->commit();
-}
-
-// Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent: beside an
-// installed executable (<prefix>/bin -> <prefix>/share/m2d/models), beside one in a build folder
-// of the source tree (<repo>/<build>/bin -> <repo>/models), else ./models. Looked up from the
-// executable, not the working directory, so that `build/bin/m2d-infer song.ogg` works anywhere.
-std::filesystem::path demo_models_dir(const char* argv0) {
-  namespace fs = std::filesystem;
-  std::error_code ec;
-  fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (ec) exe = fs::absolute(argv0, ec);
-  const fs::path bin = exe.parent_path();
-  for (const fs::path& dir : {bin.parent_path() / "share" / "m2d" / "models", bin.parent_path().parent_path() / "models"})
-    if (fs::exists(dir / "demo.m2dw", ec)) return dir;
-  return "models";
 }
 
 int run_tensor_mode(const TensorModeOptions& o) {
@@ -159,13 +145,8 @@ int main(int argc, char** argv) {
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
   app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-  try {
+  m2d::tool::add_version_flag(app, "m2d-infer", {m2d::kWeightFile, m2d::kDanceLibrary, m2d::kChoreography, m2d::kNpy});
+  return m2d::tool::run_main("m2d-infer", app, argc, argv, [&] {
     tensor.backend = m2d::parse_backend(backend_text);
     if (!manifest.empty()) {
       const std::vector<std::string> listed = m2d::read_manifest(manifest);
@@ -194,7 +175,7 @@ int main(int argc, char** argv) {
       if (tensor.backend != m2d::Backend::fast)
         throw m2d::Error(m2d::Status::bad_argument, "--backend: the audio mode runs the fast backend; --backend is for --input-tensor");
       if (tensor.model_path.empty() || audio.library_dir.empty()) {
-        const std::filesystem::path models = demo_models_dir(argv[0]);
+        const std::filesystem::path models = m2d::tool::bundled_models_dir(argv[0]);
         if (tensor.model_path.empty()) tensor.model_path = (models / "demo.m2dw").string();
         if (audio.library_dir.empty()) audio.library_dir = (models / "demo_library").string();
       }
@@ -210,14 +191,5 @@ int main(int argc, char** argv) {
     if (tensor.output_dir.empty())
       throw m2d::Error(m2d::Status::bad_argument, "--input-tensor needs --output-dir DIR");
     return run_tensor_mode(tensor);
-  } catch (const m2d::Error& e) {
-    std::fprintf(stderr, "m2d-infer: %s\n", e.what());
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-infer: out of memory\n");
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-infer: internal error: %s\n", e.what());
-    return m2d::exit_code(m2d::Status::internal);
-  }
+  });
 }

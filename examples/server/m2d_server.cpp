@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "common/version.h"  // header-only parts: the format versions
 #include "m2d.hpp"
 
 namespace {
@@ -144,6 +145,8 @@ int main(int argc, char** argv) {
   app.add_option("--queue", queue, "requests allowed to wait for a worker; beyond that 503")->check(CLI::Range(0, 4096));
   app.add_option("--threads", threads, "OpenMP threads per worker")->check(CLI::Range(1, 256));
   app.add_option("--max-body-mb", max_body_mb, "largest upload accepted, MB (413 above)")->check(CLI::Range(0.001, 4096.0));
+  app.set_version_flag("--version", m2d::version_text("m2d-server", m2d_version(), {m2d::kWeightFile, m2d::kDanceLibrary, m2d::kChoreography}),
+                       "print the version and the file formats it uses, then exit");
   CLI11_PARSE(app, argc, argv);
 
   try {

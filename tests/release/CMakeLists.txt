@@ -1,0 +1,4 @@
+# The release: --version on every tool.
+add_test(NAME release_versions
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/versions.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_VERSION})
+set_tests_properties(release_versions PROPERTIES LABELS fast TIMEOUT 60)
