@@ -5,9 +5,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <string>
 
 #include "common/error.h"
+#include "common/version.h"
 
 namespace m2d {
 namespace {
@@ -197,7 +199,9 @@ AnalysisResult analyze_memory(const std::string& name, const void* data, size_t 
 
 nlohmann::json analysis_json(const AnalysisResult& r) {
   nlohmann::json j;
-  j["source"] = r.source;
+  j["format"] = "m2d-analysis";
+  j["version"] = formats::analysis;
+  j["source"] = std::filesystem::path(r.source).filename().string();  // no folder: outputs carry no path of the machine
   j["sample_rate"] = r.sample_rate;
   j["duration"] = r.duration;
   j["n_samples"] = r.n_samples;

@@ -1,17 +1,19 @@
 #include "dance/choreography.h"
 
 #include <cmath>
+#include <cstdio>
 #include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/version.h"
 
 namespace m2d {
 namespace {
 
 using ojson = nlohmann::ordered_json;
 constexpr const char* kFormat = "m2d-choreography";
-constexpr int kVersion = 1;
+constexpr int kVersion = formats::choreography;  // common/version.h
 
 // Microsecond resolution is far below a video frame; rounding keeps files diff-friendly.
 double round_time(double t) { return std::round(t * 1e6) / 1e6; }
@@ -45,7 +47,29 @@ std::vector<double> times(const ojson& o, const char* key, const std::string& wh
   return out;
 }
 
+ojson ref_json(const ArtifactRef& r) { return {{"id", r.id}, {"file", r.file}, {"checksum", r.checksum}}; }
+
+ArtifactRef ref_from_json(const ojson& j, const char* key, const std::string& where) {
+  const ojson& v = need(j, key, where);
+  if (!v.is_object()) bad(where, std::string("field '") + key + "' must be an object {id, file, checksum}");
+  const std::string w = where + ": " + key;
+  return {str(v, "id", w), str(v, "file", w), str(v, "checksum", w)};
+}
+
+std::string base_name(const std::string& path) {
+  std::string s = path;
+  while (s.size() > 1 && s.back() == '/') s.pop_back();
+  const size_t slash = s.rfind('/');
+  return slash == std::string::npos ? s : s.substr(slash + 1);
+}
+
 }  // namespace
+
+std::string xxh64_checksum_text(uint64_t h) {
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(h));
+  return std::string("xxh64:") + hex;
+}
 
 std::string choreography_to_json(const Choreography& c) {
   ojson j;
@@ -53,9 +77,9 @@ std::string choreography_to_json(const Choreography& c) {
   j["version"] = kVersion;
   j["source"] = c.source;
   j["song"] = c.song;
-  j["model_id"] = c.model_id;
-  j["model"] = c.model_path;
-  j["library"] = c.library;
+  j["model"] = ref_json(c.model);
+  j["library"] = ref_json(c.library);
+  j["warnings"] = c.warnings;
   j["sample_rate"] = c.sample_rate;
   j["duration"] = round_time(c.duration);
   j["tempo"] = round_time(c.tempo);
@@ -94,13 +118,29 @@ Choreography choreography_from_json(const std::string& text, const std::string& 
     bad(name, std::string("not valid JSON: ") + e.what());
   }
   if (!j.is_object() || !j.contains("format") || j["format"] != kFormat) bad(name, "not an m2d choreography (field 'format')");
-  if (num(j, "version", name) != kVersion) bad(name, "choreography version " + j["version"].dump() + " is not 1");
+  const double version = num(j, "version", name);
+  if (version != kVersion && version != 1)
+    bad(name, "choreography version " + j["version"].dump() + " is not one this build reads (1, " + std::to_string(kVersion) + ")");
   Choreography c;
   c.source = str(j, "source", name);
   c.song = str(j, "song", name);
-  c.model_id = str(j, "model_id", name);
-  if (j.contains("model") && j["model"].is_string()) c.model_path = j["model"].get<std::string>();
-  c.library = str(j, "library", name);
+  if (version == 1) {  // "model_id", "model" (a path, optional), "library" (a folder path)
+    c.model.id = str(j, "model_id", name);
+    if (j.contains("model") && j["model"].is_string()) c.model.file = base_name(j["model"].get<std::string>());
+    c.library.file = base_name(str(j, "library", name));
+    c.library.id = c.library.file;
+  } else {
+    c.model = ref_from_json(j, "model", name);
+    c.library = ref_from_json(j, "library", name);
+    if (j.contains("warnings")) {
+      const ojson& w = j["warnings"];
+      if (!w.is_array()) bad(name, "field 'warnings' must be an array of strings");
+      for (const ojson& s : w) {
+        if (!s.is_string()) bad(name, "field 'warnings' must be an array of strings");
+        c.warnings.push_back(s.get<std::string>());
+      }
+    }
+  }
   c.sample_rate = static_cast<int>(num(j, "sample_rate", name));
   c.duration = num(j, "duration", name);
   c.tempo = num(j, "tempo", name);

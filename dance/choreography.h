@@ -3,6 +3,7 @@
 // from the start of the song.
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -26,12 +27,22 @@ struct ChoreographyPhrase {
   std::vector<ChoreographyAlternative> alternatives;  // top-k, descending
 };
 
+// How a choreography names the model and the library it was made with: no path of the machine
+// that made it, so the file means the same wherever it is read (docs/choreography.md).
+struct ArtifactRef {
+  std::string id;        // model: m2d.model.id; library: library.json's "name" (else the folder's name)
+  std::string file;      // base name only: "demo.m2dw", "demo_library"
+  std::string checksum;  // "xxh64:<16 hex digits>": the weight file's own trailer checksum; over library.json
+};
+
+// "xxh64:<16 lower-case hex digits>".
+std::string xxh64_checksum_text(uint64_t h);
+
 struct Choreography {
-  std::string source;        // the audio file as given on the command line
+  std::string source;        // the audio file's name, without its folder
   std::string song;          // its stem: the output is <song>.json
-  std::string model_id;      // m2d.model.id of the model
-  std::string model_path;
-  std::string library;       // the dance library folder
+  ArtifactRef model, library;
+  std::vector<std::string> warnings;  // what was wrong with the input but did not stop the run
   int sample_rate = 0;       // Hz of the analysis (the model's front end)
   double duration = 0;       // s
   double tempo = 0;          // beats per minute
@@ -45,7 +56,8 @@ struct Choreography {
 // Serialises with a fixed key order, 6 significant decimals for times.
 std::string choreography_to_json(const Choreography& c);
 // Parses and validates (required fields, phrase times ordered, alternatives well-formed).
-// `name` is used in messages. Throws Error(bad_file).
+// Reads version 2 and version 1 (whose "model" and "library" were paths: their base names become
+// `file`, the checksums stay empty). `name` is used in messages. Throws Error(bad_file).
 Choreography choreography_from_json(const std::string& text, const std::string& name);
 Choreography read_choreography(const std::string& path);
 

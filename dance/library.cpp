@@ -4,16 +4,18 @@
 #include <filesystem>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <xxhash.h>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "common/version.h"
 
 namespace m2d {
 namespace {
 
 using nlohmann::json;
-constexpr int kLibraryVersion = 1;
+constexpr int kLibraryVersion = formats::dance_library;  // common/version.h
 constexpr int kMaxPhraseBeats = 64;
 
 [[noreturn]] void fail(Status s, const std::string& where, const std::string& what) {
@@ -72,8 +74,9 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
   if (!fs::is_directory(dir)) fail(Status::io_error, dir, "dance library folder not found");
   if (!fs::exists(index_path)) fail(Status::io_error, index_path, "not found (a dance library folder holds library.json)");
   json doc;
+  const std::string index_text = read_file(index_path);
   try {
-    doc = json::parse(read_file(index_path));
+    doc = json::parse(index_text);
   } catch (const json::exception& e) {
     fail(Status::bad_file, index_path, std::string("not valid JSON: ") + e.what());
   }
@@ -88,6 +91,7 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
 
   DanceLibrary lib;
   lib.dir_ = dir;
+  lib.index_checksum_ = XXH64(index_text.data(), index_text.size(), 0);
   lib.name_ = opt_string(doc, "name");
   const json& skel = need(doc, "skeleton", index_path);
   if (!skel.is_object()) fail(Status::bad_file, index_path, "field 'skeleton' must be an object");

@@ -56,6 +56,7 @@ class DanceLibrary {
 
   const std::string& dir() const { return dir_; }
   const std::string& name() const { return name_; }
+  uint64_t index_checksum() const { return index_checksum_; }  // XXH64 (seed 0) of library.json's bytes
   const std::string& skeleton() const { return skeleton_; }
   const std::vector<std::string>& joint_names() const { return joint_names_; }
   const std::vector<DancePhrase>& phrases() const { return phrases_; }
@@ -65,6 +66,7 @@ class DanceLibrary {
 
  private:
   std::string dir_, name_, skeleton_;
+  uint64_t index_checksum_ = 0;
   std::vector<std::string> joint_names_;
   std::vector<DancePhrase> phrases_;
 };

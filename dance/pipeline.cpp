@@ -89,6 +89,14 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
   // E + P only, one resident copy of the weights (the choreography runs neither the decoders
   // nor the reference backend; docs/notes/issue-8.md).
   model_ = std::make_shared<const Model>(file, LoadOptions::deploy());
+  namespace fs = std::filesystem;
+  model_ref_ = {config_.model_id, fs::path(o.model_path).filename().string(), xxh64_checksum_text(file->checksum())};
+  // The folder's own name: "models/demo_library/" and "." (inside it) both give "demo_library".
+  fs::path lib_dir = fs::absolute(o.library_dir).lexically_normal();
+  if (lib_dir.filename().empty()) lib_dir = lib_dir.parent_path();
+  const std::string lib_file = lib_dir.filename().string();
+  library_ref_ = {library_.name().empty() ? lib_file : library_.name(), lib_file,
+                  xxh64_checksum_text(library_.index_checksum())};
 }
 
 Pipeline::~Pipeline() = default;
@@ -141,11 +149,10 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   const std::vector<DecodedPhrase> decoded = decode_sequence(probs, transition_, request.decode);
 
   Choreography c;
-  c.source = path;
+  c.source = std::filesystem::path(path).filename().string();
   c.song = song_name(path);
-  c.model_id = config_.model_id;
-  c.model_path = options_.model_path;
-  c.library = options_.library_dir;
+  c.model = model_ref_;
+  c.library = library_ref_;
   c.sample_rate = a.sample_rate;
   c.duration = a.duration;
   c.tempo = a.beats.bpm;

@@ -69,6 +69,9 @@ class Pipeline {
   const Model& model() const { return *model_; }
   const DanceLibrary& library() const { return library_; }
   const std::vector<float>& transition() const { return transition_; }
+  // What the choreographies name the model and the library by (id, base file name, checksum).
+  const ArtifactRef& model_ref() const { return model_ref_; }
+  const ArtifactRef& library_ref() const { return library_ref_; }
 
  private:
   Choreography choreograph(const AnalysisResult& a, const std::string& source, const ChoreographRequest& request,
@@ -79,6 +82,7 @@ class Pipeline {
   ModelConfig config_;
   DanceLibrary library_;
   std::vector<float> transition_;
+  ArtifactRef model_ref_, library_ref_;
 };
 
 // "<dir>/a.svg" for one song; for several "{song}" is replaced, or the song goes before the

@@ -93,7 +93,7 @@ std::string render_timeline_svg(const Choreography& c, const DanceLibrary& lib, 
   s += "<title>" + xml_escape(c.song) + ": m2d choreography</title>\n";
   s += "<rect width=\"100%\" height=\"100%\" fill=\"#fbfbf8\"/>\n";
   s += "<text x=\"40\" y=\"20\" font-size=\"14\" font-weight=\"bold\">" + xml_escape(c.song) + "</text>\n";
-  s += "<text x=\"40\" y=\"36\" fill=\"#555\">" + xml_escape("model " + c.model_id + ", " + fmt("%.1f", c.tempo) + " BPM, " +
+  s += "<text x=\"40\" y=\"36\" fill=\"#555\">" + xml_escape("model " + c.model.id + ", " + fmt("%.1f", c.tempo) + " BPM, " +
                                                               std::to_string(c.beats.size()) + " beats, " +
                                                               std::to_string(c.phrases.size()) + " phrases, " + c.decoding) +
        "</text>\n";
@@ -197,7 +197,7 @@ canvas{background:#fff;border:1px solid #ccc}
 </style></head><body>
 )CSS";
   h += "<h2>" + xml_escape(c.song) + "</h2>\n";
-  h += "<p>model " + xml_escape(c.model_id) + " &middot; " + fmt("%.1f", c.tempo) + " BPM &middot; " +
+  h += "<p>model " + xml_escape(c.model.id) + " &middot; " + fmt("%.1f", c.tempo) + " BPM &middot; " +
        std::to_string(c.phrases.size()) + " phrases &middot; click an alternative to edit, then download the edited choreography.</p>\n";
   h += "<audio id=\"audio\" controls preload=\"auto\" src=\"" + xml_escape(src) + "\"></audio>\n";
   h += "<button id=\"play\">play / pause</button> <button id=\"download\">download edited choreography</button>\n";

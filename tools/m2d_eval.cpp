@@ -14,6 +14,7 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <filesystem>
 #include <new>
 #include <nlohmann/json.hpp>
 #include <random>
@@ -28,6 +29,7 @@
 #include "dance/library.h"
 #include "dance/motion.h"
 #include "dance/pipeline.h"
+#include "tools/tool_main.h"
 
 namespace {
 
@@ -41,7 +43,26 @@ struct EvalOptions {
   int random_trials = 10;
   unsigned seed = 1;
   m2d::DanceBeatConfig detector;
+  const char* argv0 = "";
 };
+
+// The library a choreography names by file name and checksum (docs/choreography.md): the folder
+// of that name beside the choreography, else the bundled one, whichever has the same library.json.
+std::string find_library(const m2d::Choreography& c, const EvalOptions& o) {
+  namespace fs = std::filesystem;
+  const fs::path beside = fs::path(o.choreography_path).parent_path() / c.library.file;
+  const fs::path bundled = m2d::tool::bundled_models_dir(o.argv0) / c.library.file;
+  std::error_code ec;
+  for (const fs::path& dir : {beside, bundled}) {
+    if (c.library.file.empty() || !fs::exists(dir / "library.json", ec)) continue;
+    if (c.library.checksum.empty() || m2d::xxh64_checksum_text(m2d::DanceLibrary::load(dir.string()).index_checksum()) == c.library.checksum)
+      return dir.string();
+  }
+  throw m2d::Error(m2d::Status::bad_argument, o.choreography_path + ": names dance library '" + c.library.file + "' (" +
+                                                  c.library.checksum + "), which is neither beside it nor the bundled one; give --library DIR");
+}
+
+std::string file_name(const std::string& path) { return std::filesystem::path(path).filename().string(); }
 
 ojson metrics_json(const m2d::BeatMetrics& m) {
   ojson j;
@@ -93,8 +114,9 @@ int run_motion_mode(const EvalOptions& o) {
   }
   const auto beats = m2d::detect_dance_beats(s.data(), frames, joints, o.fps, o.detector);
   ojson j;
-  j["motion"] = o.motion_path;
-  j["music"] = o.beats_path.empty() ? o.audio_path : o.beats_path;
+  // File names only: the report carries no path of the machine that made it.
+  j["motion"] = file_name(o.motion_path);
+  j["music"] = file_name(o.beats_path.empty() ? o.audio_path : o.beats_path);
   const ojson metrics = metrics_json(m2d::beat_metrics(beats, music, o.tolerance, o.sigma));
   for (auto& [k, v] : metrics.items()) j[k] = v;
   j["dance_beat_times"] = beats;
@@ -104,7 +126,7 @@ int run_motion_mode(const EvalOptions& o) {
 
 int run_choreography_mode(const EvalOptions& o) {
   const m2d::Choreography c = m2d::read_choreography(o.choreography_path);
-  const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? c.library : o.library_dir);
+  const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? find_library(c, o) : o.library_dir);
   if (c.phrases.empty()) throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": no phrases to evaluate");
   m2d::AssemblyOptions ao;
   ao.fps = o.eval_fps;
@@ -136,7 +158,7 @@ int run_choreography_mode(const EvalOptions& o) {
   const m2d::BeatMetrics no_warp = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
 
   ojson j;
-  j["choreography"] = o.choreography_path;
+  j["choreography"] = file_name(o.choreography_path);
   j["song"] = c.song;
   const ojson metrics = metrics_json(m2d_metrics);
   for (auto& [k, v] : metrics.items()) j[k] = v;
@@ -157,7 +179,8 @@ int main(int argc, char** argv) {
   app.add_option("--audio", o.audio_path, "the song (beats by m2d's front end)");
   app.add_option("--beats", o.beats_path, "JSON beat times instead of --audio");
   app.add_option("--choreography", o.choreography_path, "a choreography from m2d-infer");
-  app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names)");
+  app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names, found beside it or bundled)");
+  o.argv0 = argv[0];
   app.add_option("--eval-fps", o.eval_fps, "assembly frame rate in choreography mode")->capture_default_str();
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
@@ -167,13 +190,8 @@ int main(int argc, char** argv) {
   app.add_option("--alpha-a", o.detector.alpha_a, "acceleration threshold factor")->capture_default_str();
   app.add_option("--window", o.detector.window_seconds, "non-maximum suppression window, s")->capture_default_str();
   app.add_option("--smooth", o.detector.smooth_seconds, "Gaussian smoothing sigma of the positions, s")->capture_default_str();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-  try {
+  m2d::tool::add_version_flag(app, "m2d-eval", {m2d::kChoreography, m2d::kDanceLibrary, m2d::kNpy});
+  return m2d::tool::run_main("m2d-eval", app, argc, argv, [&] {
     if (!o.choreography_path.empty()) {
       if (!o.motion_path.empty()) throw m2d::Error(m2d::Status::bad_argument, "give --choreography or --motion, not both");
       return run_choreography_mode(o);
@@ -182,14 +200,5 @@ int main(int argc, char** argv) {
     if (o.audio_path.empty() == o.beats_path.empty())
       throw m2d::Error(m2d::Status::bad_argument, "--motion needs exactly one of --audio FILE, --beats FILE");
     return run_motion_mode(o);
-  } catch (const m2d::Error& e) {
-    std::fprintf(stderr, "m2d-eval: %s\n", e.what());
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-eval: out of memory\n");
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-eval: internal error: %s\n", e.what());
-    return m2d::exit_code(m2d::Status::internal);
-  }
+  });
 }

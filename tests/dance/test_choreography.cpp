@@ -1,6 +1,7 @@
 #include <doctest/doctest.h>
 
 #include <cstdlib>
+#include <nlohmann/json.hpp>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
@@ -15,9 +16,9 @@ Choreography sample() {
   Choreography c;
   c.source = "songs/a b.flac";
   c.song = "a b";
-  c.model_id = "demo";
-  c.model_path = "models/demo.m2dw";
-  c.library = "models/demo_library";
+  c.model = {"demo", "demo.m2dw", "xxh64:00112233445566ff"};
+  c.library = {"demo library", "demo_library", "xxh64:0000000000000abc"};
+  c.warnings = {"a b.flac: truncated"};
   c.sample_rate = 22050;
   c.duration = 10.5;
   c.tempo = 120.2;
@@ -45,6 +46,10 @@ TEST_CASE("choreography: JSON round trip") {
   const std::string text = choreography_to_json(c);
   const Choreography d = choreography_from_json(text, "x.json");
   CHECK(d.song == c.song);
+  CHECK(d.model.file == "demo.m2dw");
+  CHECK(d.model.checksum == "xxh64:00112233445566ff");
+  CHECK(d.library.id == "demo library");
+  CHECK(d.warnings == c.warnings);
   CHECK(d.tempo == doctest::Approx(120.2));
   CHECK(d.beats.size() == 16);
   REQUIRE(d.phrases.size() == 2);
@@ -52,6 +57,25 @@ TEST_CASE("choreography: JSON round trip") {
   CHECK(d.phrases[1].alternatives[1].probability == doctest::Approx(0.3));
   CHECK(d.phrases[0].end == doctest::Approx(4.5));
   CHECK(choreography_to_json(d) == text);
+}
+
+TEST_CASE("choreography: version 1 files (model and library as paths) are still read, by base name") {
+  std::string text = choreography_to_json(sample());
+  nlohmann::ordered_json j = nlohmann::ordered_json::parse(text);
+  j["version"] = 1;
+  j["model_id"] = "old";
+  j["model"] = "/home/someone/models/old.m2dw";
+  j["library"] = "/home/someone/models/old_library/";
+  j.erase("warnings");
+  const Choreography d = choreography_from_json(j.dump(), "v1.json");
+  CHECK(d.model.id == "old");
+  CHECK(d.model.file == "old.m2dw");
+  CHECK(d.library.file == "old_library");
+  CHECK(d.model.checksum.empty());
+  j["version"] = 3;
+  CHECK_THROWS_WITH(choreography_from_json(j.dump(), "v3.json"), doctest::Contains("v3.json: choreography version 3"));
+  j["version"] = 2;
+  CHECK_THROWS_WITH(choreography_from_json(j.dump(), "v2.json"), doctest::Contains("field 'model' must be an object"));
 }
 
 TEST_CASE("choreography: malformed files are errors") {

@@ -22,8 +22,8 @@ struct Song {
   Song() {
     c.source = "song.wav";
     c.song = "song <&>";
-    c.model_id = "test";
-    c.library = lib.dir();
+    c.model = {"test", "test.m2dw", "xxh64:0000000000000001"};
+    c.library = {lib.name(), "render", m2d::xxh64_checksum_text(lib.index_checksum())};
     c.sample_rate = 8000;
     c.duration = 6;
     c.tempo = 120;

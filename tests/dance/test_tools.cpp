@@ -60,7 +60,9 @@ TEST_CASE("m2d-infer: a batch with a broken file in the middle writes the rest, 
     const Ran v = run(std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR + "/tools/dance/validate_choreography.py " + base + ".json");
     CHECK_MESSAGE(v.rc == 0, v.out);
     const auto j = nlohmann::json::parse(m2d::read_file(base + ".json"));
-    CHECK(j["model_id"] == "test-random");
+    CHECK(j["model"]["id"] == "test-random");
+    CHECK(j["model"]["file"] == "model.m2dw");
+    CHECK(j["source"] == std::string(song) + ".flac");
     CHECK(!j["phrases"].empty());
     CHECK(j["phrases"][0]["alternatives"].size() == 3);
   }
