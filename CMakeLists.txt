@@ -155,7 +155,7 @@ target_link_libraries(m2d INTERFACE m2d_static)
 
 add_subdirectory(tools)
 add_subdirectory(bench)
-add_subdirectory(examples/server)
+add_subdirectory(server)
 if(M2D_BUILD_FUZZERS)
   add_subdirectory(fuzz)
 endif()

@@ -7,7 +7,8 @@ PACKAGES=(
   cmake make g++ clang pkg-config ccache     # build (clang: libFuzzer targets; ccache: cached rebuilds)
   libomp-dev                                  # OpenMP runtime for clang builds
   libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
-  libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev libcpp-httplib-dev
+  libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev libcpp-httplib-dev libssl-dev
+  python3-requests nodejs                    # tests/server: the documented Python requests and JavaScript fetch clients
   zlib1g-dev                                  # tests/audio: inflating the corpus .npz fixtures
   python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
   libopenblas0-pthread                       # torch links the reference BLAS without it: bench/train_step.py baseline
