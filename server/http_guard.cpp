@@ -276,23 +276,19 @@ void write_raw_response(int fd, int status, const std::string& json_body, const 
 
 void GuardedServer::refuse(int fd) {
   // On the listener's thread: never wait on this client.
-  write_raw_response(fd, 503,
-                     "{\"error\": \"too many open connections (--max-connections " +
-                         std::to_string(limits_.max_connections) + "); retry later\", \"status\": \"busy\"}\n",
-                     "", 0.0);
+  std::string ip;
+  int port = 0;
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  if (getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0) ip_and_port(addr, len, ip, port);
+  std::pair<std::string, std::string> answer{"{\"error\": \"too many open connections\", \"status\": \"busy\"}\n", ""};
+  if (hooks_.refused) answer = hooks_.refused(ip);
+  write_raw_response(fd, 503, answer.first, answer.second, 0.0);
   ::shutdown(fd, SHUT_WR);
   char sink[4096];
   while (::recv(fd, sink, sizeof sink, MSG_DONTWAIT) > 0) {
   }
-  std::string ip;
-  int port = 0;
-  {
-    sockaddr_storage addr{};
-    socklen_t len = sizeof addr;
-    if (getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0) ip_and_port(addr, len, ip, port);
-  }
   ::close(fd);
-  if (hooks_.refused) hooks_.refused(ip);
 }
 
 void GuardedServer::linger_close(int fd) {

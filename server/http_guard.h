@@ -121,8 +121,9 @@ class ConnectionQueue : public httplib::TaskQueue {
 
 // What the server layer above needs to know about connections.
 struct ConnectionHooks {
-  // Called for a connection refused at the cap (already answered 503 and closed).
-  std::function<void(const std::string& remote)> refused;
+  // Called for a connection refused at the cap, before it is answered 503 and closed: gives
+  // the response's JSON body and request id.
+  std::function<std::pair<std::string, std::string>(const std::string& remote)> refused;
   // Called for a request that ended without a response cpp-httplib wrote (a deadline passed
   // before the headers were complete); the raw 408 is already sent.
   std::function<void(ConnectionStream&)> timed_out_unanswered;

@@ -344,9 +344,13 @@ class Service {
     ConnectionHooks h;
     h.refused = [this](const std::string& remote) {
       metrics_.connection_refused();
+      const std::string id = next_request_id();
       if (o_.access_log)
-        log_line(json{{"time", iso_time_now()}, {"event", "refused"}, {"remote", remote}, {"status", 503},
-                      {"reason", "--max-connections"}});
+        log_line(json{{"time", iso_time_now()}, {"event", "refused"}, {"request_id", id}, {"remote", remote},
+                      {"status", 503}, {"error", "busy"}});
+      const std::string message = "too many open connections (--max-connections " +
+                                  std::to_string(o_.limits.max_connections) + "); retry later";
+      return std::make_pair(error_body("busy", message, id), id);
     };
     h.timed_out_unanswered = [this](ConnectionStream& s) {
       if (s.request_id.empty()) s.request_id = next_request_id();
@@ -443,6 +447,12 @@ class Service {
     if (r->route != Route::choreography) return true;
     if (server_.draining()) return refuse(503, "draining", "the server is shutting down; send the song to another instance");
     if (!loaded_) return refuse(503, "not_ready", "the model is still loading; retry once /v1/ready answers 200");
+    if (req.has_header("Content-Encoding")) {
+      const std::string e = req.get_header_value("Content-Encoding");
+      if (e != "gzip" && e != "deflate" && e != "br" && e != "identity")
+        return refuse(415, "unsupported_media_type",
+                      "Content-Encoding '" + e.substr(0, 32) + "' is not supported (gzip, deflate and br are); or send the file's bytes as they are");
+    }
     if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
       return refuse(411, "length_required",
                     "POST /v1/choreography needs the audio file as its body, with a Content-Length "
