@@ -283,7 +283,7 @@ class Service {
                                             const httplib::ContentReader& reader) { choreography(req, res, reader); });
     server_.Get("/v1/info", [this](const httplib::Request&, httplib::Response& res) { info(res); });
     server_.Get("/v1/health", [this](const httplib::Request&, httplib::Response& res) {
-      res.set_content(dump(json{{"status", "ok"}, {"ready", ready()}, {"draining", server_.draining()}}) + "\n",
+      res.set_content(dump(json{{"ok", true}, {"ready", ready()}, {"draining", server_.draining()}}) + "\n",
                       "application/json");
     });
     server_.Get("/v1/ready", [this](const httplib::Request&, httplib::Response& res) {
@@ -325,8 +325,7 @@ class Service {
   void serve() { server_.listen_after_bind(); }
   void begin_drain() {
     server_.begin_drain();
-    log_line(json{{"time", iso_time_now()}, {"event", "drain"}, {"connections", server_.open_connections()},
-                  {"workers_busy", pool_ ? pool_->busy() : 0}});
+    log_line(json{{"time", iso_time_now()}, {"event", "drain"}, {"connections", server_.open_connections()}});
   }
   // Stops accepting (once the listener runs); true once it was stopped.
   bool stop_listening() {
@@ -409,11 +408,11 @@ class Service {
   bool admit(const httplib::Request& req, httplib::Response& res) {
     ConnectionStream& s = stream();
     s.begin_body();
-    res.set_header("X-Request-Id", s.request_id);
+    if (!res.has_header("X-Request-Id")) res.set_header("X-Request-Id", s.request_id);  // admit runs twice with Expect
     const bool has_body = req.has_header("Content-Length") ? req.get_header_value("Content-Length") != "0"
                                                              : req.has_header("Transfer-Encoding");
     auto refuse = [&](int http, const char* status, const std::string& message) {
-      if (has_body) {
+      if (has_body && !s.close_after_response) {
         s.close_after_response = true;
         res.set_header("Connection", "close");
       }
@@ -450,8 +449,7 @@ class Service {
     if (req.has_header("Content-Encoding")) {
       const std::string e = req.get_header_value("Content-Encoding");
       if (e != "gzip" && e != "deflate" && e != "br" && e != "identity")
-        return refuse(415, "unsupported_media_type",
-                      "Content-Encoding '" + e.substr(0, 32) + "' is not supported (gzip, deflate and br are); or send the file's bytes as they are");
+        return refuse(415, "unsupported_media_type", encoding_message(e));
     }
     if (!req.has_header("Content-Length") && !req.has_header("Transfer-Encoding"))
       return refuse(411, "length_required",
@@ -468,6 +466,11 @@ class Service {
       if (n > limit) return refuse(413, "too_large", too_large_message(n));
     }
     return true;
+  }
+
+  static std::string encoding_message(const std::string& encoding) {
+    return "Content-Encoding '" + encoding.substr(0, 32) +
+           "' is not supported (gzip, deflate and br are); or send the file's bytes as they are";
   }
 
   std::string too_large_message(unsigned long long n) const {
@@ -507,9 +510,7 @@ class Service {
         return error(res, 408, "timeout", m.str());
       }
       if (res.status == 415)
-        return error(res, 415, "unsupported_media_type",
-                     "Content-Encoding '" + req.get_header_value("Content-Encoding").substr(0, 32) +
-                         "' is not supported (gzip, deflate and br are); or send the file's bytes as they are");
+        return error(res, 415, "unsupported_media_type", encoding_message(req.get_header_value("Content-Encoding")));
       if (res.status == 413) return error(res, 413, "too_large", too_large_message(up.total));
       if (up.multipart)
         return error(res, 400, "bad_request", "the multipart/form-data body is malformed (its boundary, a part's headers or its end)");
@@ -570,7 +571,7 @@ class Service {
     }
     switch (res.status) {
       case 414: return error(res, 414, "uri_too_long", "the request line is longer than 8192 bytes");
-      case 413: return error(res, 413, "too_large", too_large_message(0));
+      case 413: return error(res, 413, "too_large", "the request body is larger than --max-body-mb allows");
       case 400: return error(res, 400, "bad_request", "malformed request line or headers");
       default: return error(res, res.status, "http", "the request could not be served");
     }
@@ -581,7 +582,7 @@ class Service {
     g.connections_open = server_.open_connections();
     g.ready = ready();
     g.draining = server_.draining();
-    if (pool_ && loaded_) {
+    if (loaded_) {  // pool_ is set before loaded_
       g.workers = pool_->workers();
       g.workers_busy = pool_->busy();
       g.queue_length = pool_->queued();
