@@ -9,3 +9,15 @@ add_test(NAME dance_detector_real_motion
 set_tests_properties(dance_detector_real_motion PROPERTIES LABELS fast TIMEOUT 300)
 # Motion outputs: the BVH and GLB writers and the 3D viewer on a synthetic humanoid.
 m2d_test(test_dance_outputs SOURCES test_bvh_write.cpp test_gltf_write.cpp)
+add_executable(write_motion_fixture write_motion_fixture.cpp)
+target_link_libraries(write_motion_fixture PRIVATE m2d)
+set_target_properties(write_motion_fixture PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+# The motion outputs in real clients (tests/dance/clients/real_clients.py): Blender's BVH and
+# glTF importers against m2d's forward kinematics, assimp, the Khronos glTF validator. Each
+# takes under 15 s; exit 77 (skipped) when the client is not installed.
+foreach(client blender-bvh blender-glb assimp gltf-validator)
+  add_test(NAME dance_client_${client}
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/clients/real_clients.py ${client}
+                   $<TARGET_FILE:write_motion_fixture> ${CMAKE_BINARY_DIR}/tests/clients_${client})
+  set_tests_properties(dance_client_${client} PROPERTIES LABELS fast TIMEOUT 120 SKIP_RETURN_CODE 77)
+endforeach()

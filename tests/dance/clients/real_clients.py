@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""The motion outputs in the tools people open them with (ctest entries dance_client_*).
+
+    real_clients.py CLIENT FIXTURE_EXE WORK_DIR
+
+CLIENT is one of blender-bvh, blender-glb, assimp, gltf-validator. FIXTURE_EXE
+(tests/dance/write_motion_fixture.cpp) writes a synthetic 31-joint humanoid's motion through
+m2d's BVH and GLB writers with m2d's forward kinematics beside it; 10 s at 30 fps, or 2 s when
+M2D_SANITIZED=1. Exit 0: passed; 77: the client is not installed (skipped); else failed.
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+SKIP = 77
+
+
+def run(cmd, timeout=120):
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=timeout)
+    return p.returncode, p.stdout
+
+
+def need(tool):
+    if shutil.which(tool) is None:
+        print("skipped: %s is not installed (scripts/install-deps.sh installs it)" % tool)
+        sys.exit(SKIP)
+
+
+def main():
+    client, fixture_exe, work = sys.argv[1:4]
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+    frames = 60 if os.environ.get("M2D_SANITIZED") == "1" else 300
+    rc, out = run([fixture_exe, work, str(frames), "30"])
+    if rc != 0:
+        sys.exit("fixture writer failed (%d): %s" % (rc, out))
+    bvh, glb = os.path.join(work, "motion.bvh"), os.path.join(work, "motion.glb")
+    joints = len(open(os.path.join(work, "joints.txt")).read().split())
+
+    if client in ("blender-bvh", "blender-glb"):
+        need("blender")
+        target = bvh if client == "blender-bvh" else glb
+        rc, out = run(["blender", "-b", "--factory-startup", "--python-exit-code", "1",
+                       "-P", os.path.join(HERE, "blender_check.py"), "--", target, work])
+        print(out)
+        if rc != 0 or "blender_check: OK" not in out:
+            sys.exit("Blender's importer disagrees with m2d on %s (exit %d)" % (target, rc))
+    elif client == "assimp":
+        need("assimp")
+        leaves = None
+        for target, nodes_min in ((glb, joints), (bvh, joints)):
+            rc, out = run(["assimp", "info", target])
+            summary = "\n".join(l for l in out.splitlines() if not l.endswith("%"))
+            print(summary)
+            if rc != 0:
+                sys.exit("assimp could not read %s (exit %d)" % (target, rc))
+            field = lambda name: int(re.search(r"^%s:\s+(\d+)" % name, summary, re.M).group(1))
+            # BVH End Sites become nodes of their own, so a BVH has more nodes than joints.
+            if field("Animations") != 1 or field("Animation Channels") != joints or field("Nodes") < nodes_min:
+                sys.exit("assimp read %s with the wrong shape: %d animations, %d channels, %d nodes (expected 1, %d, >= %d)" %
+                         (target, field("Animations"), field("Animation Channels"), field("Nodes"), joints, nodes_min))
+            if target == glb and (field("Bones") != joints or field("Meshes") != 1):
+                sys.exit("assimp found %d bones and %d meshes in %s, expected %d and 1" %
+                         (field("Bones"), field("Meshes"), target, joints))
+    elif client == "gltf-validator":
+        need("node")
+        rc, out = run([os.path.join(HERE, "setup.sh")], timeout=300)
+        if rc != 0:
+            sys.exit("installing the glTF validator failed: %s" % out)
+        rc, out = run(["node", os.path.join(HERE, "validate_gltf.js"), glb])
+        print(out)
+        if rc != 0:
+            sys.exit("the Khronos glTF validator reports errors in %s" % glb)
+    else:
+        sys.exit("unknown client %s" % client)
+    print("%s: OK" % client)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,41 @@
+// Writes the synthetic humanoid's motion (humanoid.h) for the real-client tests
+// (tests/dance/clients/): <dir>/motion.bvh, <dir>/motion.glb through m2d's writers, and
+// <dir>/motion_fk.npy, [frames, joints, 3] world positions from m2d's forward kinematics, with
+// <dir>/joints.txt, one joint name per line in the skeleton's order, and <dir>/fps.txt.
+//   write_motion_fixture DIR FRAMES FPS
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "common/atomic_file.h"
+#include "common/error.h"
+#include "common/npy.h"
+#include "dance/bvh_write.h"
+#include "dance/gltf_write.h"
+#include "humanoid.h"
+
+int main(int argc, char** argv) {
+  if (argc != 4) {
+    std::fprintf(stderr, "usage: write_motion_fixture DIR FRAMES FPS\n");
+    return 2;
+  }
+  try {
+    const std::string dir = argv[1];
+    const int frames = std::atoi(argv[2]);
+    const float fps = static_cast<float>(std::atof(argv[3]));
+    const m2d::Skeleton s = m2d_test::humanoid();
+    const m2d::SkeletonMotion m = m2d_test::humanoid_motion(s, frames, fps);
+    m2d::write_skeleton_bvh(dir + "/motion.bvh", s, m);
+    m2d::write_skeleton_glb(dir + "/motion.glb", s, m);
+    const std::vector<float> fk = m2d::forward_kinematics(s, m);
+    m2d::npy_write_f32(dir + "/motion_fk.npy", fk.data(), {frames, s.joints(), 3});
+    std::string names;
+    for (const std::string& n : s.names) names += n + "\n";
+    m2d::write_file_atomic(dir + "/joints.txt", names);
+    m2d::write_file_atomic(dir + "/fps.txt", std::to_string(fps) + "\n");
+  } catch (const m2d::Error& e) {
+    std::fprintf(stderr, "write_motion_fixture: %s\n", e.what());
+    return m2d::exit_code(e.status());
+  }
+  return 0;
+}
