@@ -105,10 +105,15 @@ MannequinMesh build_mannequin(const Skeleton& s, const Vec3& rest_root) {
     const int p = s.parents[j];
     const float len = norm(s.offsets[j]);
     if (len < 1e-3f * height) continue;  // coincident joints: nothing to draw
-    const float half = std::clamp(0.12f * len, 0.008f * height, 0.035f * height);
+    const float half = std::clamp(0.14f * len, 0.016f * height, 0.045f * height);
     // A bone moves with its parent joint: the parent's rotation swings the segment.
     add_bone_box(m, w[p], w[j], half, 0.8f * half, p);
-    if (children[j] == 0) add_cube(m, w[j], std::clamp(0.3f * len, 0.01f * height, 0.05f * height), j);
+    if (children[j] == 0) {
+      // A leaf whose bone points up is the head: a head-sized cube; other leaves (hands,
+      // toes, fingers) a small one.
+      const bool head = s.offsets[j][1] > 0.7f * len;
+      add_cube(m, w[j], head ? 0.06f * height : std::clamp(0.3f * len, 0.012f * height, 0.04f * height), j);
+    }
   }
   if (m.joints.empty()) add_cube(m, w[0], 0.05f * height, 0);  // a single joint: still visible
   return m;

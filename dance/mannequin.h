@@ -1,5 +1,6 @@
 // A procedural mannequin for a skeleton: one tapered box per bone (parent joint -> child joint)
-// and a small cube on every leaf joint (head, hands, feet), every vertex following exactly one
+// and a cube on every leaf joint (head-sized where the leaf's bone points up; small on hands,
+// feet and fingers), every vertex following exactly one
 // joint with weight 1. The GLB writer (dance/gltf_write.h) and the 3D viewer (dance/viewer.h)
 // skin it to the skeleton, so both show the same figure.
 //
