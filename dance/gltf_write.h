@@ -9,7 +9,7 @@
 // - One animation ("dance"): a rotation channel for every joint and a translation channel for
 //   the root, LINEAR samplers, key times f / fps seconds. Quaternions are normalised and kept
 //   in one hemisphere from key to key.
-// - Written with nlohmann-json and a hand-laid binary chunk (docs/decisions/gltf_writer.md).
+// - Written with nlohmann-json and a hand-laid binary chunk (docs/motion_outputs.md, "Decisions").
 // - Metres, y up, the dancer faces +z: glTF's own conventions, so no axis conversion.
 #pragma once
 
