@@ -2,6 +2,7 @@
 #include "dance/mannequin.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <string>
 
@@ -100,6 +101,15 @@ MannequinMesh build_mannequin(const Skeleton& s, const Vec3& rest_root) {
   const float height = std::max(hi - lo, 0.1f);
   std::vector<int> children(static_cast<size_t>(s.joints()), 0);
   for (int j = 1; j < s.joints(); ++j) ++children[s.parents[j]];
+  // The head: the first joint named so (CMU's "Head" / "head"), else none; a leaf whose bone
+  // points up then stands in for it.
+  int head = -1;
+  for (int j = 0; j < s.joints() && head < 0; ++j) {
+    std::string n = s.names[j];
+    for (char& c : n) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (n == "head") head = j;
+  }
+  const float head_half = 0.06f * height;
   MannequinMesh m;
   for (int j = 1; j < s.joints(); ++j) {
     const int p = s.parents[j];
@@ -108,11 +118,10 @@ MannequinMesh build_mannequin(const Skeleton& s, const Vec3& rest_root) {
     const float half = std::clamp(0.14f * len, 0.016f * height, 0.045f * height);
     // A bone moves with its parent joint: the parent's rotation swings the segment.
     add_bone_box(m, w[p], w[j], half, 0.8f * half, p);
-    if (children[j] == 0) {
-      // A leaf whose bone points up is the head: a head-sized cube; other leaves (hands,
-      // toes, fingers) a small one.
-      const bool head = s.offsets[j][1] > 0.7f * len;
-      add_cube(m, w[j], head ? 0.06f * height : std::clamp(0.3f * len, 0.012f * height, 0.04f * height), j);
+    if (j == head || (head < 0 && children[j] == 0 && s.offsets[j][1] > 0.7f * len)) {
+      add_cube(m, {w[j][0], w[j][1] + 0.7f * head_half, w[j][2]}, head_half, j);  // the skull sits above the joint
+    } else if (children[j] == 0) {
+      add_cube(m, w[j], std::clamp(0.3f * len, 0.012f * height, 0.04f * height), j);  // hands, toes, fingers, eyes
     }
   }
   if (m.joints.empty()) add_cube(m, w[0], 0.05f * height, 0);  // a single joint: still visible

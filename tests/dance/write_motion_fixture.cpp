@@ -1,13 +1,12 @@
 // Writes the synthetic humanoid's motion (humanoid.h) for the real-client tests
 // (tests/dance/clients/): <dir>/motion.bvh, <dir>/motion.glb through m2d's writers, and
-// <dir>/motion_fk.npy, [frames, joints, 3] world positions from m2d's forward kinematics, with
-// <dir>/joints.txt, one joint name per line in the skeleton's order, and <dir>/fps.txt.
+// <dir>/motion.joints.npy, [frames, joints, 3] world positions from m2d's forward kinematics in
+// the skeleton's joint order (the names of m2d-infer's outputs: <song>.bvh, .glb, .joints.npy).
 //   write_motion_fixture DIR FRAMES FPS
 #include <cstdio>
 #include <cstdlib>
 #include <string>
 
-#include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
 #include "dance/bvh_write.h"
@@ -28,11 +27,7 @@ int main(int argc, char** argv) {
     m2d::write_skeleton_bvh(dir + "/motion.bvh", s, m);
     m2d::write_skeleton_glb(dir + "/motion.glb", s, m);
     const std::vector<float> fk = m2d::forward_kinematics(s, m);
-    m2d::npy_write_f32(dir + "/motion_fk.npy", fk.data(), {frames, s.joints(), 3});
-    std::string names;
-    for (const std::string& n : s.names) names += n + "\n";
-    m2d::write_file_atomic(dir + "/joints.txt", names);
-    m2d::write_file_atomic(dir + "/fps.txt", std::to_string(fps) + "\n");
+    m2d::npy_write_f32(dir + "/motion.joints.npy", fk.data(), {frames, s.joints(), 3});
   } catch (const m2d::Error& e) {
     std::fprintf(stderr, "write_motion_fixture: %s\n", e.what());
     return m2d::exit_code(e.status());

@@ -1,12 +1,18 @@
 # Runs inside Blender (blender -b --factory-startup --python-exit-code 1 -P blender_check.py --
-# FILE FIXTURE_DIR): imports m2d's BVH or GLB with Blender's own importer and checks the bone
+# FILE FK_NPY FPS): imports m2d's BVH or GLB with Blender's own importer and checks the bone
 # count, the frame count and every bone head's world position on sampled frames against m2d's
-# forward kinematics (FIXTURE_DIR/motion_fk.npy, joints.txt, fps.txt; tests/dance/write_motion_fixture.cpp).
+# forward kinematics FK_NPY ([frames, joints, 3], the skeleton's joint order: the joint names
+# and their order come from the GLB's skin, or from a GLB beside the BVH, else from the BVH's
+# hierarchy in file order). FPS is the motion's frame rate.
 #
 # Blender is Z up, m2d is Y up: both importers map m2d (x, y, z) to Blender (x, -z, y).
 # Pose bone heads are compared in world space, so the glTF importer's bone orientation
 # heuristics (which turn the bones, not their heads) do not matter.
 import builtins
+import json
+import os
+import re
+import struct
 import sys
 
 import bpy
@@ -21,11 +27,25 @@ builtins.open = _open_without_u
 if "bool" not in numpy.__dict__:
     numpy.bool = bool
 
-path, fixture = sys.argv[sys.argv.index("--") + 1:][:2]
-names = open(fixture + "/joints.txt").read().split()
-fk = numpy.load(fixture + "/motion_fk.npy")
+path, fk_path, fps = sys.argv[sys.argv.index("--") + 1:][:3]
+fps = float(fps)
+fk = numpy.load(fk_path)
 frames = fk.shape[0]
-fps = float(open(fixture + "/fps.txt").read())
+
+
+def glb_joint_names(glb):
+    data = open(glb, "rb").read()
+    length = struct.unpack_from("<I", data, 12)[0]
+    doc = json.loads(data[20:20 + length])
+    return [doc["nodes"][j]["name"] for j in doc["skins"][0]["joints"]]
+
+
+beside = os.path.splitext(path)[0] + ".glb"
+if os.path.exists(beside):
+    names = glb_joint_names(beside)
+else:
+    names = re.findall(r"^\s*(?:ROOT|JOINT)\s+(\S+)", open(path).read(), re.M)
+assert len(names) == fk.shape[1], "%d joints in %s, %d in %s" % (len(names), path, fk.shape[1], fk_path)
 
 scene = bpy.context.scene
 if path.endswith(".bvh"):

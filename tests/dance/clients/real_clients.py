@@ -1,16 +1,20 @@
 #!/usr/bin/env python3
 """The motion outputs in the tools people open them with (ctest entries dance_client_*).
 
-    real_clients.py CLIENT FIXTURE_EXE WORK_DIR
+    real_clients.py CLIENT FIXTURE_EXE WORK_DIR   one client on a synthetic motion
+    real_clients.py song BASE                     every client on m2d-infer's BASE.bvh, BASE.glb
+                                                  against BASE.joints.npy
 
 CLIENT is one of blender-bvh, blender-glb, assimp, gltf-validator. FIXTURE_EXE
 (tests/dance/write_motion_fixture.cpp) writes a synthetic 31-joint humanoid's motion through
 m2d's BVH and GLB writers with m2d's forward kinematics beside it; 10 s at 30 fps, or 2 s when
 M2D_SANITIZED=1. Exit 0: passed; 77: the client is not installed (skipped); else failed.
 """
+import json
 import os
 import re
 import shutil
+import struct
 import subprocess
 import sys
 
@@ -19,7 +23,11 @@ SKIP = 77
 
 
 def run(cmd, timeout=120):
-    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=timeout)
+    # Blender's embedded Python finds its modules (numpy) through the first python3 on PATH;
+    # a virtualenv's or pyenv's would hide Debian's.
+    env = dict(os.environ, PATH=os.pathsep.join(d for d in os.environ.get("PATH", "").split(os.pathsep)
+                                                 if not any(k in d for k in ("pyenv", "venv", "virtualenv"))))
+    p = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, timeout=timeout, env=env)
     return p.returncode, p.stdout
 
 
@@ -29,7 +37,65 @@ def need(tool):
         sys.exit(SKIP)
 
 
+def glb_joints(glb):
+    data = open(glb, "rb").read()
+    length = struct.unpack_from("<I", data, 12)[0]
+    return len(json.loads(data[20:20 + length])["skins"][0]["joints"])
+
+
+def bvh_fps(bvh):
+    return 1 / float(re.search(r"^Frame Time:\s*(\S+)", open(bvh).read(), re.M).group(1))
+
+
+def blender(target, fk, fps):
+    need("blender")
+    rc, out = run(["blender", "-b", "--factory-startup", "--python-exit-code", "1",
+                   "-P", os.path.join(HERE, "blender_check.py"), "--", target, fk, "%.9g" % fps])
+    print(out)
+    if rc != 0 or "blender_check: OK" not in out:
+        sys.exit("Blender's importer disagrees with m2d on %s (exit %d)" % (target, rc))
+
+
+def assimp(glb, bvh, joints):
+    need("assimp")
+    for target in (glb, bvh):
+        rc, out = run(["assimp", "info", target])
+        summary = "\n".join(l for l in out.splitlines() if not l.endswith("%"))
+        print(summary)
+        if rc != 0:
+            sys.exit("assimp could not read %s (exit %d)" % (target, rc))
+        field = lambda name: int(re.search(r"^%s:\s+(\d+)" % name, summary, re.M).group(1))
+        # BVH End Sites become nodes of their own, so a BVH has more nodes than joints.
+        if field("Animations") != 1 or field("Animation Channels") != joints or field("Nodes") < joints:
+            sys.exit("assimp read %s with the wrong shape: %d animations, %d channels, %d nodes (expected 1, %d, >= %d)" %
+                     (target, field("Animations"), field("Animation Channels"), field("Nodes"), joints, joints))
+        if target == glb and (field("Bones") != joints or field("Meshes") != 1):
+            sys.exit("assimp found %d bones and %d meshes in %s, expected %d and 1" %
+                     (field("Bones"), field("Meshes"), target, joints))
+
+
+def validator(glb):
+    need("node")
+    rc, out = run([os.path.join(HERE, "setup.sh")], timeout=300)
+    if rc != 0:
+        sys.exit("installing the glTF validator failed: %s" % out)
+    rc, out = run(["node", os.path.join(HERE, "validate_gltf.js"), glb])
+    print(out)
+    if rc != 0:
+        sys.exit("the Khronos glTF validator reports errors in %s" % glb)
+
+
 def main():
+    if sys.argv[1] == "song":
+        base = sys.argv[2]
+        bvh, glb, fk = base + ".bvh", base + ".glb", base + ".joints.npy"
+        fps = bvh_fps(bvh)
+        blender(bvh, fk, fps)
+        blender(glb, fk, fps)
+        assimp(glb, bvh, glb_joints(glb))
+        validator(glb)
+        print("song %s: OK" % base)
+        return
     client, fixture_exe, work = sys.argv[1:4]
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
@@ -37,43 +103,15 @@ def main():
     rc, out = run([fixture_exe, work, str(frames), "30"])
     if rc != 0:
         sys.exit("fixture writer failed (%d): %s" % (rc, out))
-    bvh, glb = os.path.join(work, "motion.bvh"), os.path.join(work, "motion.glb")
-    joints = len(open(os.path.join(work, "joints.txt")).read().split())
-
-    if client in ("blender-bvh", "blender-glb"):
-        need("blender")
-        target = bvh if client == "blender-bvh" else glb
-        rc, out = run(["blender", "-b", "--factory-startup", "--python-exit-code", "1",
-                       "-P", os.path.join(HERE, "blender_check.py"), "--", target, work])
-        print(out)
-        if rc != 0 or "blender_check: OK" not in out:
-            sys.exit("Blender's importer disagrees with m2d on %s (exit %d)" % (target, rc))
+    bvh, glb, fk = (os.path.join(work, f) for f in ("motion.bvh", "motion.glb", "motion.joints.npy"))
+    if client == "blender-bvh":
+        blender(bvh, fk, 30)
+    elif client == "blender-glb":
+        blender(glb, fk, 30)
     elif client == "assimp":
-        need("assimp")
-        leaves = None
-        for target, nodes_min in ((glb, joints), (bvh, joints)):
-            rc, out = run(["assimp", "info", target])
-            summary = "\n".join(l for l in out.splitlines() if not l.endswith("%"))
-            print(summary)
-            if rc != 0:
-                sys.exit("assimp could not read %s (exit %d)" % (target, rc))
-            field = lambda name: int(re.search(r"^%s:\s+(\d+)" % name, summary, re.M).group(1))
-            # BVH End Sites become nodes of their own, so a BVH has more nodes than joints.
-            if field("Animations") != 1 or field("Animation Channels") != joints or field("Nodes") < nodes_min:
-                sys.exit("assimp read %s with the wrong shape: %d animations, %d channels, %d nodes (expected 1, %d, >= %d)" %
-                         (target, field("Animations"), field("Animation Channels"), field("Nodes"), joints, nodes_min))
-            if target == glb and (field("Bones") != joints or field("Meshes") != 1):
-                sys.exit("assimp found %d bones and %d meshes in %s, expected %d and 1" %
-                         (field("Bones"), field("Meshes"), target, joints))
+        assimp(glb, bvh, glb_joints(glb))
     elif client == "gltf-validator":
-        need("node")
-        rc, out = run([os.path.join(HERE, "setup.sh")], timeout=300)
-        if rc != 0:
-            sys.exit("installing the glTF validator failed: %s" % out)
-        rc, out = run(["node", os.path.join(HERE, "validate_gltf.js"), glb])
-        print(out)
-        if rc != 0:
-            sys.exit("the Khronos glTF validator reports errors in %s" % glb)
+        validator(glb)
     else:
         sys.exit("unknown client %s" % client)
     print("%s: OK" % client)
