@@ -164,7 +164,7 @@ window.addEventListener("load", () => {
   const std::vector<float> fkb = forward_kinematics(s.skeleton, s.clips[1].motion);
   CHECK(pose_error(r["p1before"], fk, 120, J, false) < 1e-3);
   CHECK(pose_error(r["p1after"], fkb, 60, J, true) < 1e-3);
-  CHECK(pose_error(r["p1after"], r["p1before"].get<json>().empty() ? fk : fk, 120, J, true) > 0.05);
+  CHECK(pose_error(r["p1after"], fk, 120, J, true) > 0.05);  // the re-pick changed the pose
   const float* rb = s.clips[1].motion.root_translation.data();
   const float* ra = s.motion.root_translation.data();
   CHECK(r["p1after"][0][0].get<double>() == doctest::Approx(ra[90 * 3] + rb[60 * 3] - rb[12 * 3]).epsilon(1e-4));

@@ -69,7 +69,7 @@ action = arm.animation_data.action
 lo, hi = action.frame_range
 if first is None:
     first = int(round(lo))
-keys = sorted({round(k.co[0], 3) for fc in action.fcurves for k in fc.keyframe_points})
+keys = sorted({round(k.co[0], 5) for fc in action.fcurves for k in fc.keyframe_points})
 print("%s: %d bones, action frames %.3f..%.3f, %d distinct key times, scene fps %d" %
       (path, len(bones), lo, hi, len(keys), scene.render.fps))
 assert len(keys) == frames, "frame count %d, m2d wrote %d" % (len(keys), frames)
@@ -78,7 +78,10 @@ step = max(1, frames // 12)
 sample = sorted(set(list(range(0, frames, step)) + [frames - 1]))
 worst = 0.0
 for f in sample:
-    scene.frame_set(first + f)
+    # Key f's own frame (the glTF importer places keys at time x the scene's integer fps, so a
+    # rate like 30.0012 puts them between frames).
+    key = keys[f] if len(keys) == frames else first + f
+    scene.frame_set(int(key), subframe=key - int(key))
     for j, n in enumerate(names):
         h = arm.matrix_world @ bones[n].head
         x, y, z = fk[f, j]
