@@ -1,8 +1,8 @@
 // A procedural mannequin for a skeleton: one tapered box per bone (parent joint -> child
 // joint), a small cube on every leaf joint (hands, feet, fingers) and a head-sized one on the
 // joint named "head" (any case; without one, on a leaf whose bone points up). Every vertex
-// follows exactly one joint with weight 1. The GLB writer (dance/gltf_write.h) and the 3D viewer (dance/viewer.h)
-// skin it to the skeleton, so both show the same figure.
+// follows exactly one joint with weight 1. The GLB writer (dance/gltf_write.h) and the 3D
+// viewer (dance/viewer.h) skin it to the skeleton, so both show the same figure.
 //
 // The mesh is built in the bind pose: every rotation identity, the root at `rest_root`
 // (rest_root_translation() stands the figure on the floor, y = 0). Metres, y up, facing +z.

@@ -70,23 +70,9 @@ std::string fill(const std::string& page, const std::map<std::string, std::strin
   return out;
 }
 
-std::string html_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
-    }
-  }
-  return o;
-}
-
 }  // namespace
 
-std::string render_viewer_3d_html(const ViewerScene& scene, const ViewerInput& in) {
+std::string render_viewer_3d_html(const ViewerScene& scene, const ViewerInput& audio) {
   const Skeleton& sk = scene.skeleton;
   check_skeleton_motion(sk, scene.motion, "viewer: the assembled motion");
   const int J = sk.joints();
@@ -122,27 +108,27 @@ std::string render_viewer_3d_html(const ViewerScene& scene, const ViewerInput& i
   }
   data["clips"] = clips;
   data["choreography"] = json::parse(choreography_to_json(scene.choreography));
-  std::string payload = data.dump();
-  // "</" inside a <script> would end it early.
-  for (size_t pos = 0; (pos = payload.find("</", pos)) != std::string::npos; pos += 3) payload.replace(pos, 2, "<\\/");
-
-  std::string src;
-  if (in.embed_audio) {
+  if (audio.embed_audio) {
     std::string mime = "audio/wav";
-    const std::string ext = in.audio_path.substr(in.audio_path.find_last_of('.') + 1);
+    const std::string ext = audio.audio_path.substr(audio.audio_path.find_last_of('.') + 1);
     if (ext == "ogg" || ext == "oga") mime = "audio/ogg";
     else if (ext == "mp3") mime = "audio/mpeg";
     else if (ext == "flac") mime = "audio/flac";
-    src = "data:" + mime + ";base64," + base64_encode(read_file(in.audio_path));
+    data["audio"] = "data:" + mime + ";base64," + base64_encode(read_file(audio.audio_path));
   } else {
-    src = in.audio_href;
+    data["audio"] = audio.audio_href;
+  }
+  std::string payload = data.dump();
+  // Inside a <script>, "</script" or "<!--" in a name would change how the page parses; JSON
+  // has '<' only inside strings, where \u003c is the same character.
+  std::string escaped;
+  escaped.reserve(payload.size());
+  for (char ch : payload) {
+    if (ch == '<') escaped += "\\u003c";
+    else escaped += ch;
   }
   const std::string page(m2d_viewer_template, m2d_viewer_template_size);
-  return fill(page, {{"TITLE", html_escape(scene.choreography.song)},
-                     {"SONG", html_escape(scene.choreography.song)},
-                     {"AUDIO", html_escape(src)},
-                     {"DATA", payload},
-                     {"THREE", std::string(m2d_viewer_three, m2d_viewer_three_size)}});
+  return fill(page, {{"DATA", escaped}, {"THREE", std::string(m2d_viewer_three, m2d_viewer_three_size)}});
 }
 
 }  // namespace m2d

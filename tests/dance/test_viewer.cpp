@@ -3,7 +3,6 @@
 // phrase's alternative re-renders that phrase, and only it, with the alternative's clip.
 #include <doctest/doctest.h>
 
-#include <array>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -30,7 +29,7 @@ ViewerScene scene() {
   s.motion = m2d_test::humanoid_motion(s.skeleton, 180, 30);
   Choreography& c = s.choreography;
   c.source = "song.wav";
-  c.song = "viewer <test>";
+  c.song = "viewer </script><!-- <test>";  // a hostile name must not break the page
   c.model_id = "test";
   c.sample_rate = 22050;
   c.duration = 6;
@@ -52,17 +51,6 @@ ViewerScene scene() {
   s.clips.push_back({"a", m2d_test::humanoid_motion(s.skeleton, 90, 30, 1.0f), {0.5, 1.0, 1.5, 2.0, 2.5}});
   s.clips.push_back({"b", m2d_test::humanoid_motion(s.skeleton, 120, 60, 2.5f), {0.2, 0.6, 1.0, 1.4, 1.8}});
   return s;
-}
-
-std::string run(const std::string& cmd) {
-  std::string out;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  pclose(p);
-  return out;
 }
 
 // Largest coordinate difference between a page pose ([J][3]) and frame f of `fk`, both taken
@@ -89,15 +77,14 @@ TEST_CASE("viewer: one page with three.js, the scene data and its licence; bad c
   CHECK(html.find("three.js authors") != std::string::npos);    // the licence notice
   CHECK(html.find("WebGLRenderer") != std::string::npos);       // three.js itself, inlined
   CHECK(html.find("@@M2D_") == std::string::npos);              // every token filled
-  CHECK(html.find("<title>viewer &lt;test&gt; - m2d</title>") != std::string::npos);
-  CHECK(html.find("src=\"song.ogg\"") != std::string::npos);
-  std::smatch m;
   const std::string marker = "<script id=\"m2d-data\" type=\"application/json\">";
   const size_t at = html.find(marker) + marker.size();
   const json data = json::parse(html.substr(at, html.find("</script>", at) - at));
   CHECK(data["clips"]["b"]["fps"] == 30);     // 60 fps thinned to the page's 30
   CHECK(data["clips"]["b"]["frames"] == 60);
   CHECK(data["motion"]["frames"] == 180);
+  CHECK(data["song"] == "viewer </script><!-- <test>");
+  CHECK(data["audio"] == "song.ogg");
   // int16 rotations: 180 frames x 31 joints x 4 x 2 bytes, base64
   CHECK(data["motion"]["rot"].get<std::string>().size() == (180 * 31 * 4 * 2 + 2) / 3 * 4);
 
@@ -137,10 +124,12 @@ window.addEventListener("load", () => {
   html.insert(html.rfind("</body>"), probe);
   const std::string dir = m2d_test::temp_dir("viewer3d");
   write_file_atomic(dir + "/v.html", html);
-  const std::string dom = run("timeout 60 chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
+  const int rc = std::system(("timeout 60 chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
                               "--disable-component-update --disable-sync --no-first-run --mute-audio --enable-unsafe-swiftshader "
                               "--virtual-time-budget=600 --user-data-dir=" + dir + "/profile --dump-dom file://" + dir +
-                              "/v.html 2>/dev/null");
+                              "/v.html > " + dir + "/dom.html 2>/dev/null").c_str());
+  CAPTURE(rc);
+  const std::string dom = read_file(dir + "/dom.html");
   REQUIRE(!dom.empty());
   std::smatch m;
   REQUIRE(std::regex_search(dom, m, std::regex("<pre id=\"probe\">([^<]*)</pre>")));
