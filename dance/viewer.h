@@ -4,7 +4,8 @@
 // beat, the phrase list with each phrase's top-k alternatives, and a download of the edited
 // choreography. Picking an alternative re-renders that phrase with the alternative's clip,
 // time-warped onto the phrase's music beats the way assemble_motion does it (clip beat i on
-// music beat i, piecewise linear, the clip repeated when the phrase has more beats).
+// music beat i, piecewise linear, the clip repeated when the phrase has more beats), starting
+// where the dancer stood and facing where it faced when the phrase began.
 //
 // Embedded data (docs/motion_outputs.md, "Viewer"): rotations as int16 (q x 32767), root
 // translations and the mesh as float32, all base64; clips above `max_clip_fps` are thinned

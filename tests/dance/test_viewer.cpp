@@ -149,15 +149,30 @@ window.addEventListener("load", () => {
   CHECK(r["counts"] == json::parse("[null, 1, 1, 5, 1, 3]"));
 
   // Phrase 1 re-picked to "b": at 4.0 s (its beat 2) clip b is at its beat 2, 1.0 s = frame 60
-  // of the 60 fps clip; the root continues from where the dancer stood when the phrase began.
+  // of the 60 fps clip, turned about y by the heading difference between the assembled root at
+  // 3.0 s (frame 90) and clip b's at its first beat (0.2 s, frame 12), and moved to start from
+  // where the assembled dancer stood at 3.0 s.
   const std::vector<float> fkb = forward_kinematics(s.skeleton, s.clips[1].motion);
   CHECK(pose_error(r["p1before"], fk, 120, J, false) < 1e-3);
-  CHECK(pose_error(r["p1after"], fkb, 60, J, true) < 1e-3);
-  CHECK(pose_error(r["p1after"], fk, 120, J, true) > 0.05);  // the re-pick changed the pose
+  auto heading = [&](const SkeletonMotion& mo, int f) {
+    const float* q = mo.rotation(f, 0, J);
+    const Vec3 front = quat_rotate({q[0], q[1], q[2], q[3]}, {0, 0, 1});
+    return std::atan2(front[0], front[2]);
+  };
+  const Quat turn = quat_from_axis_angle({0, 1, 0}, heading(s.motion, 90) - heading(s.clips[1].motion, 12));
+  std::vector<float> expect(fkb.begin() + size_t(60) * J * 3, fkb.begin() + size_t(61) * J * 3);
   const float* rb = s.clips[1].motion.root_translation.data();
   const float* ra = s.motion.root_translation.data();
-  CHECK(r["p1after"][0][0].get<double>() == doctest::Approx(ra[90 * 3] + rb[60 * 3] - rb[12 * 3]).epsilon(1e-4));
-  CHECK(r["p1after"][0][1].get<double>() == doctest::Approx(rb[60 * 3 + 1]).epsilon(1e-4));
+  const Vec3 step = quat_rotate(turn, {rb[60 * 3] - rb[12 * 3], 0, rb[60 * 3 + 2] - rb[12 * 3 + 2]});
+  const Vec3 root = {ra[90 * 3] + step[0], rb[60 * 3 + 1], ra[90 * 3 + 2] + step[2]};
+  for (int j = 0; j < J; ++j) {
+    const Vec3 rel = quat_rotate(turn, {expect[j * 3] - rb[60 * 3], expect[j * 3 + 1] - rb[60 * 3 + 1], expect[j * 3 + 2] - rb[60 * 3 + 2]});
+    for (int k = 0; k < 3; ++k) expect[j * 3 + k] = root[k] + rel[k];
+  }
+  CHECK(pose_error(r["p1after"], expect, 0, J, false) < 1e-3);
+  CHECK(pose_error(r["p1after"], fk, 120, J, true) > 0.05);  // the re-pick changed the pose
+  CHECK(pose_error(r["p1start"], fk, 90, J, false) > 0.05);   // a new pose from the phrase's start
+  CHECK(r["p1start"][0][0].get<double>() == doctest::Approx(ra[90 * 3]).epsilon(1e-4));  // ... where the dancer stood
   CHECK(r["p1start"][0][2].get<double>() == doctest::Approx(ra[90 * 3 + 2]).epsilon(1e-4));
   CHECK(pose_error(r["t1after"], fk, 30, J, false) < 1e-3);  // phrase 0 is untouched
   CHECK(r["edited"] == json::parse(R"([["a", false], ["b", true]])"));
