@@ -5,7 +5,8 @@
 // choreography. Picking an alternative re-renders that phrase with the alternative's clip,
 // time-warped onto the phrase's music beats the way assemble_motion does it (clip beat i on
 // music beat i, piecewise linear, the clip repeated when the phrase has more beats), starting
-// where the dancer stood and facing where it faced when the phrase began.
+// where the dancer stood and facing where it faced when the phrase began, crossfaded over
+// 0.2 s at the phrase's edges.
 //
 // Embedded data (docs/motion_outputs.md, "Viewer"): rotations as int16 (q x 32767), root
 // translations and the mesh as float32, all base64; clips above `max_clip_fps` are thinned

@@ -116,6 +116,7 @@ window.addEventListener("load", () => {
   r.counts = [0.2, 0.5, 0.7, 2.6, 3.1, 4.0].map(t => V.countAt(t));
   document.querySelector("#phrase-1 .alt:not(.chosen)").click();
   r.p1after = V.poseAt(4.0); r.p1start = V.poseAt(3.0); r.t1after = V.poseAt(1.0);
+  r.edge = [2.8, 3.0, 3.25].map(t => V.poseAt(t));
   r.edited = V.choreography.phrases.map(p => [p.dance_id, !!p.edited]);
   const pre = document.createElement("pre"); pre.id = "probe"; pre.textContent = JSON.stringify(r);
   document.body.appendChild(pre);
@@ -160,20 +161,44 @@ window.addEventListener("load", () => {
     return std::atan2(front[0], front[2]);
   };
   const Quat turn = quat_from_axis_angle({0, 1, 0}, heading(s.motion, 90) - heading(s.clips[1].motion, 12));
-  std::vector<float> expect(fkb.begin() + size_t(60) * J * 3, fkb.begin() + size_t(61) * J * 3);
   const float* rb = s.clips[1].motion.root_translation.data();
   const float* ra = s.motion.root_translation.data();
-  const Vec3 step = quat_rotate(turn, {rb[60 * 3] - rb[12 * 3], 0, rb[60 * 3 + 2] - rb[12 * 3 + 2]});
-  const Vec3 root = {ra[90 * 3] + step[0], rb[60 * 3 + 1], ra[90 * 3 + 2] + step[2]};
-  for (int j = 0; j < J; ++j) {
-    const Vec3 rel = quat_rotate(turn, {expect[j * 3] - rb[60 * 3], expect[j * 3 + 1] - rb[60 * 3 + 1], expect[j * 3 + 2] - rb[60 * 3 + 2]});
-    for (int k = 0; k < 3; ++k) expect[j * 3 + k] = root[k] + rel[k];
-  }
-  CHECK(pose_error(r["p1after"], expect, 0, J, false) < 1e-3);
+  // Clip b's frame f (60 fps) as the page places it: turned, its root path from ra[90].
+  auto placed = [&](int f) {
+    const Vec3 step = quat_rotate(turn, {rb[f * 3] - rb[12 * 3], 0, rb[f * 3 + 2] - rb[12 * 3 + 2]});
+    const Vec3 root = {ra[90 * 3] + step[0], rb[f * 3 + 1], ra[90 * 3 + 2] + step[2]};
+    std::vector<float> out(size_t(J) * 3);
+    for (int j = 0; j < J; ++j) {
+      const float* p = &fkb[(size_t(f) * J + j) * 3];
+      const Vec3 rel = quat_rotate(turn, {p[0] - rb[f * 3], p[1] - rb[f * 3 + 1], p[2] - rb[f * 3 + 2]});
+      for (int k = 0; k < 3; ++k) out[j * 3 + k] = root[k] + rel[k];
+    }
+    return out;
+  };
+  CHECK(pose_error(r["p1after"], placed(60), 0, J, false) < 1e-3);
   CHECK(pose_error(r["p1after"], fk, 120, J, true) > 0.05);  // the re-pick changed the pose
-  CHECK(pose_error(r["p1start"], fk, 90, J, false) > 0.05);   // a new pose from the phrase's start
-  CHECK(r["p1start"][0][0].get<double>() == doctest::Approx(ra[90 * 3]).epsilon(1e-4));  // ... where the dancer stood
+  CHECK(r["p1start"][0][0].get<double>() == doctest::Approx(ra[90 * 3]).epsilon(1e-4));  // it starts where the dancer stood
   CHECK(r["p1start"][0][2].get<double>() == doctest::Approx(ra[90 * 3 + 2]).epsilon(1e-4));
+  // Around the boundary at 3.0 s the two dances crossfade over 0.2 s: before it the assembled
+  // dance, after it clip b (3.25 s: its 0.4 s, frame 24), on it each joint halfway (slerp).
+  const json& edge = r["edge"];
+  CHECK(pose_error(edge[0], fk, 84, J, false) < 1e-3);
+  CHECK(pose_error(edge[2], placed(24), 0, J, false) < 1e-3);
+  SkeletonMotion half;
+  half.fps = 30;
+  half.frames = 1;
+  half.root_translation = {ra[90 * 3], ra[90 * 3 + 1] + 0.5f * (rb[12 * 3 + 1] - ra[90 * 3 + 1]), ra[90 * 3 + 2]};
+  for (int j = 0; j < J; ++j) {
+    const float* qa = s.motion.rotation(90, j, J);
+    const float* qb = s.clips[1].motion.rotation(12, j, J);
+    Quat b = {qb[0], qb[1], qb[2], qb[3]};
+    if (j == 0) b = quat_multiply(turn, b);
+    const Quat q = quat_slerp({qa[0], qa[1], qa[2], qa[3]}, b, 0.5f);
+    half.rotations.insert(half.rotations.end(), q.begin(), q.end());
+  }
+  const double mid = pose_error(edge[1], forward_kinematics(s.skeleton, half), 0, J, false);
+  CAPTURE(mid);
+  CHECK(mid < 1e-3);
   CHECK(pose_error(r["t1after"], fk, 30, J, false) < 1e-3);  // phrase 0 is untouched
   CHECK(r["edited"] == json::parse(R"([["a", false], ["b", true]])"));
 }
