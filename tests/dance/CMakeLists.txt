@@ -7,8 +7,10 @@ add_dependencies(test_dance_tools m2d-infer m2d-eval)
 add_test(NAME dance_detector_real_motion
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/dance/check_detector.py $<TARGET_FILE:m2d-eval> ${M2D_SHARED_DIR})
 set_tests_properties(dance_detector_real_motion PROPERTIES LABELS fast TIMEOUT 300)
-# Motion outputs: the BVH and GLB writers and the 3D viewer on a synthetic humanoid.
-m2d_test(test_dance_outputs SOURCES test_bvh_write.cpp test_gltf_write.cpp test_viewer.cpp)
+# Motion outputs on a synthetic humanoid: the BVH and GLB writers; the 3D viewer (headless
+# Chromium, a few seconds on a quiet machine).
+m2d_test(test_dance_outputs SOURCES test_bvh_write.cpp test_gltf_write.cpp)
+m2d_test(test_dance_viewer SOURCES test_viewer.cpp)
 add_executable(write_motion_fixture write_motion_fixture.cpp)
 target_link_libraries(write_motion_fixture PRIVATE m2d)
 set_target_properties(write_motion_fixture PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)

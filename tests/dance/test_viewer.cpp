@@ -127,7 +127,7 @@ window.addEventListener("load", () => {
   write_file_atomic(dir + "/v.html", html);
   const int rc = std::system(("timeout 60 chromium --headless --no-sandbox --disable-gpu --disable-background-networking "
                               "--disable-component-update --disable-sync --no-first-run --mute-audio --enable-unsafe-swiftshader "
-                              "--virtual-time-budget=600 --user-data-dir=" + dir + "/profile --dump-dom file://" + dir +
+                              "--virtual-time-budget=300 --user-data-dir=" + dir + "/profile --dump-dom file://" + dir +
                               "/v.html > " + dir + "/dom.html 2>/dev/null").c_str());
   CAPTURE(rc);
   const std::string dom = read_file(dir + "/dom.html");
