@@ -124,7 +124,12 @@ MannequinMesh build_mannequin(const Skeleton& s, const Vec3& rest_root) {
       add_cube(m, w[j], std::clamp(0.3f * len, 0.012f * height, 0.04f * height), j);  // hands, toes, fingers, eyes
     }
   }
-  if (m.joints.empty()) add_cube(m, w[0], 0.05f * height, 0);  // a single joint: still visible
+  // Every joint drives some vertices, even one whose bones are all of zero length (CMU's hip
+  // joints): importers that keep only weighted bones (assimp) then keep the whole skeleton.
+  std::vector<bool> used(static_cast<size_t>(s.joints()), false);
+  for (uint16_t j : m.joints) used[j] = true;
+  for (int j = 0; j < s.joints(); ++j)
+    if (!used[j]) add_cube(m, w[j], (m.joints.empty() ? 0.05f : 0.012f) * height, j);
   return m;
 }
 

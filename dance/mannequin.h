@@ -1,6 +1,7 @@
 // A procedural mannequin for a skeleton: one tapered box per bone (parent joint -> child
 // joint), a small cube on every leaf joint (hands, feet, fingers) and a head-sized one on the
-// joint named "head" (any case; without one, on a leaf whose bone points up). Every vertex
+// joint named "head" (any case; without one, on a leaf whose bone points up); a joint left
+// without geometry (all its bones of zero length) gets a small cube of its own. Every vertex
 // follows exactly one joint with weight 1. The GLB writer (dance/gltf_write.h) and the 3D
 // viewer (dance/viewer.h) skin it to the skeleton, so both show the same figure.
 //

@@ -23,3 +23,10 @@ foreach(client blender-bvh blender-glb assimp gltf-validator)
                    $<TARGET_FILE:write_motion_fixture> ${CMAKE_BINARY_DIR}/tests/clients_${client})
   set_tests_properties(dance_client_${client} PROPERTIES LABELS fast TIMEOUT 120 SKIP_RETURN_CODE 77)
 endforeach()
+# A real motion-capture take (CMU 94_01, tests/data/dance; cgspeed units to metres) through the
+# writers and every client: zero-length bones, Z-Y-X channel order in, Z-X-Y out. About 25 s.
+add_test(NAME dance_client_cmu_take
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/clients/real_clients.py take
+                 $<TARGET_FILE:write_motion_fixture> ${CMAKE_BINARY_DIR}/tests/clients_cmu_take
+                 ${PROJECT_SOURCE_DIR}/tests/data/dance/94_01.bvh.gz 0.056444)
+set_tests_properties(dance_client_cmu_take PROPERTIES LABELS fast TIMEOUT 120 SKIP_RETURN_CODE 77)

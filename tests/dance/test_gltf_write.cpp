@@ -2,6 +2,7 @@
 // at its keys and composed down the node tree, gives m2d's forward kinematics.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -72,7 +73,11 @@ TEST_CASE("mannequin: every bone has a box, normals are unit and point outwards"
     REQUIRE(j < s.joints());
     ++per_joint[j];
   }
-  for (int j = 1; j < s.joints(); ++j) CHECK(per_joint[s.parents[j]] > 0);
+  for (int j = 0; j < s.joints(); ++j) CHECK(per_joint[j] > 0);  // every joint moves some of the figure
+  Skeleton zero = s;  // coincident joints (CMU's hip joints) still get vertices
+  zero.offsets[1] = {0, 0, 0};
+  const MannequinMesh mz = build_mannequin(zero, rest_root_translation(zero));
+  CHECK(std::count(mz.joints.begin(), mz.joints.end(), uint16_t(1)) > 0);
   float low = 1e9f;
   for (size_t i = 0; i < m.positions.size(); i += 3) low = std::min(low, m.positions[i + 1]);
   CHECK(low > -0.1f);  // the rest pose stands about on the floor

@@ -4,6 +4,9 @@
     real_clients.py CLIENT FIXTURE_EXE WORK_DIR   one client on a synthetic motion
     real_clients.py song BASE                     every client on m2d-infer's BASE.bvh, BASE.glb
                                                   against BASE.joints.npy
+    real_clients.py take FIXTURE_EXE WORK_DIR TAKE.bvh.gz SCALE
+                                                  every client on a real motion-capture take put
+                                                  through m2d's writers (bvh_to_motion_json.py)
 
 CLIENT is one of blender-bvh, blender-glb, assimp, gltf-validator. FIXTURE_EXE
 (tests/dance/write_motion_fixture.cpp) writes a synthetic 31-joint humanoid's motion through
@@ -37,10 +40,14 @@ def need(tool):
         sys.exit(SKIP)
 
 
-def glb_joints(glb):
+def glb_parts(glb):
     data = open(glb, "rb").read()
     length = struct.unpack_from("<I", data, 12)[0]
-    return len(json.loads(data[20:20 + length])["skins"][0]["joints"])
+    return json.loads(data[20:20 + length]), data[20 + length + 8:]
+
+
+def glb_joints(glb):
+    return len(glb_parts(glb)[0]["skins"][0]["joints"])
 
 
 def bvh_fps(bvh):
@@ -100,6 +107,28 @@ def main():
     shutil.rmtree(work, ignore_errors=True)
     os.makedirs(work)
     frames = 60 if os.environ.get("M2D_SANITIZED") == "1" else 300
+    if client == "take":
+        take, scale = sys.argv[4], sys.argv[5]
+        if not os.path.exists(take):
+            print("skipped: %s is not in this checkout" % take)
+            sys.exit(SKIP)
+        # 120 fps takes at 30 fps: every 4th frame, from 2 s in.
+        motion = os.path.join(work, "take.json")
+        rc, out = run([sys.executable, os.path.join(HERE, "bvh_to_motion_json.py"), take, motion, "--scale", scale,
+                       "--first", "240", "--frames", str(frames), "--step", "4"])
+        if rc != 0:
+            sys.exit("could not convert %s: %s" % (take, out))
+        rc, out = run([fixture_exe, work, "--from", motion])
+        if rc != 0:
+            sys.exit("fixture writer failed on %s (%d): %s" % (take, rc, out))
+        base = os.path.join(work, "motion")
+        fps = bvh_fps(base + ".bvh")
+        blender(base + ".bvh", base + ".joints.npy", fps)
+        blender(base + ".glb", base + ".joints.npy", fps)
+        assimp(base + ".glb", base + ".bvh", glb_joints(base + ".glb"))
+        validator(base + ".glb")
+        print("take %s: OK" % take)
+        return
     rc, out = run([fixture_exe, work, str(frames), "30"])
     if rc != 0:
         sys.exit("fixture writer failed (%d): %s" % (rc, out))
