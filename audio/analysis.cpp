@@ -49,7 +49,13 @@ void validate(const AnalysisConfig& c) {
 
 namespace {
 
-std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, const AnalysisConfig& c, AudioInfo* native) {
+// The resampler's share of loading, timed chunk by chunk (decode a chunk, resample it, repeat).
+struct LoadTimes {
+  double resample = 0, resample_cpu = 0;  // seconds; decoding is the rest of loading
+};
+
+std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, const AnalysisConfig& c, AudioInfo* native,
+                                LoadTimes* times = nullptr) {
   const AudioInfo info = dec.info();
   if (native) *native = info;
   std::vector<float> y;
@@ -62,9 +68,20 @@ std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, cons
     const double hint = std::min(std::ceil(static_cast<double>(info.frames) * ratio), 3600.0 * c.sample_rate);
     y.reserve(static_cast<size_t>(hint) + 16);
   }
+  LoadTimes local;
+  LoadTimes& lt = times ? *times : local;
+  auto timed = [](double& wall, double& cpu, auto&& body) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = cpu_now();
+    auto r = body();
+    wall += seconds_since(t0);
+    cpu += cpu_now() - c0;
+    return r;
+  };
+  auto read = [&] { return dec.read(chunk.data(), chunk.size()); };
   if (!resample) {
     for (;;) {
-      const size_t got = dec.read(chunk.data(), chunk.size());
+      const size_t got = read();
       if (!got) break;
       y.insert(y.end(), chunk.data(), chunk.data() + got);
     }
@@ -77,13 +94,17 @@ std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, cons
     // (thread wake-ups, spinning while the decoder runs) than it saved: measured 0.08 s CPU
     // single-threaded vs 0.9 s with 2 threads for 3 minutes of 44.1 kHz on a loaded machine.
     rc.threads = 1;
-    Resampler rs(rc);
+    const auto r0 = std::chrono::steady_clock::now();
+    const double rc0 = cpu_now();
+    Resampler rs(rc);  // builds its filter table: part of resampling
+    lt.resample += seconds_since(r0);
+    lt.resample_cpu += cpu_now() - rc0;
     for (;;) {
-      const size_t got = dec.read(chunk.data(), chunk.size());
+      const size_t got = read();
       if (!got) break;
-      rs.push(chunk.data(), got, y);
+      timed(lt.resample, lt.resample_cpu, [&] { rs.push(chunk.data(), got, y); return 0; });
     }
-    rs.finish(y);
+    timed(lt.resample, lt.resample_cpu, [&] { rs.finish(y); return 0; });
   }
   const int64_t n_in = dec.frames_read();
   if (n_in == 0) throw Error(Status::bad_file, path + ": contains no audio frames");
@@ -96,6 +117,16 @@ std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, cons
     y.resize(want, 0.f);
   }
   return y;
+}
+
+// Decoding is what loading spent outside the resampler (the downmix and the copies included).
+void set_load_times(AnalysisResult& r, double wall, double cpu, const LoadTimes& lt) {
+  r.seconds.load = wall;
+  r.cpu_seconds.load = cpu;
+  r.seconds.resample = lt.resample;
+  r.cpu_seconds.resample = lt.resample_cpu;
+  r.seconds.decode = std::max(0.0, wall - lt.resample);
+  r.cpu_seconds.decode = std::max(0.0, cpu - lt.resample_cpu);
 }
 
 }  // namespace
@@ -165,11 +196,12 @@ AnalysisResult analyze_file(const std::string& path, const AnalysisConfig& c) {
   AudioInfo native;
   const auto t0 = std::chrono::steady_clock::now();
   const double c0 = cpu_now();
-  std::vector<float> y = load_audio(path, c, &native);
+  LoadTimes lt;
+  AudioDecoder dec(path);
+  std::vector<float> y = load_decoded(dec, path, c, &native, &lt);
   const double load_seconds = seconds_since(t0), load_cpu = cpu_now() - c0;
   AnalysisResult r = analyze_samples(std::move(y), c);
-  r.seconds.load = load_seconds;
-  r.cpu_seconds.load = load_cpu;
+  set_load_times(r, load_seconds, load_cpu, lt);
   r.source = path;
   r.native = native;
   r.resampled = native.sample_rate != c.sample_rate;
@@ -182,17 +214,26 @@ AnalysisResult analyze_memory(const std::string& name, const void* data, size_t 
   AudioInfo native;
   const auto t0 = std::chrono::steady_clock::now();
   const double c0 = cpu_now();
+  LoadTimes lt;
   AudioDecoder dec(name, data, bytes);
-  std::vector<float> y = load_decoded(dec, name, c, &native);
+  std::vector<float> y = load_decoded(dec, name, c, &native, &lt);
   const double load_seconds = seconds_since(t0), load_cpu = cpu_now() - c0;
   AnalysisResult r = analyze_samples(std::move(y), c);
-  r.seconds.load = load_seconds;
-  r.cpu_seconds.load = load_cpu;
+  set_load_times(r, load_seconds, load_cpu, lt);
   r.source = name;
   r.native = native;
   r.resampled = native.sample_rate != c.sample_rate;
   r.resampler = r.resampled ? resampler_name(c.resampler) : "none";
   return r;
+}
+
+void add_analysis_stages(Profile* profile, const AnalysisResult& r) {
+  if (!profile) return;
+  const AnalysisResult::Timings &w = r.seconds, &c = r.cpu_seconds;
+  profile->add("decode", w.decode, c.decode);
+  profile->add("resample", w.resample, c.resample);
+  profile->add("STFT/mel", w.mel + w.mel_db, c.mel + c.mel_db);
+  profile->add("onset/beats", w.onset + w.beats, c.onset + c.beats);
 }
 
 nlohmann::json analysis_json(const AnalysisResult& r) {

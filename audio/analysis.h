@@ -23,6 +23,7 @@
 #include "audio/mel.h"
 #include "audio/onset.h"
 #include "audio/resample.h"
+#include "common/profile.h"
 
 namespace m2d {
 
@@ -51,9 +52,10 @@ struct AnalysisResult {
   Matrix mel_db;                           // [n_mels, T] power_to_db(mel, ref=max)
   std::vector<float> onset;                // [T]
   BeatResult beats;                        // bpm, frames, times, intermediates
-  // Seconds per stage of this call (load = decode + downmix + resample): wall clock, and the
-  // process CPU time (all threads), which stays meaningful on a loaded machine.
-  struct Timings { double load = 0, mel = 0, mel_db = 0, onset = 0, beats = 0; } seconds, cpu_seconds;
+  // Seconds per stage of this call (load = decode + downmix + resample, streamed together;
+  // decode and resample are its two parts): wall clock, and the process CPU time (all threads),
+  // which stays meaningful on a loaded machine.
+  struct Timings { double load = 0, decode = 0, resample = 0, mel = 0, mel_db = 0, onset = 0, beats = 0; } seconds, cpu_seconds;
 };
 
 // Validates every part of the config; throws Error(bad_argument) naming the field.
@@ -74,5 +76,9 @@ AnalysisResult analyze_memory(const std::string& name, const void* data, size_t 
 // {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
 //  "hop_length", "native": {...}, "resampled", "resampler", "seconds" and "cpu_seconds": {per stage}}.
 nlohmann::json analysis_json(const AnalysisResult& result);
+
+// The front end's stages of `result` (its seconds / cpu_seconds) into `profile` (may be null):
+// decode, resample, STFT/mel (mel + dB), onset/beats.
+void add_analysis_stages(Profile* profile, const AnalysisResult& result);
 
 }  // namespace m2d

@@ -66,11 +66,13 @@ std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c) {
   return out;
 }
 
-Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
+Pipeline::Pipeline(const PipelineOptions& o) : Pipeline(o, nullptr) {}
+
+Pipeline::Pipeline(const PipelineOptions& o, std::shared_ptr<const WeightFile> file) : options_(o) {
   if (o.threads < 1) throw Error(Status::bad_argument, "--threads must be >= 1");
   o.decode.validate();
   o.assembly.validate();
-  auto file = WeightFile::open(o.model_path);
+  if (!file) file = WeightFile::open(o.model_path);
   config_ = file->config();
   library_ = DanceLibrary::load(o.library_dir);
   library_.check_model(config_, o.model_path);
@@ -112,8 +114,10 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
     throw Error(Status::bad_file, path + ": " + std::to_string(a.beats.times.size()) +
                                       " beats found; a choreography needs a pulse (is it silence or too short?)");
 
-  sp = analyze_phrases(a, SongConfig{}, request.threads);
+  Profile* profile = request.profile;
+  sp = analyze_phrases(a, SongConfig{}, request.threads, profile);
   const std::vector<Phrase>& phrases = sp.phrases;
+  Profile::Scope tensor_stage(profile, "phrase tensors");
   PhraseTensorConfig tc;
   tc.frames = config_.arch.input_frames;
   tc.norm_offset = config_.input.norm_offset;
@@ -121,6 +125,8 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   tc.sample_rate = a.sample_rate;  // validated before song_phrase_tensors copies them itself
   tc.hop_length = a.hop_length;
   const std::vector<float> x = song_phrase_tensors(a, sp, tc);
+  tensor_stage.stop();
+  Profile::Scope graph_stage(profile, "graph");
 
   RunOptions ro;
   ro.threads = request.threads;
@@ -130,7 +136,9 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   const size_t per_phrase = x.size() / std::max(n, 1);
   // Batches of max_batch keep the workspace at the size the caller preallocated; the model's
   // results don't depend on how the phrases are batched.
-  ws.reserve(model_->workspace_bytes(std::min(n, request.max_batch)));
+  // With the per-thread scratch run() adds: one allocation per workspace, not a second, larger
+  // one on the first run (a caller's workspace then serves every later song as it is).
+  ws.reserve(model_->workspace_bytes(std::max(1, std::min(n, request.max_batch)), request.threads));
   std::vector<std::vector<float>> probs;
   Outputs out;
   for (int first = 0; first < n; first += request.max_batch) {
@@ -138,6 +146,8 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
     model_->run(x.data() + first * per_phrase, m, out, ro, ws);
     for (int i = 0; i < m; ++i) probs.push_back(softmax(out.logits.data.data() + static_cast<size_t>(i) * k, k));
   }
+  graph_stage.stop();
+  Profile::Scope decoding_stage(profile, "decoding");
   const std::vector<DecodedPhrase> decoded = decode_sequence(probs, transition_, request.decode);
 
   Choreography c;
@@ -173,15 +183,23 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   return c;
 }
 
-SongResult Pipeline::run_song(const std::string& path, bool several) const {
-  const std::string song = song_name(path);
+SongResult Pipeline::run_song(const std::string& path, bool several, Workspace* ws, Profile* profile) const {
   const AnalysisResult a = analyze_file(path, analysis_config(options_.threads));
+  add_analysis_stages(profile, a);
+  return finish_song(path, a, several, ws, profile);
+}
+
+SongResult Pipeline::finish_song(const std::string& path, const AnalysisResult& a, bool several, Workspace* ws,
+                                 Profile* profile) const {
+  const std::string song = song_name(path);
   ChoreographRequest request;
   request.threads = options_.threads;
   request.decode = options_.decode;
-  Workspace ws;
+  request.profile = profile;
+  Workspace own_ws;
   SongPhrases sp;
-  Choreography c = choreograph(a, path, request, ws, sp);
+  Choreography c = choreograph(a, path, request, ws ? *ws : own_ws, sp);
+  Profile::Scope outputs_stage(profile, "outputs");
 
   SongResult r;
   std::error_code ec;

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "audio/analysis.h"
+#include "common/profile.h"
 #include "dance/choreography.h"
 #include "dance/decode.h"
 #include "dance/library.h"
@@ -19,6 +20,7 @@
 namespace m2d {
 
 class Model;
+class WeightFile;
 class Workspace;
 struct SongPhrases;
 
@@ -42,6 +44,7 @@ struct ChoreographRequest {
   int threads = 1;     // OpenMP threads inside this song, >= 1
   int max_batch = 8;   // phrases through the graph at once (the workspace is sized for it)
   DecodeOptions decode;
+  Profile* profile = nullptr;  // may be null; receives melody, structure, phrase tensors, graph, decoding
 };
 
 struct SongResult {
@@ -53,10 +56,20 @@ class Pipeline {
  public:
   // Opens the model and the library, checks K and the dance ids, reads M. Throws Error.
   explicit Pipeline(const PipelineOptions& options);
+  // Same with the model file already open (options.model_path names it in messages).
+  Pipeline(const PipelineOptions& options, std::shared_ptr<const WeightFile> file);
   ~Pipeline();
   // One song, every output written atomically. `several` tells the naming rule of plot/html
   // paths that there is more than one song. Throws Error naming the song on any failure.
-  SongResult run_song(const std::string& audio_path, bool several) const;
+  // `ws` (may be null: a fresh one) is the graph's scratch, kept by a caller that runs many songs
+  // so that its pages are faulted in once; `profile` (may be null) receives every stage.
+  SongResult run_song(const std::string& audio_path, bool several, Workspace* ws = nullptr,
+                      Profile* profile = nullptr) const;
+  // run_song after its analysis: `a` is analyze_file(audio_path, analysis_config(threads)),
+  // which a caller may compute before the Pipeline exists (frontend_analysis_config of the
+  // file's config), e.g. while the model loads.
+  SongResult finish_song(const std::string& audio_path, const AnalysisResult& a, bool several, Workspace* ws = nullptr,
+                         Profile* profile = nullptr) const;
   // The choreography of an analysed song (analysis_config() gives the front end the model
   // wants); writes nothing. `source` names the song in messages and in the result. Safe to call
   // from several threads at once, each with its own Workspace. Throws Error.

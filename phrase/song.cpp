@@ -16,17 +16,20 @@ void validate(const SongConfig& c) {
   validate(c.tensor);
 }
 
-SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg_in, int threads) {
+SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg_in, int threads, Profile* profile) {
   validate(cfg_in);
   if (r.n_samples > 0 && r.samples.size() != static_cast<size_t>(r.n_samples))
     throw Error(Status::bad_argument, r.source + ": phrases need the analysed samples (AnalysisConfig::keep_samples)");
   SongPhrases s;
+  Profile::Scope melody_stage(profile, "melody");
   MelodyConfig mc = cfg_in.melody;
   mc.sample_rate = r.sample_rate;
   const MelodyExtractor melody(mc);
   s.melody = melody.compute(r.samples.data(), static_cast<int64_t>(r.samples.size()), threads);
   s.rests = melody_rests(s.melody, cfg_in.rest_min_seconds);
   s.long_tones = melody_long_tones(s.melody, r.beats.times, cfg_in.long_tone_cents);
+  melody_stage.stop();
+  Profile::Scope structure_stage(profile, "structure");
 
   // Structure on beat-synchronous columns; column j covers frames [b_j, b_{j+1}).
   const Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> mel(

@@ -11,6 +11,7 @@
 
 #include "audio/analysis.h"
 #include "audio/melody.h"
+#include "common/profile.h"
 #include "phrase/phrase_cut.h"
 #include "phrase/phrase_tensor.h"
 #include "phrase/segment.h"
@@ -42,7 +43,8 @@ struct SongPhrases {
 };
 
 // Needs r.samples (AnalysisConfig::keep_samples). Throws Error(bad_argument) when they are absent.
-SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg, int threads);
+// `profile` (may be null) receives the stages "melody" and "structure" (segmentation + cutting).
+SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg, int threads, Profile* profile = nullptr);
 
 // The encoder inputs of all phrases, [N x frames x n_mels] from r.mel_db.
 std::vector<float> song_phrase_tensors(const AnalysisResult& r, const SongPhrases& s, const PhraseTensorConfig& cfg);

@@ -11,6 +11,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "common/profile.h"
 #include "phrase/song.h"
 
 namespace {
@@ -20,6 +21,7 @@ struct Options {
   m2d::AnalysisConfig config;
   std::string phrase_tensors, cap_rule = "cap_beat";
   m2d::SongConfig song;
+  bool profile = false;
 };
 
 void add_options(CLI::App& app, Options& o) {
@@ -42,6 +44,7 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--bpm", o.config.beat.bpm, "use this tempo instead of estimating it (0: estimate)")->capture_default_str();
   app.add_flag("!--no-trim", o.config.beat.trim, "keep weak leading/trailing beats");
   app.add_option("--threads", o.config.threads, "threads")->capture_default_str();
+  app.add_flag("--profile", o.profile, "print each stage's wall and CPU time on stderr (also M2D_PROFILE=1)");
   // Melody, structure and phrases (phrase/song.h); every number of SPEC §3-§4 is an option.
   app.add_option("--phrase-tensors", o.phrase_tensors, "write the encoder inputs of all phrases [N,1,128,128] float32 .npy");
   app.add_option("--segment-types", o.song.segment.n_types, "structure: segment types k (0: automatic, eigengap)")->capture_default_str();
@@ -63,19 +66,28 @@ void run(Options& o) {
   else throw m2d::Error(m2d::Status::bad_argument, "--cap-rule '" + o.cap_rule + "' is not cap_beat or strongest_onset");
   m2d::validate(o.song);
   o.config.keep_samples = true;  // the melody reads the samples
+  const double t0 = m2d::wall_seconds();
+  m2d::Profile profile_data;
+  m2d::Profile* profile = o.profile || m2d::profile_requested_by_env() ? &profile_data : nullptr;
   const m2d::AnalysisResult r = m2d::analyze_file(o.audio, o.config);
-  const m2d::SongPhrases song = m2d::analyze_phrases(r, o.song, o.config.threads);
+  m2d::add_analysis_stages(profile, r);
+  const m2d::SongPhrases song = m2d::analyze_phrases(r, o.song, o.config.threads, profile);
+  m2d::Profile::Scope tensor_stage(profile, "phrase tensors");
   if (!o.phrase_tensors.empty()) {
     const std::vector<float> x = m2d::song_phrase_tensors(r, song, o.song.tensor);
     m2d::npy_write_f32(o.phrase_tensors, x.data(),
                        {static_cast<int64_t>(song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
   }
+  tensor_stage.stop();
+  m2d::Profile::Scope outputs_stage(profile, "outputs");
   if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
   nlohmann::json j = m2d::analysis_json(r);
   j.update(m2d::phrases_json(song));
   m2d::write_file_atomic(o.json, j.dump(2) + "\n");
+  outputs_stage.stop();
+  if (profile) std::fprintf(stderr, "m2d-analyze: profile of %s\n%s", o.audio.c_str(), profile->table(m2d::wall_seconds() - t0).c_str());
 }
 
 }  // namespace

@@ -159,6 +159,13 @@ int main(int argc, char** argv) {
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
   app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
+  m2d::BatchOptions batch;
+  bool profile = m2d::profile_requested_by_env();
+  app.add_option("--songs-at-once", batch.songs_at_once,
+                 "songs in flight side by side, --threads split between them (0: one per thread)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
+  app.add_flag("--profile", profile, "print each stage's wall and CPU time on stderr (also M2D_PROFILE=1)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -201,7 +208,16 @@ int main(int argc, char** argv) {
       audio.model_path = tensor.model_path;
       audio.threads = tensor.threads;
       audio.decode.method = m2d::parse_decode_method(decode_method);
-      return m2d::run_batch(audio, audio_files, stderr).exit_code();
+      m2d::Profile stages;
+      if (profile) batch.profile = &stages;
+      const double t0 = m2d::wall_seconds();
+      const int rc = m2d::run_batch(audio, audio_files, stderr, batch).exit_code();
+      if (profile)
+        std::fprintf(stderr, "m2d-infer: profile of %zu song%s, %d at once, --threads %d\n%s", audio_files.size(),
+                     audio_files.size() == 1 ? "" : "s",
+                     m2d::batch_songs_at_once(batch.songs_at_once, audio.threads, audio_files.size()), audio.threads,
+                     stages.table(m2d::wall_seconds() - t0).c_str());
+      return rc;
     }
     if (tensor.input_path.empty())
       throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give audio files, or --input-tensor X.npy --output-dir DIR");
