@@ -7,3 +7,6 @@ add_dependencies(test_dance_tools m2d-infer m2d-eval)
 add_test(NAME dance_detector_real_motion
          COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/dance/check_detector.py $<TARGET_FILE:m2d-eval> ${M2D_SHARED_DIR})
 set_tests_properties(dance_detector_real_motion PROPERTIES LABELS fast TIMEOUT 300)
+# Thread counts and songs side by side give the same bytes: generated songs, a random small model.
+m2d_test(test_dance_threads SOURCES test_threads.cpp)
+add_dependencies(test_dance_threads m2d-infer m2d-analyze)
