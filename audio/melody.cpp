@@ -104,7 +104,10 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
     std::vector<float> mag(n_spec), sal(nb), fund(nb);
     std::vector<double> pk_f, pk_a;
     std::vector<int> order;
-#pragma omp for schedule(static)
+    // Dynamic chunks: the structure may run beside the melody (phrase/song.cpp), so one thread
+    // can be slower than the other; every frame writes only its own slots, so the result is the
+    // same for any schedule.
+#pragma omp for schedule(dynamic, 64)
     for (int t = 0; t < n_frames; ++t) {
       const int64_t start = static_cast<int64_t>(t) * hop - half;
       for (int i = 0; i < n_fft; ++i) {

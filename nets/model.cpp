@@ -45,9 +45,11 @@ void validate_arch(const ArchConfig& a) {
 void Workspace::reserve(size_t bytes) {
   if (bytes <= bytes_) return;
   // The old buffer goes first: growing never holds both (the contents are scratch, not kept).
-  std::vector<float>().swap(storage_);
-  storage_.assign((bytes + kAlign) / sizeof(float) + 1, 0.f);
-  const uintptr_t p = reinterpret_cast<uintptr_t>(storage_.data());
+  // Scratch: every float is written before it is read, so no zero fill (which would also fault
+  // every page in at once, long before the graph touches it).
+  storage_.reset();
+  storage_.reset(new float[(bytes + kAlign) / sizeof(float) + 1]);
+  const uintptr_t p = reinterpret_cast<uintptr_t>(storage_.get());
   aligned_ = reinterpret_cast<float*>((p + kAlign - 1) / kAlign * kAlign);
   bytes_ = bytes;
 }

@@ -64,7 +64,7 @@ class Workspace {
   float* data() { return aligned_; }
 
  private:
-  std::vector<float> storage_;
+  std::unique_ptr<float[]> storage_;  // uninitialised (new float[n], not a zero-filled vector)
   float* aligned_ = nullptr;
   size_t bytes_ = 0;
 };

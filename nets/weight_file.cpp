@@ -642,10 +642,13 @@ const TensorInfo& require_tensor(const WeightFile& w, const std::string& name) {
 std::vector<float> WeightFile::read_f32(const std::string& name) const {
   const TensorInfo& t = require_tensor(*this, name);
   const uint8_t* src = map_ + data_offset_ + t.offset;
-  std::vector<float> out(size_t(t.numel()));
   if (t.dtype == DType::f32) {
-    std::memcpy(out.data(), src, size_t(t.bytes));
-  } else {
+    // Constructed from the mapped floats (offsets are multiples of 64): one copy, no zero fill.
+    const float* f = reinterpret_cast<const float*>(src);
+    return std::vector<float>(f, f + t.numel());
+  }
+  std::vector<float> out(size_t(t.numel()));
+  {
     float (*convert)(uint16_t) = t.dtype == DType::f16 ? f16_to_f32 : bf16_to_f32;
     for (size_t i = 0; i < out.size(); ++i) out[i] = convert(load<uint16_t>(src + 2 * i));
   }

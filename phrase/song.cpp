@@ -2,7 +2,9 @@
 #include "phrase/song.h"
 
 #include <algorithm>
+#include <exception>
 #include <string>
+#include <thread>
 
 #include "common/error.h"
 
@@ -21,21 +23,45 @@ SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg_in, i
   if (r.n_samples > 0 && r.samples.size() != static_cast<size_t>(r.n_samples))
     throw Error(Status::bad_argument, r.source + ": phrases need the analysed samples (AnalysisConfig::keep_samples)");
   SongPhrases s;
-  Profile::Scope melody_stage(profile, "melody");
-  MelodyConfig mc = cfg_in.melody;
-  mc.sample_rate = r.sample_rate;
-  const MelodyExtractor melody(mc);
-  s.melody = melody.compute(r.samples.data(), static_cast<int64_t>(r.samples.size()), threads);
-  s.rests = melody_rests(s.melody, cfg_in.rest_min_seconds);
-  s.long_tones = melody_long_tones(s.melody, r.beats.times, cfg_in.long_tone_cents);
-  melody_stage.stop();
-  Profile::Scope structure_stage(profile, "structure");
-
-  // Structure on beat-synchronous columns; column j covers frames [b_j, b_{j+1}).
-  const Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> mel(
-      r.mel.data.data(), r.mel.rows, r.mel.cols);
+  // The structure (mel and beats) does not need the melody (samples): with two threads or more it
+  // runs beside the melody on a thread of its own, its eigensolver being serial, while the
+  // melody's frames keep the OpenMP threads busy. Each writes only its own fields.
   std::vector<int> beat_frames(r.beats.frames.begin(), r.beats.frames.end());
-  s.segmentation = segment_song(mel, beat_frames, cfg_in.segment);
+  auto structure = [&] {
+    Profile::Scope structure_stage(profile, "structure");
+    // Structure on beat-synchronous columns; column j covers frames [b_j, b_{j+1}).
+    const Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> mel(
+        r.mel.data.data(), r.mel.rows, r.mel.cols);
+    s.segmentation = segment_song(mel, beat_frames, cfg_in.segment);
+  };
+  std::exception_ptr structure_error;
+  std::thread beside;
+  if (threads > 1)
+    beside = std::thread([&] {
+      try {
+        structure();
+      } catch (...) {
+        structure_error = std::current_exception();
+      }
+    });
+  try {
+    Profile::Scope melody_stage(profile, "melody");
+    MelodyConfig mc = cfg_in.melody;
+    mc.sample_rate = r.sample_rate;
+    const MelodyExtractor melody(mc);
+    s.melody = melody.compute(r.samples.data(), static_cast<int64_t>(r.samples.size()), threads);
+    s.rests = melody_rests(s.melody, cfg_in.rest_min_seconds);
+    s.long_tones = melody_long_tones(s.melody, r.beats.times, cfg_in.long_tone_cents);
+  } catch (...) {
+    if (beside.joinable()) beside.join();
+    throw;
+  }
+  if (beside.joinable()) {
+    beside.join();
+    if (structure_error) std::rethrow_exception(structure_error);
+  } else {
+    structure();
+  }
   const int n_frames = static_cast<int>(r.mel.cols);
   std::vector<int> b = {0, n_frames};
   for (int f : beat_frames) b.push_back(std::clamp(f, 0, n_frames));
