@@ -1,9 +1,12 @@
 // Small synthetic dance libraries for the dance tests: clips whose beats are known exactly.
 #pragma once
 
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <string>
+#include <sys/wait.h>
 #include <unistd.h>
 #include <vector>
 
@@ -14,6 +17,28 @@
 #include "dance/library.h"
 
 namespace m2d_test {
+
+// A command's exit code and its stdout + stderr.
+struct Ran {
+  int rc = -1;
+  std::string out;
+};
+
+inline Ran run(const std::string& cmd) {
+  Ran r;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int st = pclose(p);
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
+
+#ifdef M2D_BIN_DIR
+inline std::string bin(const char* tool) { return std::string(M2D_BIN_DIR) + "/" + tool; }
+#endif
 
 inline std::string temp_dir(const std::string& name) {
   namespace fs = std::filesystem;
