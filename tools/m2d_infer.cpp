@@ -11,6 +11,8 @@
 //     the songs of a manifest (one path per line), only shard I of N (song i when i mod N = I;
 //     env: I from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID), skipping with --resume the songs
 //     whose OUT_DIR/<song>.json is already a valid choreography (docs/scale.md).
+//   Several songs run side by side, --threads split between them (--songs-at-once, default one
+//   per thread); --profile (or M2D_PROFILE=1) prints the stage table (docs/performance.md).
 // Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -155,10 +157,6 @@ int main(int argc, char** argv) {
   app.add_option("--lambda", audio.decode.lambda, "weight of log M in the Viterbi score")->capture_default_str();
   app.add_option("--top-k", audio.decode.top_k, "alternatives listed per phrase")->capture_default_str();
   app.add_flag("--no-repeat", audio.decode.forbid_repeats, "never the same dance phrase twice in a row");
-  app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
-  app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
-  app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
-  app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
   m2d::BatchOptions batch;
   bool profile = m2d::profile_requested_by_env();
   app.add_option("--songs-at-once", batch.songs_at_once,
@@ -166,6 +164,10 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
   app.add_flag("--profile", profile, "print each stage's wall and CPU time on stderr (also M2D_PROFILE=1)");
+  app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
+  app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
+  app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
+  app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
