@@ -86,35 +86,35 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
   r.failure.resize(audio.size());
   std::atomic<size_t> next{0};
   std::vector<std::thread> pool;
-  for (int w = 0; w < workers; ++w)
-    pool.emplace_back([&] {
-      Workspace ws;  // kept across this worker's songs: faulted in once
-      for (size_t i; (i = next.fetch_add(1)) < audio.size();) {
-        std::string failure;
-        try {
-          const AnalysisResult a = analyze_file(audio[i], analysis);
-          add_analysis_stages(profile, a);
-          loaded.wait();
-          if (!pipeline) return;  // the load failed: the caller throws its error
-          pipeline->finish_song(audio[i], a, several, &ws, profile);
-        } catch (const Error& e) {
-          failure = e.what();
-        } catch (const std::bad_alloc&) {
-          failure = audio[i] + ": out of memory";
-        } catch (const std::exception& e) {
-          failure = audio[i] + ": internal error: " + e.what();
-        }
-        std::lock_guard<std::mutex> lock(r.mutex);
-        r.failure[i] = std::move(failure);
-        r.done[i] = 1;
-        r.ready.notify_all();
-      }
-    });
   auto join_all = [&] {
-    loader.join();
+    if (loader.joinable()) loader.join();
     for (std::thread& t : pool) t.join();
   };
+  auto worker = [&] {
+    Workspace ws;  // kept across this worker's songs: faulted in once
+    for (size_t i; (i = next.fetch_add(1)) < audio.size();) {
+      std::string failure;
+      try {
+        const AnalysisResult a = analyze_file(audio[i], analysis);
+        add_analysis_stages(profile, a);
+        loaded.wait();
+        if (!pipeline) return;  // the load failed: the caller throws its error
+        pipeline->finish_song(audio[i], a, several, &ws, profile);
+      } catch (const Error& e) {
+        failure = e.what();
+      } catch (const std::bad_alloc&) {
+        failure = audio[i] + ": out of memory";
+      } catch (const std::exception& e) {
+        failure = audio[i] + ": internal error: " + e.what();
+      }
+      std::lock_guard<std::mutex> lock(r.mutex);
+      r.failure[i] = std::move(failure);
+      r.done[i] = 1;
+      r.ready.notify_all();
+    }
+  };
   try {
+    for (int w = 0; w < workers; ++w) pool.emplace_back(worker);
     loaded.get();
   } catch (...) {
     next = audio.size();  // no new songs; the ones in flight stop at the wait
