@@ -11,6 +11,8 @@
 //     the songs of a manifest (one path per line), only shard I of N (song i when i mod N = I;
 //     env: I from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID), skipping with --resume the songs
 //     whose OUT_DIR/<song>.json is already a valid choreography (docs/scale.md).
+//   Several songs run side by side, --threads split between them (--songs-at-once, default one
+//   per thread); --profile (or M2D_PROFILE=1) prints the stage table (docs/performance.md).
 // Each mode is one function; main() only parses and dispatches. Errors: "m2d-infer: <message>"
 // on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -141,6 +143,13 @@ int main(int argc, char** argv) {
   app.add_option("--lambda", audio.decode.lambda, "weight of log M in the Viterbi score")->capture_default_str();
   app.add_option("--top-k", audio.decode.top_k, "alternatives listed per phrase")->capture_default_str();
   app.add_flag("--no-repeat", audio.decode.forbid_repeats, "never the same dance phrase twice in a row");
+  m2d::BatchOptions batch;
+  bool profile = m2d::profile_requested_by_env();
+  app.add_option("--songs-at-once", batch.songs_at_once,
+                 "songs in flight side by side, --threads split between them (0: one per thread)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
+  app.add_flag("--profile", profile, "print each stage's wall and CPU time on stderr (also M2D_PROFILE=1)");
   app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
@@ -182,7 +191,16 @@ int main(int argc, char** argv) {
       audio.model_path = tensor.model_path;
       audio.threads = tensor.threads;
       audio.decode.method = m2d::parse_decode_method(decode_method);
-      return m2d::run_batch(audio, audio_files, stderr).exit_code();
+      m2d::Profile stages;
+      if (profile) batch.profile = &stages;
+      const double t0 = m2d::wall_seconds();
+      const int rc = m2d::run_batch(audio, audio_files, stderr, batch).exit_code();
+      if (profile)
+        std::fprintf(stderr, "m2d-infer: profile of %zu song%s, %d at once, --threads %d\n%s", audio_files.size(),
+                     audio_files.size() == 1 ? "" : "s",
+                     m2d::batch_songs_at_once(batch.songs_at_once, audio.threads, audio_files.size()), audio.threads,
+                     stages.table(m2d::wall_seconds() - t0).c_str());
+      return rc;
     }
     if (tensor.input_path.empty())
       throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give audio files, or --input-tensor X.npy --output-dir DIR");

@@ -30,3 +30,6 @@ add_test(NAME dance_client_cmu_take
                  $<TARGET_FILE:write_motion_fixture> ${CMAKE_BINARY_DIR}/tests/clients_cmu_take
                  ${PROJECT_SOURCE_DIR}/tests/data/dance/94_01.bvh.gz 0.056444)
 set_tests_properties(dance_client_cmu_take PROPERTIES LABELS fast TIMEOUT 120 SKIP_RETURN_CODE 77)
+# Thread counts and songs side by side give the same bytes: generated songs, a random small model.
+m2d_test(test_dance_threads SOURCES test_threads.cpp)
+add_dependencies(test_dance_threads m2d-infer m2d-analyze)
