@@ -30,7 +30,7 @@ ViewerScene scene() {
   Choreography& c = s.choreography;
   c.source = "song.wav";
   c.song = "viewer </script><!-- <test>";  // a hostile name must not break the page
-  c.model_id = "test";
+  c.model.id = "test";
   c.sample_rate = 22050;
   c.duration = 6;
   c.tempo = 120;

@@ -53,7 +53,7 @@ int main(int argc, char** argv) {
     scene.motion = m;
     m2d::Choreography& c = scene.choreography;
     c.song = c.source = "motion";
-    c.model_id = "none";
+    c.model.id = "none";
     c.duration = frames / m.fps;
     c.tempo = 120;
     for (double t = 0; t < c.duration; t += 0.5) c.beats.push_back(t);
