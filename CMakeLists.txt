@@ -111,11 +111,31 @@ check_cxx_source_compiles("#include <immintrin.h>
 set(CMAKE_REQUIRED_FLAGS "-mavx512f -mavx512bw -mavx512dq -mavx512vl -mfma")
 check_cxx_source_compiles("#include <immintrin.h>
   int main() { __m512 a = _mm512_set1_ps(1.f); return (int)_mm512_cvtss_f32(a); }" M2D_HAS_AVX512_COMPILER)
+# The low-precision extensions (docs/precision.md): AVX-512 BF16 (vdpbf16ps, vcvtne2ps2bf16) and
+# AVX-512 VNNI (vpdpbusd), each in its own *_avx512bf16.cpp / *_avx512vnni.cpp files.
+set(CMAKE_REQUIRED_FLAGS "-mavx512f -mavx512bw -mavx512dq -mavx512vl -mfma -mavx512bf16")
+check_cxx_source_compiles("#include <immintrin.h>
+  int main() { __m512 a = _mm512_set1_ps(1.f); __m512bh b = _mm512_cvtne2ps_pbh(a, a);
+               return (int)_mm512_cvtss_f32(_mm512_dpbf16_ps(a, b, b)); }" M2D_HAS_AVX512BF16_COMPILER)
+set(CMAKE_REQUIRED_FLAGS "-mavx512f -mavx512bw -mavx512dq -mavx512vl -mfma -mavx512vnni")
+check_cxx_source_compiles("#include <immintrin.h>
+  int main() { __m512i a = _mm512_set1_epi32(1); a = _mm512_dpbusd_epi32(a, a, a);
+               return _mm_cvtsi128_si32(_mm512_castsi512_si128(a)); }" M2D_HAS_AVX512VNNI_COMPILER)
 unset(CMAKE_REQUIRED_FLAGS)
 if(M2D_ENABLE_AVX512 AND M2D_HAS_AVX512_COMPILER)
   set(M2D_HAS_AVX512 ON)
 else()
   set(M2D_HAS_AVX512 OFF)
+endif()
+if(M2D_HAS_AVX512 AND M2D_HAS_AVX512BF16_COMPILER)
+  set(M2D_HAS_AVX512BF16 ON)
+else()
+  set(M2D_HAS_AVX512BF16 OFF)
+endif()
+if(M2D_HAS_AVX512 AND M2D_HAS_AVX512VNNI_COMPILER)
+  set(M2D_HAS_AVX512VNNI ON)
+else()
+  set(M2D_HAS_AVX512VNNI OFF)
 endif()
 
 # ---- modules: one static library per folder, dependencies pointing one way ----

@@ -30,6 +30,27 @@ Isa detect() {
   return isa;
 }
 
+// Bit e set: extension CpuExt(e) is usable (cpu_has).
+unsigned detect_ext(Isa isa) {
+  unsigned bits = 0;
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_cpu_init();
+  if (isa == Isa::avx512 && M2D_HAS_AVX512BF16 && __builtin_cpu_supports("avx512bf16")) bits |= 1u << 0;
+  if (isa == Isa::avx512 && M2D_HAS_AVX512VNNI && __builtin_cpu_supports("avx512vnni")) bits |= 1u << 1;
+#if defined(__GNUC__) && (__GNUC__ >= 11 || defined(__clang__))
+  if (isa != Isa::scalar && __builtin_cpu_supports("avxvnni")) bits |= 1u << 2;
+#endif
+#else
+  (void)isa;
+#endif
+  if (const char* off = std::getenv("M2D_CPU_DISABLE")) {
+    const std::string list = std::string(",") + off + ",";
+    for (int e = 0; e < 3; ++e)
+      if (list.find(std::string(",") + cpu_ext_name(CpuExt(e)) + ",") != std::string::npos) bits &= ~(1u << e);
+  }
+  return bits;
+}
+
 }  // namespace
 
 const char* isa_name(Isa isa) {
@@ -56,5 +77,21 @@ Isa best_isa() {
 }
 
 bool cpu_supports(Isa isa) { return static_cast<int>(isa) <= static_cast<int>(best_isa()); }
+
+const char* cpu_ext_name(CpuExt ext) {
+  switch (ext) {
+    case CpuExt::avx512_bf16: return "avx512_bf16";
+    case CpuExt::avx512_vnni: return "avx512_vnni";
+    case CpuExt::avx_vnni: return "avx_vnni";
+  }
+  return "?";
+}
+
+bool cpu_has(CpuExt ext) {
+  static std::once_flag once;
+  static unsigned bits = 0;
+  std::call_once(once, [] { bits = detect_ext(best_isa()); });
+  return (bits >> static_cast<int>(ext)) & 1u;
+}
 
 }  // namespace m2d

@@ -24,6 +24,7 @@
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/activation_avx512.h"
 #include "kernels/conv2d/gemm_micro_avx512.h"
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/work_claims.h"
 
 namespace m2d {
@@ -611,6 +612,16 @@ PanelPaths panel_paths(const GemmConvGeom& g, const GemmConvArgs& a, const GemmS
 }
 
 }  // namespace
+
+void gemm_pack_b_f32_avx512(const GemmConvGeom& g, const float* src, const GemmSegment* segs, int nseg,
+                            bool dense_1x1, int64_t k0, int64_t k1, float* bbuf) {
+  pack_b(g, src, segs, nseg, dense_1x1, k0, k1, bbuf);
+}
+
+void gemm_epilogue_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
+                              int64_t block0, int64_t block1, const float* cpanel) {
+  epilogue(g, a, segs, nseg, block0, block1, cpanel);
+}
 
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
   const GemmWork work = gemm_work(g, t.count);

@@ -1,0 +1,177 @@
+// The bf16 implicit-GEMM engine, AVX-512 BF16. Geometry, im2col and epilogue are the fp32 AVX-512
+// engine's (kernels/conv2d/conv2d_avx512.cpp): a panel's B chunk is packed in fp32, then rounded
+// to bf16 pairs [kc/2][32 columns][2] (vcvtne2ps2bf16 + one permute per 16 columns), and each
+// 8x32 tile is the k loop of vdpbf16ps over pairs: per pair 2 loads of B, 8 broadcasts of a
+// weight pair (32 bits), 16 vdpbf16ps = 512 multiply-adds, twice the fp32 tile's per instruction.
+// Narrow panels (<= 16 columns: the 4x4 layers at batch 1, linear layers) take two row blocks
+// x 16 columns, so they still have 16 independent accumulators. Tails: zero rows of A past
+// c_out, a zero k past an odd K, masked lanes in the epilogue, as in the fp32 engine.
+// Checked against gemm_conv_bf16_scalar (bit-exact without sigmoid) and conv2d_f32_nchw_ref
+// (tests/kernels/test_gemm_bf16.cpp).
+#include <immintrin.h>
+
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+
+#include <algorithm>
+
+#include "kernels/gemm_bf16/gemm_bf16.h"
+#include "kernels/work_claims.h"
+
+namespace m2d {
+namespace {
+
+// A is streamed once per panel: prefetch it 4 KiB ahead, non-temporal, as the fp32 engine does.
+constexpr int kPrefetchPairs = 128;  // 128 pairs x 8 channels x 2 x 2 bytes = 4 KiB
+
+inline __m512bh as_bh(__m512i v) { return (__m512bh)v; }
+
+// bbuf rows [0, kc) (32 floats each) -> bh [(kc+1)/2][32][2] bf16 (an odd kc's last pair gets a zero).
+void round_b_pairs(const float* bbuf, int64_t kc, uint16_t* bh) {
+  // Element 2c = even row's column c (lane c of the lower half), 2c + 1 = odd row's (lane 16 + c).
+  const __m512i interleave = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7,
+                                              22, 6, 21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
+  for (int64_t k = 0; k < kc; k += 2, bbuf += 2 * kGemmNr, bh += 2 * kGemmNr) {
+    const bool odd = k + 1 < kc;
+    for (int h = 0; h < 2; ++h) {
+      const __m512 even = _mm512_load_ps(bbuf + 16 * h);
+      const __m512 oddv = odd ? _mm512_load_ps(bbuf + kGemmNr + 16 * h) : _mm512_setzero_ps();
+      const __m512i both = (__m512i)_mm512_cvtne2ps_pbh(oddv, even);  // [even 0-15 | odd 0-15]
+      _mm512_store_si512(bh + 32 * h, _mm512_permutexvar_epi16(interleave, both));
+    }
+  }
+}
+
+// c [8][32] (+)= a [pairs][8][2] x b [pairs][32][2]; init: from zero.
+__attribute__((always_inline)) inline void micro_8x32(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c,
+                                                      bool init) {
+  __m512 acc[8][2];
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r)
+    for (int h = 0; h < 2; ++h) acc[r][h] = init ? _mm512_setzero_ps() : _mm512_load_ps(c + 32 * r + 16 * h);
+  for (int64_t p = 0; p < pairs; ++p) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_NTA);
+    const __m512bh b0 = as_bh(_mm512_load_si512(b)), b1 = as_bh(_mm512_load_si512(b + 32));
+#pragma GCC unroll 8
+    for (int r = 0; r < 8; ++r) {
+      int32_t w;
+      __builtin_memcpy(&w, a + 2 * r, 4);
+      const __m512bh ar = as_bh(_mm512_set1_epi32(w));
+      acc[r][0] = _mm512_dpbf16_ps(acc[r][0], ar, b0);
+      acc[r][1] = _mm512_dpbf16_ps(acc[r][1], ar, b1);
+    }
+    a += 16;
+    b += 64;
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r)
+    for (int h = 0; h < 2; ++h) _mm512_store_ps(c + 32 * r + 16 * h, acc[r][h]);
+}
+
+// Two row blocks (a0, a1) x columns 0-15: c0, c1 [8][32], lanes 0-15 of each row (+)=.
+__attribute__((always_inline)) inline void micro_16x16(int64_t pairs, const uint16_t* a0, const uint16_t* a1,
+                                                       const uint16_t* b, float* c0, float* c1, bool init) {
+  __m512 x[8], y[8];
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r) {
+    x[r] = init ? _mm512_setzero_ps() : _mm512_load_ps(c0 + 32 * r);
+    y[r] = init ? _mm512_setzero_ps() : _mm512_load_ps(c1 + 32 * r);
+  }
+  for (int64_t p = 0; p < pairs; ++p) {
+    _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchPairs * 16), _MM_HINT_NTA);
+    _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchPairs * 16), _MM_HINT_NTA);
+    const __m512bh bv = as_bh(_mm512_load_si512(b));
+#pragma GCC unroll 8
+    for (int r = 0; r < 8; ++r) {
+      int32_t w0, w1;
+      __builtin_memcpy(&w0, a0 + 2 * r, 4);
+      __builtin_memcpy(&w1, a1 + 2 * r, 4);
+      x[r] = _mm512_dpbf16_ps(x[r], as_bh(_mm512_set1_epi32(w0)), bv);
+      y[r] = _mm512_dpbf16_ps(y[r], as_bh(_mm512_set1_epi32(w1)), bv);
+    }
+    a0 += 16;
+    a1 += 16;
+    b += 64;
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r) {
+    _mm512_store_ps(c0 + 32 * r, x[r]);
+    _mm512_store_ps(c1 + 32 * r, y[r]);
+  }
+}
+
+// One row block x columns 0-15 (the odd block of a narrow panel).
+__attribute__((always_inline)) inline void micro_8x16(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c,
+                                                      bool init) {
+  __m512 x[8];
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r) x[r] = init ? _mm512_setzero_ps() : _mm512_load_ps(c + 32 * r);
+  for (int64_t p = 0; p < pairs; ++p) {
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_NTA);
+    const __m512bh bv = as_bh(_mm512_load_si512(b));
+#pragma GCC unroll 8
+    for (int r = 0; r < 8; ++r) {
+      int32_t w;
+      __builtin_memcpy(&w, a + 2 * r, 4);
+      x[r] = _mm512_dpbf16_ps(x[r], as_bh(_mm512_set1_epi32(w)), bv);
+    }
+    a += 16;
+    b += 64;
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < 8; ++r) _mm512_store_ps(c + 32 * r, x[r]);
+}
+
+}  // namespace
+
+void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, const ThreadSplit& t, float* scratch) {
+  const GemmWork work = gemm_work(g, t.count);
+  if (work.items() <= 0) return;
+  const int64_t k_total = g.k(), pairs_total = gemm_bf16_pairs(k_total);
+  const int64_t kc_max = std::min<int64_t>(std::max<int64_t>(k_total, 1), kGemmKc);
+  float* bbuf = scratch;                       // [kc_max][32] fp32
+  float* cpanel = scratch + kc_max * kGemmNr;  // [blocks][8][32]
+  uint16_t* bh = reinterpret_cast<uint16_t*>(scratch + gemm_scratch_floats(g));  // [kc_max/2][32][2]
+  const GemmConvArgs ga{a.src, nullptr, a.bias, a.residual, a.dst, a.act};  // the epilogue's view
+  GemmSegment segs[kGemmNr];
+  int nseg = 0;
+  int64_t seg_panel = -1, packed_panel = -1;
+  ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
+  int64_t item = 0;
+  while (items.next(&item)) {
+    const int64_t p = work.panel(item);
+    const IndexRange rows = work.rows(item);
+    if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
+    const bool dense = gemm_panel_is_dense(g, p * kGemmNr);
+    const bool narrow = g.cols() - p * kGemmNr <= kGemmNr / 2;
+    if (k_total == 0) {  // a transposed-conv phase no tap reaches: bias only
+      std::fill(cpanel, cpanel + rows.size() * kGemmMr * kGemmNr, 0.f);
+      gemm_epilogue_f32_avx512(g, ga, segs, nseg, rows.begin, rows.end, cpanel);
+      continue;
+    }
+    for (int64_t k0 = 0; k0 < k_total; k0 += kGemmKc) {
+      const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0), pairs = gemm_bf16_pairs(kc);
+      const bool last_chunk = k0 + kc >= k_total;
+      if (!(k0 == 0 && kc == k_total && packed_panel == p)) {  // else: whole K, packed by an earlier item
+        gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
+        round_b_pairs(bbuf, kc, bh);
+      }
+      packed_panel = kc == k_total ? p : -1;
+      for (int64_t b = rows.begin; b < rows.end;) {
+        const uint16_t* ab = a.packed + (b * pairs_total + k0 / 2) * kGemmMr * 2;
+        float* cb = cpanel + (b - rows.begin) * kGemmMr * kGemmNr;
+        int64_t step = 1;
+        if (!narrow) micro_8x32(pairs, ab, bh, cb, k0 == 0);
+        else if (b + 1 < rows.end) {
+          micro_16x16(pairs, ab, ab + pairs_total * kGemmMr * 2, bh, cb, cb + kGemmMr * kGemmNr, k0 == 0);
+          step = 2;
+        } else micro_8x16(pairs, ab, bh, cb, k0 == 0);
+        if (last_chunk) gemm_epilogue_f32_avx512(g, ga, segs, nseg, b, b + step, cb);
+        b += step;
+      }
+    }
+  }
+}
+
+}  // namespace m2d
