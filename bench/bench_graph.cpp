@@ -16,7 +16,7 @@
 namespace m2d {
 namespace {
 
-std::unique_ptr<Model> random_paper_model() {
+std::unique_ptr<Model> random_paper_model(const LoadOptions& load) {
   const ModelConfig cfg;  // the defaults are the paper configuration
   uint32_t seed = 1;
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>& shape) {
@@ -40,7 +40,7 @@ std::unique_ptr<Model> random_paper_model() {
     for (float& x : v) x = dist(rng);
     return v;
   };
-  return std::make_unique<Model>(cfg.arch, read);
+  return std::make_unique<Model>(cfg.arch, read, load);
 }
 
 constexpr int kMaxBatch = 32;  // the largest graph case; the one workspace is sized for it
@@ -59,6 +59,8 @@ std::string entry_name(const GraphCase& c, Backend backend) {
 
 }  // namespace
 
+LoadOptions graph_load(Precision precision);
+
 struct GraphBench::Case {
   std::string name, net;
   int batch = 1;
@@ -67,9 +69,16 @@ struct GraphBench::Case {
   Outputs out;
 };
 
-GraphBench::GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend)
+LoadOptions graph_load(Precision precision) {
+  LoadOptions o;
+  o.storage.precision = precision;
+  return o;
+}
+
+GraphBench::GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend, Precision precision)
     : isa_(isa), threads_(threads), backend_(backend),
-      model_(model_path.empty() ? random_paper_model() : std::make_unique<Model>(WeightFile::open(model_path))) {
+      model_(model_path.empty() ? random_paper_model(graph_load(precision))
+                                : std::make_unique<Model>(WeightFile::open(model_path), graph_load(precision))) {
   // MACs per phrase, from the check figures' definitions (SPEC §2): counted here from the layers
   // would need their shapes; the bench reports GFLOP/s against these fixed counts.
   const double macs_e = 1.326e9, macs_d1 = 1.351e9, macs_seq = 6.03e6, macs_p = 4.02e6;
@@ -141,17 +150,17 @@ Timing GraphBench::run(const std::string& name, int repeat, int warmup, bool cpu
 }
 
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock, Backend backend, int warmup) {
+                       int threads, int repeat, bool cpu_clock, Backend backend, int warmup, Precision precision) {
   bool any = false;
   for (const GraphCase& c : kCases) any = any || std::regex_search(entry_name(c, backend), filter);
   if (!any) return;  // no model to build
-  GraphBench graph(model_path, isa, threads, backend);
+  GraphBench graph(model_path, isa, threads, backend, precision);
+  const std::string variant = std::string(backend_name(backend)) + "/" + precision_name(graph.precision());
   for (const std::string& name : graph.names()) {
     if (!std::regex_search(name, filter)) continue;
     const Timing t = graph.run(name, repeat, warmup, cpu_clock);
     const int n = graph.batch(name);
-    report.add({name, t.median, t.best, 2 * graph.macs_per_phrase(name) * n, 0, n, backend_name(backend), threads, isa,
-                t.samples});
+    report.add({name, t.median, t.best, 2 * graph.macs_per_phrase(name) * n, 0, n, variant, threads, isa, t.samples});
   }
 }
 

@@ -21,7 +21,10 @@ class GraphBench {
  public:
   // model_path empty: a random paper-configuration model built in memory (timing does not
   // depend on the weights' values).
-  GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend);
+  // precision: what the model is loaded for (a CPU without it runs fp32: precision() says).
+  GraphBench(const std::string& model_path, Isa isa, int threads, Backend backend,
+             Precision precision = Precision::fp32);
+  Precision precision() const { return model_->precision(); }
   ~GraphBench();
   GraphBench(const GraphBench&) = delete;
   GraphBench& operator=(const GraphBench&) = delete;
@@ -51,6 +54,7 @@ class GraphBench {
 
 // Adds every graph entry that `filter` matches to the report (none: the model is not built).
 void run_graph_benches(BenchReport& report, const std::regex& filter, const std::string& model_path, Isa isa,
-                       int threads, int repeat, bool cpu_clock, Backend backend = Backend::fast, int warmup = 1);
+                       int threads, int repeat, bool cpu_clock, Backend backend = Backend::fast, int warmup = 1,
+                       Precision precision = Precision::fp32);
 
 }  // namespace m2d

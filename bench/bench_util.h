@@ -74,6 +74,7 @@ struct BenchRow {
   int threads;
   Isa isa;
   std::vector<double> samples_ms = {};  // every timed run, divided by `per` like ms
+  double peak = 0;  // GFLOP/s this row's % of peak is against; 0: the report's (the FMA peak)
 };
 
 class BenchReport {
@@ -84,9 +85,10 @@ class BenchReport {
   void set_peak(double gflops) { peak_ = gflops; }
   void add(BenchRow r) {
     if (r.gflops == 0 && r.ms > 0) r.gflops = r.flops / r.per / (r.ms * 1e-3) * 1e-9;
-    const double pct = peak_ > 0 ? 100.0 * r.gflops / peak_ : 0;
+    const double peak = r.peak > 0 ? r.peak : peak_;
+    const double pct = peak > 0 ? 100.0 * r.gflops / peak : 0;
     const double best_gflops = r.best_ms > 0 ? r.flops / r.per / (r.best_ms * 1e-3) * 1e-9 : r.gflops;
-    const double best_pct = peak_ > 0 ? 100.0 * best_gflops / peak_ : 0;
+    const double best_pct = peak > 0 ? 100.0 * best_gflops / peak : 0;
     if (json_) {
       nlohmann::json o = {{"name", r.name}, {"ms", r.ms}, {"best_ms", r.best_ms}, {"gflops", r.gflops}, {"pct_peak", pct},
                           {"best_gflops", best_gflops}, {"best_pct_peak", best_pct},

@@ -2,7 +2,10 @@
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N] [--warmup N]
 //             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
-//   m2d-bench --serve [--threads N] [--isa ...] [--model FILE] [--backend B]
+//             [--precision fp32|bf16]
+//   m2d-bench --serve [--threads N] [--isa ...] [--model FILE] [--backend B] [--precision P]
+// --precision bf16: the graph entries on a model loaded for bf16 (same names; variant fast/bf16),
+// plus peak/bf16/avx512_bf16 and the bf16 engine's per-layer entries (bench/bench_bf16.h).
 // --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
 // conv2d-sum/E/bsN/VARIANT sums one variant over E (when it takes every layer); .../selected sums
 // per layer the variant conv2d_select picks, which is what the graph runs.
@@ -31,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_bf16.h"
 #include "bench/bench_graph.h"
 #include "bench/bench_onednn.h"
 #include "bench/bench_serve.h"
@@ -143,6 +147,8 @@ int main(int argc, char** argv) {
   std::string backends_text = "fast";
   app.add_option("--backend", backends_text, "fast | reference | onednn, or a list: fast,onednn")->capture_default_str();
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
+  std::string precision_text = "fp32";
+  app.add_option("--precision", precision_text, "fp32 | bf16 (docs/precision.md)")->capture_default_str();
   bool serve = false;
   app.add_flag("--serve", serve,
                "serve the graph entries on request: 'NAME REPEAT WARMUP' lines in, one JSON line each out "
@@ -181,8 +187,10 @@ int main(int argc, char** argv) {
       }
     }
     if (backends.empty()) throw Error(Status::bad_argument, "--backend: no backend named");
+    const Precision precision = parse_precision(precision_text);
+    if (!precision_runs(precision)) std::fprintf(stderr, "m2d-bench: %s\n", precision_fallback_message(precision).c_str());
     if (serve) {
-      GraphBench graph(model_path, isa, threads, backends.front());
+      GraphBench graph(model_path, isa, threads, backends.front(), precision);
       serve_graph_benches(graph, std::cin, std::cout);
       return 0;
     }
@@ -191,6 +199,11 @@ int main(int argc, char** argv) {
     const double peak = fma_peak_gflops(isa, threads, cpu_clock);
     report.set_peak(peak);
     report.add({std::string("peak/fma/") + isa_name(isa), 0, 0, 0, peak, 1, "", threads, isa});
+    double peak_bf16 = 0;
+    if (precision == Precision::bf16 && precision_runs(precision)) {
+      peak_bf16 = bf16_peak_gflops(threads, cpu_clock);
+      report.add({"peak/bf16/avx512_bf16", 0, 0, 0, peak_bf16, 1, "", threads, isa, {}, peak_bf16});
+    }
 
     // ---- conv2d on every encoder shape, every variant of the chosen ISA ----
     // With --cold each entry runs again after a cache flush (src re-read, as the graph's previous
@@ -380,6 +393,16 @@ int main(int argc, char** argv) {
         report.add({name, t.median, t.best, 2.0 * double(s.macs()), 0, 1, "", threads, isa});
       }
 
+    // ---- the bf16 engine on E's and P's layers (bench_bf16.cpp) ----
+    if (peak_bf16 > 0) {
+      std::vector<std::pair<std::string, Conv2dShape>> convs;
+      for (const Conv2dLine& l : lines) convs.emplace_back(l.name, l.shape);
+      std::vector<std::pair<std::string, LinearShape>> linears;
+      for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3))
+        linears.emplace_back(row.first, LinearShape{1, row.second[0], row.second[1]});
+      run_bf16_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_bf16);
+    }
+
     // ---- the narrow transposed convolution, pools, means, softmax, gate (bench_small.cpp) ----
     run_small_benches(report, re, shapes_dir, isa, threads, repeat, cpu_clock, batches);
 
@@ -405,7 +428,8 @@ int main(int argc, char** argv) {
       }
 
     // ---- the graph, on every backend asked for ----
-    for (Backend b : backends) run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b, warmup);
+    for (Backend b : backends)
+      run_graph_benches(report, re, model_path, isa, threads, repeat, cpu_clock, b, warmup, precision);
     report.finish();
   } catch (const Error& e) {
     std::fprintf(stderr, "m2d-bench: %s\n", e.what());

@@ -88,7 +88,9 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
   }
   // E + P only, one resident copy of the weights (the choreography runs neither the decoders
   // nor the reference backend; docs/notes/issue-8.md).
-  model_ = std::make_shared<const Model>(file, LoadOptions::deploy());
+  LoadOptions load = LoadOptions::deploy();
+  load.storage.precision = o.precision;
+  model_ = std::make_shared<const Model>(file, load);
 }
 
 Pipeline::~Pipeline() = default;

@@ -2,6 +2,7 @@
 #include <string>
 
 #include "common/error.h"
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "nets/exec.h"
 #include "nets/onednn_layers.h"
 
@@ -20,6 +21,21 @@ Backend parse_backend(const std::string& name) {
     return Backend::onednn;
   }
   throw Error(Status::bad_argument, "backend '" + name + "': expected fast, reference or onednn");
+}
+
+Precision parse_precision(const std::string& name) {
+  if (name == "fp32") return Precision::fp32;
+  if (name == "bf16") return Precision::bf16;
+  throw Error(Status::bad_argument, "precision '" + name + "': expected fp32 or bf16");
+}
+
+const char* precision_name(Precision p) { return p == Precision::bf16 ? "bf16" : "fp32"; }
+
+bool precision_runs(Precision p) { return p == Precision::fp32 || gemm_bf16_fast_available(); }
+
+std::string precision_fallback_message(Precision asked) {
+  return std::string("precision ") + precision_name(asked) +
+         ": this CPU (or M2D_MAX_ISA / M2D_CPU_DISABLE, or this build) has no AVX-512 BF16; running fp32";
 }
 
 const char* backend_name(Backend b) {

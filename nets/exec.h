@@ -30,6 +30,19 @@ enum class Backend : int {
   onednn = 2,     // the fast backend with the convolutions through oneDNN (-DM2D_WITH_ONEDNN=ON only)
 };
 
+// The arithmetic of the fast backend's convolutions and linear layers (docs/precision.md):
+// fp32; or bf16 weights and bf16-rounded layer inputs with fp32 sums and epilogues (E and P; the
+// decoders stay fp32). Chosen when the model is loaded (LoadOptions::storage.precision).
+enum class Precision : int { fp32 = 0, bf16 = 1 };
+// "fp32" | "bf16" (nets/backend.cpp); throws Error(bad_argument) for another name.
+Precision parse_precision(const std::string& name);
+const char* precision_name(Precision p);
+// Whether this CPU and build run `p` with its own kernels (bf16: AVX-512 BF16); a model loaded
+// for a precision the CPU lacks runs fp32 instead (Model::precision, precision_fallback_message).
+bool precision_runs(Precision p);
+// The line a tool prints when `asked` falls back to fp32 here: what is missing and what runs.
+std::string precision_fallback_message(Precision asked);
+
 // "reference" | "fast" | "onednn" (nets/backend.cpp). Throws Error(bad_argument) for another
 // name, Error(unsupported) for "onednn" in a build without oneDNN.
 Backend parse_backend(const std::string& name);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/winograd/winograd.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
@@ -46,6 +47,12 @@ void Conv2dLayer::pack_fast() {
   gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
 }
 
+void Conv2dLayer::pack_bf16() {
+  const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
+  packed_bf16.assign(gemm_bf16_packed_elems(shape.c_out, k), 0);
+  gemm_bf16_pack_oihw(shape.c_out, k, weights.data(), packed_bf16.data());
+}
+
 void Conv2dLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
   std::vector<float> tmp(gemm_packed_floats(shape.c_out, k), 0.f);
@@ -62,6 +69,7 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 }
 
 size_t Conv2dLayer::scratch_floats() const {
+  if (!packed_bf16.empty()) return gemm_bf16_scratch_floats(conv2d_gemm_geom(shape));
   if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, shape);
   const size_t gemm = gemm_scratch_floats(conv2d_gemm_geom(shape));  // also a mono layer's below AVX-512
   return mono ? std::max(gemm, conv2d_mono_maxpool_scratch_floats(shape)) : gemm;  // >= the unfused one's
@@ -87,6 +95,11 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   Conv2dShape s = shape;
   s.n = n;
   const GemmConvGeom g = conv2d_gemm_geom(s);
+  if (!packed_bf16.empty()) {
+    const GemmBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_bf16(g, a, t, scratch); });
+    return;
+  }
   if (!half.empty()) {
     // 16-bit weights: widened (and BN-scaled) into the context's weight scratch, as many whole
     // 8-channel panels at a time as it holds; each chunk is the same GEMM on a slice of the

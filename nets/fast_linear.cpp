@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/linear/linear_pack.h"
 #include "nets/layers.h"
 
@@ -11,6 +12,10 @@ namespace {
 
 const float* or_null(const std::vector<float>& v) { return v.empty() ? nullptr : v.data(); }
 
+// A linear layer on n rows as the bf16 engine's 1x1 convolution: n images of `in` channels on a
+// 1x1 plane are exactly src [n][in], and dst [n][out].
+GemmConvGeom linear_geom(int n, const LinearShape& s) { return conv2d_gemm_geom(Conv2dShape{n, s.in, 1, 1, s.out, 1, 1, 1, 0}); }
+
 }  // namespace
 
 // ---- linear ----
@@ -18,6 +23,15 @@ const float* or_null(const std::vector<float>& v) { return v.empty() ? nullptr :
 void LinearLayer::pack_fast() {
   packed.assign(linear_packed_floats(shape.in, shape.out), 0.f);
   linear_pack_out_in(shape.in, shape.out, weights.data(), packed.data());
+}
+
+void LinearLayer::pack_bf16() {
+  packed_bf16.assign(gemm_bf16_packed_elems(shape.out, shape.in), 0);
+  gemm_bf16_pack_oihw(shape.out, shape.in, weights.data(), packed_bf16.data());
+}
+
+size_t LinearLayer::scratch_floats() const {
+  return packed_bf16.empty() ? 0 : gemm_bf16_scratch_floats(linear_geom(1, shape));
 }
 
 void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
@@ -29,6 +43,12 @@ void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) 
 
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
+  if (!packed_bf16.empty()) {
+    const GemmConvGeom g = linear_geom(n, shape);
+    const GemmBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_bf16(g, a, t, scratch); });
+    return;
+  }
   if (!half.empty()) {
     // 16-bit weights: each thread widens (and BN-scales) its share of the panels into the
     // context's weight scratch, a barrier, then the layer, in one region.

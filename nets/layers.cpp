@@ -72,6 +72,7 @@ namespace {
 // Which storage a weight gets: 16-bit panels for the fast backend when the source stores it in
 // 16 bits and the storage allows it.
 bool half_weight(const TensorSource& src, const std::string& weight, HalfType& type) {
+  if (src.storage.precision == Precision::bf16 && precision_runs(Precision::bf16)) return false;  // finish(): bf16 panels
   return src.storage.fast && src.storage.half && src.stored_half && src.stored_half(weight, type);
 }
 
@@ -80,7 +81,11 @@ void drop(std::vector<float>& v) { std::vector<float>().swap(v); }
 // After packing: the reference's copy goes unless the storage keeps it.
 template <class Layer>
 void finish(Layer& l, const WeightStorage& storage) {
-  if (storage.fast && l.half.empty()) l.pack_fast();
+  if (storage.fast && storage.precision == Precision::bf16 && precision_runs(Precision::bf16)) {
+    l.pack_bf16();
+  } else if (storage.fast && l.half.empty()) {
+    l.pack_fast();
+  }
   if (!storage.reference) drop(l.weights);
 }
 

@@ -35,6 +35,9 @@ struct WeightStorage {
   // copy (`half`), unfolded, with the BatchNorm scale kept aside; run_fast widens it per call
   // into the context's weight scratch (bit-identical to widening and folding at load).
   bool half = true;
+  // bf16: the E and P layers keep bf16 panels for the bf16 GEMM engine instead (folded weights
+  // rounded once; `half` is not used). Applied only where precision_runs(bf16).
+  Precision precision = Precision::fp32;
 };
 
 // Where the loaders get their tensors. stored_half, when set, tells which tensors the source
@@ -98,7 +101,11 @@ struct Conv2dLayer {
   // 16-bit or are widened at load (WeightStorage::half), so both storages agree bit for bit.
   bool stored_16bit = false;
   HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
+  // Precision::bf16: the folded weights for the bf16 GEMM engine (kernels/gemm_bf16/gemm_bf16.h),
+  // instead of `packed` and `half`.
+  std::vector<uint16_t> packed_bf16;
   void pack_fast();
+  void pack_bf16();
   // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).
   void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
@@ -179,10 +186,15 @@ struct LinearLayer {
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's weights (linear_pack.h column panels)
   HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
+  // Precision::bf16: the folded weights as a 1x1 convolution's bf16 panels (one image per row of
+  // the batch), run by the bf16 GEMM engine, instead of `packed` and `half`.
+  std::vector<uint16_t> packed_bf16;
   void pack_fast();
+  void pack_bf16();
   void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
   size_t widen_floats() const { return size_t(half.shape.floats()); }
+  size_t scratch_floats() const;  // per thread, fast backend (bf16 only; 0 for fp32)
 };
 
 struct Maxpool2dLayer {

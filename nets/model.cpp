@@ -60,6 +60,9 @@ struct Model::Twin {
 Model::Model(const ArchConfig& arch, const TensorReader& read)
     : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}}, LoadOptions{}) {}
 
+Model::Model(const ArchConfig& arch, const TensorReader& read, const LoadOptions& options)
+    : Model(nullptr, arch, TensorSource{read, nullptr, options.storage}, options) {}
+
 Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorSource& src,
              const LoadOptions& options)
     : file_(std::move(file)),
@@ -83,7 +86,7 @@ Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, con
   if (mel_) sample_floats_ = std::max(sample_floats_, mel_->workspace_floats());
   if (melody_) sample_floats_ = std::max(sample_floats_, melody_->workspace_floats());
   if (rhythm_) sample_floats_ = std::max(sample_floats_, rhythm_->workspace_floats());
-  scratch_floats_ = encoder_.scratch_floats();
+  scratch_floats_ = std::max(encoder_.scratch_floats(), predictor_.scratch_floats());
   if (mel_) scratch_floats_ = std::max(scratch_floats_, mel_->scratch_floats());
   if (melody_) scratch_floats_ = std::max(scratch_floats_, melody_->scratch_floats());
   if (rhythm_) scratch_floats_ = std::max(scratch_floats_, rhythm_->scratch_floats());

@@ -98,6 +98,8 @@ class Model {
   explicit Model(std::shared_ptr<const WeightFile> file, const LoadOptions& options = {});
   // From any tensor source (tests, converters); the reader names its source in messages.
   Model(const ArchConfig& arch, const TensorReader& read);
+  // The same with load options (storage, precision; the decoder switches are honoured too).
+  Model(const ArchConfig& arch, const TensorReader& read, const LoadOptions& options);
 
   const ArchConfig& arch() const { return arch_; }
   int num_classes() const { return predictor_.num_classes(); }
@@ -115,6 +117,13 @@ class Model {
   // 0 when every weight is kept in fp32.
   size_t widen_floats() const { return widen_floats_; }
   const LoadOptions& load_options() const { return options_; }
+  // What the fast backend's E and P compute in: storage.precision where precision_runs() it,
+  // else fp32 (a tool prints precision_fallback_message when that differs from what it asked).
+  Precision precision() const {
+    return options_.storage.precision != Precision::fp32 && precision_runs(options_.storage.precision)
+               ? options_.storage.precision
+               : Precision::fp32;
+  }
   // Backend::onednn's engine and primitive cache (null in a build without oneDNN; nets/onednn_layers.h).
   const onednn::Engine* onednn_engine() const { return dnnl_.get(); }
 

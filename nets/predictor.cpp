@@ -62,4 +62,12 @@ void Predictor::run(int n, const float* u, float* logits, float* ws, const ExecC
   output_.run(n, x, nullptr, logits, ctx);
 }
 
+size_t Predictor::scratch_floats() const {
+  size_t most = std::max(input_.scratch_floats(), output_.scratch_floats());
+  for (const ResAtt& b : blocks_)
+    most = std::max({most, b.fc1.scratch_floats(), b.fc2.scratch_floats(), b.se_down.scratch_floats(),
+                     b.se_up.scratch_floats()});
+  return most;
+}
+
 }  // namespace m2d

@@ -15,7 +15,8 @@ class Predictor {
   Predictor(const ArchConfig& arch, const TensorSource& read);
   int num_classes() const { return output_.shape.out; }
   int64_t workspace_floats() const { return 4 * width_; }  // per sample
-  size_t widen_floats() const;  // the largest 16-bit layer's weights, per run (0: none)
+  size_t widen_floats() const;
+  size_t scratch_floats() const;  // per thread, fast backend (bf16 layers' engine scratch; 0 for fp32)  // the largest 16-bit layer's weights, per run (0: none)
   // u [n][E] -> logits [n][K]; ws: n * workspace_floats(). Threads: none of its own; inside an
   // exec_team region (ctx->in_team) every thread of the team calls it.
   void run(int n, const float* u, float* logits, float* ws, const ExecContext* ctx = nullptr) const;

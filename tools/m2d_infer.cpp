@@ -40,6 +40,7 @@ struct TensorModeOptions {
   std::string model_path, input_path, output_dir;
   int threads = 1;
   m2d::Backend backend = m2d::Backend::fast;
+  m2d::Precision precision = m2d::Precision::fp32;
 };
 
 std::string shape_text(const std::vector<int64_t>& shape) {
@@ -84,6 +85,7 @@ int run_tensor_mode(const TensorModeOptions& o) {
   // weights only: one resident copy (docs/notes/issue-8.md).
   m2d::LoadOptions load;
   load.storage.reference = o.backend != m2d::Backend::fast;  // reference and onednn read the fp32 weights
+  load.storage.precision = o.precision;
   const m2d::Model model(m2d::WeightFile::open(o.model_path), load);
   const m2d::ArchConfig& arch = model.arch();
   const m2d::NpyArray x = m2d::npy_read(o.input_path);
@@ -137,6 +139,10 @@ int main(int argc, char** argv) {
   std::string backend_text = "fast";
   app.add_option("--backend", backend_text, "--input-tensor mode: fast | reference | onednn (builds with -DM2D_WITH_ONEDNN=ON)")
       ->capture_default_str();
+  std::string precision_text = "fp32";
+  app.add_option("--precision", precision_text,
+                 "fp32 | bf16: E and P's arithmetic (docs/precision.md); bf16 needs AVX-512 BF16, else fp32 runs")
+      ->capture_default_str();
   // Audio mode (dance/batch.h); --model and --threads are shared with the tensor mode.
   m2d::PipelineOptions audio;
   std::vector<std::string> audio_files;
@@ -167,6 +173,11 @@ int main(int argc, char** argv) {
   }
   try {
     tensor.backend = m2d::parse_backend(backend_text);
+    tensor.precision = m2d::parse_precision(precision_text);
+    if (!m2d::precision_runs(tensor.precision))
+      std::fprintf(stderr, "m2d-infer: %s\n", m2d::precision_fallback_message(tensor.precision).c_str());
+    if (tensor.precision != m2d::Precision::fp32 && tensor.backend != m2d::Backend::fast)
+      throw m2d::Error(m2d::Status::bad_argument, "--precision " + precision_text + " runs on the fast backend only");
     if (!manifest.empty()) {
       const std::vector<std::string> listed = m2d::read_manifest(manifest);
       audio_files.insert(audio_files.end(), listed.begin(), listed.end());
@@ -200,6 +211,7 @@ int main(int argc, char** argv) {
       }
       audio.model_path = tensor.model_path;
       audio.threads = tensor.threads;
+      audio.precision = tensor.precision;
       audio.decode.method = m2d::parse_decode_method(decode_method);
       return m2d::run_batch(audio, audio_files, stderr).exit_code();
     }

@@ -17,5 +17,8 @@ double fma_peak_avx2(int64_t iters, float* sink);
 double fma_peak_scalar(int64_t iters, float* sink);
 // The loop for `isa` (which must be cpu_supports()).
 double fma_peak(Isa isa, int64_t iters, float* sink);
+// The bf16 dot-product peak (vdpbf16ps: 16 lanes x 2 multiply-adds, 64 flops per instruction),
+// the yardstick of the bf16 engine's "% of peak"; only where cpu_has(CpuExt::avx512_bf16).
+double bf16_peak_avx512bf16(int64_t iters, float* sink);
 
 }  // namespace m2d
