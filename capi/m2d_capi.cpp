@@ -127,12 +127,24 @@ extern "C" {
 const char* m2d_version(void) { return "0.1.0"; }
 
 m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err) {
+  return m2d_model_open_precision(weights_path, library_dir, M2D_PRECISION_FP32, out, err);
+}
+
+m2d_precision m2d_model_precision(const m2d_model* model) {
+  return model && model->pipeline->model().precision() == m2d::Precision::bf16 ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32;
+}
+
+m2d_status m2d_model_open_precision(const char* weights_path, const char* library_dir, m2d_precision precision,
+                                    m2d_model** out, m2d_error* err) {
   return guarded(err, [&] {
     require(weights_path && library_dir && out, "m2d_model_open: weights_path, library_dir and out must not be NULL");
+    require(precision == M2D_PRECISION_FP32 || precision == M2D_PRECISION_BF16,
+            "m2d_model_open_precision: precision is not M2D_PRECISION_FP32 (0) or M2D_PRECISION_BF16 (1)");
     *out = nullptr;
     m2d::PipelineOptions po;
     po.model_path = weights_path;
     po.library_dir = library_dir;
+    po.precision = precision == M2D_PRECISION_BF16 ? m2d::Precision::bf16 : m2d::Precision::fp32;
     auto m = std::make_unique<m2d_model>();
     m->pipeline = std::make_unique<m2d::Pipeline>(po);
     *out = m.release();

@@ -29,7 +29,7 @@ struct PipelineOptions {
   std::string transition_path;  // optional .npy [K,K]; else the model's "transition", else uniform
   std::string out_dir = ".";
   int threads = 1;              // OpenMP threads inside one song, >= 1
-  // E and P's arithmetic (docs/precision.md); a CPU without bf16 runs fp32 (Pipeline::model()->precision()).
+  // E and P's arithmetic (docs/precision.md); a CPU without bf16 runs fp32 (Pipeline::model().precision()).
   Precision precision = Precision::fp32;
   DecodeOptions decode;
   bool write_motion = false;    // <song>.bvh, <song>.joints.npy, <song>.2d.npy

@@ -58,6 +58,17 @@ M2D_API const char* m2d_version(void);
 /* Opens a weight file and a dance library folder (library.json); K must match.
  * The model is immutable and thread-safe; close it after every context on it is freed. */
 M2D_API m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err);
+/* The arithmetic of the encoder and predictor (docs/precision.md). BF16 needs AVX-512 BF16; a
+ * CPU without it runs FP32 (m2d_model_precision says which runs). */
+typedef enum m2d_precision {
+  M2D_PRECISION_FP32 = 0,  /* the default */
+  M2D_PRECISION_BF16 = 1   /* bf16 weights and layer inputs, fp32 sums: ~0.5x the time of fp32 */
+} m2d_precision;
+/* m2d_model_open with a precision; any other value than the enum's is BAD_ARGUMENT. */
+M2D_API m2d_status m2d_model_open_precision(const char* weights_path, const char* library_dir, m2d_precision precision,
+                                            m2d_model** out, m2d_error* err);
+/* What the opened model computes in (FP32 where BF16 was asked for and the CPU lacks it). */
+M2D_API m2d_precision m2d_model_precision(const m2d_model* model);
 M2D_API void m2d_model_close(m2d_model* model);
 /* K, the number of dance phrases the predictor chooses from. */
 M2D_API int m2d_model_num_classes(const m2d_model* model);

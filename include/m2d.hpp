@@ -43,13 +43,17 @@ class Result {
 // An opened model: share one between threads (hold it in a shared_ptr), give each thread a Context.
 class Model {
  public:
-  explicit Model(const std::string& weights_path, const std::string& library_dir = "") : m_(nullptr, &m2d_model_close) {
+  explicit Model(const std::string& weights_path, const std::string& library_dir = "",
+                 m2d_precision precision = M2D_PRECISION_FP32)
+      : m_(nullptr, &m2d_model_close) {
     m2d_error err{};
     m2d_model* raw = nullptr;
-    detail::check(m2d_model_open(weights_path.c_str(), library_dir.empty() ? nullptr : library_dir.c_str(), &raw, &err),
+    detail::check(m2d_model_open_precision(weights_path.c_str(), library_dir.empty() ? nullptr : library_dir.c_str(),
+                                           precision, &raw, &err),
                   err);
     m_.reset(raw);
   }
+  m2d_precision precision() const { return m2d_model_precision(m_.get()); }
   int num_classes() const { return m2d_model_num_classes(m_.get()); }
   const m2d_model* get() const { return m_.get(); }
 

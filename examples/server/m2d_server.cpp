@@ -143,11 +143,17 @@ int main(int argc, char** argv) {
   app.add_option("--workers", workers, "requests processed at once (one context each)")->check(CLI::Range(1, 256));
   app.add_option("--queue", queue, "requests allowed to wait for a worker; beyond that 503")->check(CLI::Range(0, 4096));
   app.add_option("--threads", threads, "OpenMP threads per worker")->check(CLI::Range(1, 256));
+  std::string precision = "fp32";
+  app.add_option("--precision", precision, "fp32 | bf16: the encoder's and predictor's arithmetic (docs/precision.md)")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
   app.add_option("--max-body-mb", max_body_mb, "largest upload accepted, MB (413 above)")->check(CLI::Range(0.001, 4096.0));
   CLI11_PARSE(app, argc, argv);
 
   try {
-    m2d::api::Model model(model_path, library_dir);
+    m2d::api::Model model(model_path, library_dir, precision == "bf16" ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32);
+    if (precision == "bf16" && model.precision() != M2D_PRECISION_BF16)
+      std::fprintf(stderr, "m2d-server: precision bf16: this CPU has no AVX-512 BF16; running fp32\n");
     m2d_context_options options;
     m2d_context_options_default(&options);
     options.threads = threads;

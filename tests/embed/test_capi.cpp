@@ -68,6 +68,28 @@ TEST_CASE("C API: bad input is a status and a message naming it") {
   m2d_model_close(m);
 }
 
+TEST_CASE("C API: a model opened for bf16 runs bf16 where the CPU has it, fp32 elsewhere") {
+  m2d_error err;
+  m2d_model* m = nullptr;
+  CHECK(m2d_model_open_precision(model_path().c_str(), lib_dir().c_str(), m2d_precision(7), &m, &err) ==
+        M2D_STATUS_BAD_ARGUMENT);
+  CHECK(std::string(err.message).find("precision") != std::string::npos);
+  REQUIRE(m2d_model_open_precision(model_path().c_str(), lib_dir().c_str(), M2D_PRECISION_BF16, &m, &err) == M2D_STATUS_OK);
+  const m2d_precision runs = m2d_model_precision(m);
+  CHECK((runs == M2D_PRECISION_BF16 || runs == M2D_PRECISION_FP32));
+  MESSAGE("bf16 asked, runs " << (runs == M2D_PRECISION_BF16 ? "bf16" : "fp32"));
+  m2d_context_options o;
+  m2d_context_options_default(&o);
+  o.threads = 1;
+  m2d_context* c = nullptr;
+  REQUIRE(m2d_context_create(m, &o, &c, &err) == M2D_STATUS_OK);
+  m2d_context_free(c);
+  m2d_model_close(m);
+  REQUIRE(m2d_model_open(model_path().c_str(), lib_dir().c_str(), &m, &err) == M2D_STATUS_OK);
+  CHECK(m2d_model_precision(m) == M2D_PRECISION_FP32);
+  m2d_model_close(m);
+}
+
 TEST_CASE("C API: file and memory give the same choreography; contexts on threads agree") {
   m2d::api::Model model(model_path(), lib_dir());
   m2d_context_options o;
