@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include "kernels/gemm_bf16/gemm_bf16.h"
+#include "kernels/linear_bf16/linear_bf16.h"
 #include "kernels/peak/fma_peak.h"
 
 namespace m2d {
@@ -71,11 +72,25 @@ void run_bf16_benches(BenchReport& report, const std::regex& filter,
     }
     for (const auto& [layer, shape] : linears) {
       const LinearShape s{batch, shape.in, shape.out};
-      const std::string name = "linear/" + layer + "/bs" + std::to_string(batch) + "/gemm_bf16_avx512bf16";
+      const std::string name = "linear/" + layer + "/bs" + std::to_string(batch) + "/linear_bf16_panels_avx512bf16";
       if (!std::regex_search(name, filter)) continue;
-      const Timing t = time_bf16_gemm(conv2d_gemm_geom(Conv2dShape{batch, s.in, 1, 1, s.out, 1, 1, 1, 0}), threads,
-                                      repeat, cpu_clock);
-      report.add({name, t.median, t.best, 2 * double(s.macs()), 0, 1, "gemm_bf16_avx512bf16", threads, isa, {}, peak});
+      std::vector<float> w(size_t(s.out) * size_t(s.in), -0.05f);
+      std::vector<uint16_t> packed(linear_bf16_packed_elems(s.in, s.out));
+      linear_bf16_pack_out_in(s.in, s.out, w.data(), packed.data());
+      BenchBuffer src = bench_buffer(size_t(batch) * s.in, 0.1f), bias = bench_buffer(size_t(s.out));
+      BenchBuffer dst = bench_buffer(size_t(batch) * s.out);
+      const size_t stride = (linear_bf16_scratch_floats(s.in) + 15) / 16 * 16;
+      BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+      const LinearBf16Args a{src.get(), packed.data(), bias.get(), nullptr, dst.get(), Activation::relu};
+      const Timing t = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+        {
+          const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
+          linear_bf16_panels(s, a, split, scratch.get() + stride * size_t(split.index));
+        }
+      }, cpu_clock);
+      report.add({name, t.median, t.best, 2 * double(s.macs()), 0, 1, "linear_bf16_panels_avx512bf16", threads, isa, {},
+                  peak});
     }
   }
 }

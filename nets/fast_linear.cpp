@@ -3,18 +3,14 @@
 #include <algorithm>
 #include <vector>
 
-#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/linear/linear_pack.h"
+#include "kernels/linear_bf16/linear_bf16.h"
 #include "nets/layers.h"
 
 namespace m2d {
 namespace {
 
 const float* or_null(const std::vector<float>& v) { return v.empty() ? nullptr : v.data(); }
-
-// A linear layer on n rows as the bf16 engine's 1x1 convolution: n images of `in` channels on a
-// 1x1 plane are exactly src [n][in], and dst [n][out].
-GemmConvGeom linear_geom(int n, const LinearShape& s) { return conv2d_gemm_geom(Conv2dShape{n, s.in, 1, 1, s.out, 1, 1, 1, 0}); }
 
 }  // namespace
 
@@ -26,13 +22,11 @@ void LinearLayer::pack_fast() {
 }
 
 void LinearLayer::pack_bf16() {
-  packed_bf16.assign(gemm_bf16_packed_elems(shape.out, shape.in), 0);
-  gemm_bf16_pack_oihw(shape.out, shape.in, weights.data(), packed_bf16.data());
+  packed_bf16.assign(linear_bf16_packed_elems(shape.in, shape.out), 0);
+  linear_bf16_pack_out_in(shape.in, shape.out, weights.data(), packed_bf16.data());
 }
 
-size_t LinearLayer::scratch_floats() const {
-  return packed_bf16.empty() ? 0 : gemm_bf16_scratch_floats(linear_geom(1, shape));
-}
+size_t LinearLayer::scratch_floats() const { return packed_bf16.empty() ? 0 : linear_bf16_scratch_floats(shape.in); }
 
 void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
   std::vector<float> tmp(linear_packed_floats(shape.in, shape.out), 0.f);
@@ -44,9 +38,8 @@ void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) 
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
   if (!packed_bf16.empty()) {
-    const GemmConvGeom g = linear_geom(n, shape);
-    const GemmBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
-    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_bf16(g, a, t, scratch); });
+    const LinearBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { linear_bf16_panels(s, a, t, scratch); });
     return;
   }
   if (!half.empty()) {

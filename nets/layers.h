@@ -186,8 +186,8 @@ struct LinearLayer {
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
   std::vector<float> packed;  // the fast backend's weights (linear_pack.h column panels)
   HalfPanels half;            // instead of `packed` for a 16-bit weight (WeightStorage::half)
-  // Precision::bf16: the folded weights as a 1x1 convolution's bf16 panels (one image per row of
-  // the batch), run by the bf16 GEMM engine, instead of `packed` and `half`.
+  // Precision::bf16: the folded weights as bf16 column panels (kernels/linear_bf16/linear_bf16.h),
+  // instead of `packed` and `half`.
   std::vector<uint16_t> packed_bf16;
   void pack_fast();
   void pack_bf16();

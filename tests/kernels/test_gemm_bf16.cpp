@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "kernels/gemm_bf16/gemm_bf16.h"
+#include "kernels/linear_bf16/linear_bf16.h"
 #include "kernels/work_claims.h"
 #include "tests/kernels/kernel_test_util.h"
 
@@ -122,5 +123,47 @@ TEST_CASE("bf16 GEMM: the AVX-512 BF16 engine equals its scalar twin; both are w
   }
   MESSAGE("bf16 GEMM vs the fp32 reference: max relative error " << worst);
   if (!gemm_bf16_fast_available()) MESSAGE("skipped the AVX-512 BF16 engine (this CPU, M2D_CPU_DISABLE or the build lacks it)");
+}
+
+TEST_CASE("bf16 linear: the AVX-512 BF16 panels equal their scalar twin; both are within bf16 of fp32") {
+  uint32_t seed = 300;
+  for (const LinearShape base : {LinearShape{1, 512, 512}, LinearShape{1, 33, 40}, LinearShape{1, 1024, 512},
+                                 LinearShape{1, 16, 512}, LinearShape{1, 512, 1101}, LinearShape{1, 7, 17}})
+    for (int n : {1, 3, 8, 11})
+      for (Activation act : {Activation::none, Activation::relu, Activation::sigmoid}) {
+        // Sigmoid only on the shallow sums: deep ones saturate it, and the measure (error over the
+        // output's scale, <= 1) would compare a pre-activation error with a fraction of its scale.
+        if (act == Activation::sigmoid && base.in > 64) continue;
+        const LinearShape s{n, base.in, base.out};
+        const bool with_residual = n % 2 == 1;
+        const auto src = random_floats(size_t(n) * s.in, ++seed), w = random_floats(size_t(s.out) * s.in, ++seed);
+        const auto bias = random_floats(size_t(s.out), ++seed), residual = random_floats(size_t(n) * s.out, ++seed);
+        std::vector<uint16_t> packed(linear_bf16_packed_elems(s.in, s.out));
+        linear_bf16_pack_out_in(s.in, s.out, w.data(), packed.data());
+        std::vector<float> want(size_t(n) * s.out), ref(want.size(), -777.f), got(want.size(), -777.f);
+        linear_f32_ref(s, {src.data(), w.data(), bias.data(), with_residual ? residual.data() : nullptr, want.data(), act});
+        AlignedFloats scratch = aligned_floats(linear_bf16_scratch_floats(s.in));
+        const LinearBf16Args a{src.data(), packed.data(), bias.data(), with_residual ? residual.data() : nullptr,
+                               ref.data(), act};
+        CAPTURE(n); CAPTURE(s.in); CAPTURE(s.out); CAPTURE(int(act));
+        for_each_share(2, [&](ThreadSplit t) { linear_bf16_panels_scalar(s, a, t, scratch.get()); });
+        CHECK(max_rel_error(ref.data(), want.data(), want.size()) <= kBf16RelTolerance);
+        if (!gemm_bf16_fast_available()) continue;
+#if M2D_HAS_AVX512BF16
+        for (int threads : {1, 2}) {
+          CAPTURE(threads);
+          LinearBf16Args b = a;
+          b.dst = got.data();
+          for_each_share(threads, [&](ThreadSplit t) { linear_bf16_panels_avx512bf16(s, b, t, scratch.get()); });
+          if (act == Activation::sigmoid) {
+            CHECK(max_rel_error(got.data(), ref.data(), got.size()) <= 1e-6);
+            continue;
+          }
+          size_t differ = 0;
+          for (size_t i = 0; i < got.size(); ++i) differ += std::memcmp(&got[i], &ref[i], 4) != 0;
+          CHECK(differ == 0);
+        }
+#endif
+      }
 }
 }
