@@ -2,6 +2,7 @@
 """m2d against PyTorch and ONNX Runtime on the same graph, shapes, weights and threads.
 
     bench/compare.py [--rounds 15] [--repeat 2] [--threads 2] [--build build] [--out results.json]
+                     [--precision bf16] [--no-ort] [--no-eager]
 
 Cases (ms per phrase): EP/bs1, EP/bs8, EP/bs32 (encoder + predictor, x -> logits) and D1/bs8
 (the mel decoder, u -> mel). Systems: m2d (m2d-bench, fast backend), PyTorch 1.13 with 2
@@ -13,6 +14,10 @@ ratio alike; each figure is the best and the median of all timed runs of all rou
 per-round column shows how far one round's ratio can stray. One random paper-configuration
 model (tools/m2d_torch.py randomize_, converted with tools/convert.py) feeds every system. Run
 with Debian's OpenBLAS installed (libopenblas0-pthread) for the stronger PyTorch.
+--precision bf16 adds m2d loaded for bf16 (m2d-bench --serve --precision bf16, docs/precision.md)
+and PyTorch eager under torch.autocast("cpu", dtype=torch.bfloat16) (oneDNN's AVX-512 BF16
+kernels), each case's blocks next to m2d's fp32 ones, and the ratios m2d-bf16/m2d and
+m2d-bf16/torch-bf16. --no-ort leaves ONNX Runtime out (where bench/setup.sh has not run).
 """
 import argparse
 import json
@@ -37,7 +42,7 @@ CASES = [("EP", 1), ("EP", 8), ("EP", 32), ("D1", 8)]
 # ~100 ms (OpenBLAS's threads wait 2^28 cycles before they sleep). The next block waits 2.5 times
 # that: while they spin they hold a core, and a batch-1 m2d block behind a PyTorch block ran at
 # 28-32 ms a phrase instead of 5.5 (17 of 240 runs after a 20 ms pause, none after 250 ms).
-SPIN_AFTER_MS = {"onnxruntime": 30, "torch-frozen": 100, "torch-eager": 100}
+SPIN_AFTER_MS = {"onnxruntime": 30, "torch-frozen": 100, "torch-eager": 100, "torch-bf16": 100}
 
 
 class EP(torch.nn.Module):
@@ -47,6 +52,18 @@ class EP(torch.nn.Module):
 
     def forward(self, x):
         return self.predictor(self.encoder(x)[1])
+
+
+class Autocast(torch.nn.Module):
+    """The module under CPU bf16 autocast: convolutions and linears in bf16 (oneDNN), the rest fp32."""
+
+    def __init__(self, net):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x):
+        with torch.autocast("cpu", dtype=torch.bfloat16):
+            return self.net(x)
 
 
 class D1(torch.nn.Module):
@@ -136,7 +153,16 @@ def main(argv):
     ap.add_argument("--build", default=os.path.join(ROOT, "build"), help="build folder with bin/m2d-bench")
     ap.add_argument("--out", help="write every sample and the summary as JSON")
     ap.add_argument("--no-eager", action="store_true", help="skip PyTorch eager (the slowest peer)")
+    ap.add_argument("--no-ort", action="store_true", help="leave ONNX Runtime out")
+    ap.add_argument("--cases", help="comma-separated subset of " + ",".join(f"{n}/bs{b}" for n, b in CASES))
+    ap.add_argument("--precision", choices=["bf16"], help="also m2d and PyTorch (autocast) in this precision")
     args = ap.parse_args(argv)
+    if args.cases:
+        wanted = args.cases.split(",")
+        unknown = [c for c in wanted if c not in [f"{n}/bs{b}" for n, b in CASES]]
+        if unknown:
+            ap.error(f"--cases: unknown {','.join(unknown)}")
+        CASES[:] = [(n, b) for n, b in CASES if f"{n}/bs{b}" in wanted]
     if args.rounds < 1 or args.repeat < 1 or args.warmup < 0 or args.settle < 1 or args.threads < 1:
         ap.error("--rounds, --repeat, --settle and --threads must be at least 1, --warmup at least 0")
 
@@ -144,7 +170,7 @@ def main(argv):
     if not os.path.exists(bench):
         sys.exit(f"compare.py: {bench} not found (build m2d-bench, or pass --build)")
     node_dir = os.path.join(HERE, "ort")
-    if not os.path.isdir(os.path.join(node_dir, "node_modules", "onnxruntime-node")):
+    if not args.no_ort and not os.path.isdir(os.path.join(node_dir, "node_modules", "onnxruntime-node")):
         sys.exit("compare.py: ONNX Runtime for Node is missing; run bench/setup.sh")
 
     torch.set_num_threads(args.threads)
@@ -162,7 +188,7 @@ def measure(args, bench, node_dir, tmp):
                    stdout=subprocess.DEVNULL)
 
     nets = {"EP": EP(model).eval(), "D1": D1(model).eval()}
-    frozen, eager, onnx_cases = {}, {}, []
+    frozen, eager, autocast, onnx_cases = {}, {}, {}, []
     for net, batch in CASES:
         case = f"{net}/bs{batch}"
         x = inputs(net, batch)
@@ -170,20 +196,27 @@ def measure(args, bench, node_dir, tmp):
             traced = torch.jit.trace(nets[net], x)
             frozen[case] = (torch.jit.optimize_for_inference(torch.jit.freeze(traced.eval())), x)
         eager[case] = (nets[net], x)
+        autocast[case] = (Autocast(nets[net]).eval(), x)
+        if args.no_ort:
+            continue
         path = os.path.join(tmp, f"{net}_bs{batch}.onnx")
         torch.onnx.export(nets[net], x, path, opset_version=13, input_names=["x"], output_names=["y"])
         dims = ",".join(str(d) for d in x.shape[1:])
         onnx_cases.append(f"{case}={path}:x:{batch}:{dims}")
 
     # m2d's entries are named graph/CASE; the others take CASE itself.
-    peers = {
-        "m2d": Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads", str(args.threads)]),
-        "onnxruntime": Server("ort_bench.js", ["node", os.path.join(node_dir, "ort_bench.js"), "--threads",
-                                               str(args.threads)] + onnx_cases, cwd=node_dir),
-        "torch-frozen": TorchPeer(frozen),
-    }
+    peers = {"m2d": Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads", str(args.threads)])}
+    if args.precision:
+        peers["m2d-" + args.precision] = Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads",
+                                                              str(args.threads), "--precision", args.precision])
+    if not args.no_ort:
+        peers["onnxruntime"] = Server("ort_bench.js", ["node", os.path.join(node_dir, "ort_bench.js"), "--threads",
+                                                       str(args.threads)] + onnx_cases, cwd=node_dir)
+    peers["torch-frozen"] = TorchPeer(frozen)
     if not args.no_eager:
         peers["torch-eager"] = TorchPeer(eager)
+    if args.precision:
+        peers["torch-" + args.precision] = TorchPeer(autocast)
     systems = list(peers)
 
     last = [None]  # the system of the previous block
@@ -191,7 +224,7 @@ def measure(args, bench, node_dir, tmp):
     def run(system, case, repeat, warmup):
         time.sleep(max(args.gap_ms, 2.5 * SPIN_AFTER_MS.get(last[0], 0)) * 1e-3)
         last[0] = system
-        name = f"graph/{case}" if system == "m2d" else case
+        name = f"graph/{case}" if system.startswith("m2d") else case
         return peers[system].time(name, repeat, warmup)
 
     def fma_peak():
@@ -211,7 +244,9 @@ def measure(args, bench, node_dir, tmp):
         # next to each other, in turns first, then PyTorch's. A block is milliseconds to half a
         # second, so a noisy host's bursts (seconds) fall on the two sides of the ratio alike.
         for r in range(args.rounds):
-            pair = ["m2d", "onnxruntime"] if r % 2 == 0 else ["onnxruntime", "m2d"]
+            pair = [s for s in ("m2d", "m2d-" + str(args.precision), "onnxruntime") if s in peers]
+            if r % 2:
+                pair.reverse()
             for net, batch in CASES:
                 case = f"{net}/bs{batch}"
                 for s in pair + [s for s in systems if s not in pair]:
@@ -228,9 +263,12 @@ def measure(args, bench, node_dir, tmp):
           f"{args.warmup} warm-up (best / median); FMA peak {summary['fma_peak_gflops'][0]:.0f} GFLOP/s before, "
           f"{summary['fma_peak_gflops'][1]:.0f} after (a quiet host: 500-580)")
     torches = [s for s in systems if s.startswith("torch")]
-    print("| case | " + " | ".join(systems) + " | m2d/ORT (median) | m2d/ORT per round (min-max) | " +
-          " | ".join(f"m2d/{s} (median)" for s in torches) + " |")
-    print("|---" * (len(systems) + 3 + len(torches)) + "|")
+    ort = "onnxruntime" in peers
+    lp = "m2d-" + args.precision if args.precision else None
+    extra = [f"{lp}/m2d (median)", f"{lp}/m2d per round (min-max)", f"{lp}/torch-{args.precision} (median)"] if lp else []
+    print("| case | " + " | ".join(systems) + (" | m2d/ORT (median) | m2d/ORT per round (min-max)" if ort else "") +
+          " | " + " | ".join([f"m2d/{s} (median)" for s in torches] + extra) + " |")
+    print("|---" * (len(systems) + 1 + (2 if ort else 0) + len(torches) + len(extra)) + "|")
     for net, batch in CASES:
         case = f"{net}/bs{batch}"
         cells = []
@@ -239,12 +277,21 @@ def measure(args, bench, node_dir, tmp):
             summary[f"{s}/{case}"] = {"best": min(v), "median": statistics.median(v)}
             cells.append(f"{min(v):.2f} / {statistics.median(v):.2f}")
         m = summary[f"m2d/{case}"]["median"]
-        ratio_ort = m / summary[f"onnxruntime/{case}"]["median"]
-        ratios_pt = [m / summary[f"{s}/{case}"]["median"] for s in torches]
-        per_round = [a / b for a, b in zip(blocks[("m2d", case)], blocks[("onnxruntime", case)])]
-        summary[f"m2d/onnxruntime/{case}/per_round"] = per_round
-        print(f"| {case} | " + " | ".join(cells) + f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f} | " +
-              " | ".join(f"{r:.2f}" for r in ratios_pt) + " |")
+        ort_cells = ""
+        if ort:
+            ratio_ort = m / summary[f"onnxruntime/{case}"]["median"]
+            per_round = [a / b for a, b in zip(blocks[("m2d", case)], blocks[("onnxruntime", case)])]
+            summary[f"m2d/onnxruntime/{case}/per_round"] = per_round
+            ort_cells = f" | {ratio_ort:.2f} | {min(per_round):.2f}-{max(per_round):.2f}"
+        ratios = [f"{m / summary[f'{s}/{case}']['median']:.2f}" for s in torches]
+        if lp:
+            m_lp = summary[f"{lp}/{case}"]["median"]
+            lp_round = [a / b for a, b in zip(blocks[(lp, case)], blocks[("m2d", case)])]
+            summary[f"{lp}/m2d/{case}"] = {"median": m_lp / m, "per_round": lp_round}
+            summary[f"{lp}/torch-{args.precision}/{case}"] = m_lp / summary[f"torch-{args.precision}/{case}"]["median"]
+            ratios += [f"{m_lp / m:.2f}", f"{min(lp_round):.2f}-{max(lp_round):.2f}",
+                       f"{summary[f'{lp}/torch-{args.precision}/{case}']:.2f}"]
+        print(f"| {case} | " + " | ".join(cells) + ort_cells + " | " + " | ".join(ratios) + " |")
     if args.out:
         partial = args.out + ".partial"  # renamed when complete: never a half-written file
         with open(partial, "w") as f:
