@@ -38,6 +38,16 @@ inline float bf16_value(uint16_t h) {
   return x;
 }
 
+// vdpbf16ps flushes a denormal result to zero (the scalar twins' adds).
+inline float bf16_ftz(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  if ((u & 0x7f800000u) != 0) return x;
+  u &= 0x80000000u;
+  std::memcpy(&x, &u, 4);
+  return x;
+}
+
 inline int64_t gemm_bf16_pairs(int64_t k) { return (k + 1) / 2; }
 size_t gemm_bf16_packed_elems(int c_out, int64_t k);  // uint16 elements
 // From fp32 OIHW weights [c_out][K] (K = c_in * kh * kw, or a linear layer's [out][in]).

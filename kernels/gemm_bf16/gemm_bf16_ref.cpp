@@ -7,17 +7,6 @@
 #include "kernels/gemm_bf16/gemm_bf16.h"
 
 namespace m2d {
-namespace {
-
-// vdpbf16ps flushes a denormal result to zero.
-inline float ftz(float x) {
-  uint32_t u;
-  std::memcpy(&u, &x, 4);
-  return (u & 0x7f800000u) == 0 ? std::copysign(0.f, x) : x;
-}
-
-}  // namespace
-
 void gemm_conv_bf16_scalar(const GemmConvGeom& g, const GemmBf16Args& a, const ThreadSplit& t, float*) {
   const GemmShare share = gemm_share(g, t);
   const int64_t k_total = g.k(), pairs = gemm_bf16_pairs(k_total), total = g.cols();
@@ -42,8 +31,8 @@ void gemm_conv_bf16_scalar(const GemmConvGeom& g, const GemmBf16Args& a, const T
         for (int64_t p = 0; p < pairs; ++p) {
           const uint16_t* w = a.packed + ((b * pairs + p) * kGemmMr + r) * 2;
           // vdpbf16ps: the odd element of the pair first, then the even one, each add rounded.
-          acc = ftz(acc + bf16_value(w[1]) * b_at(img, oy, ox, 2 * p + 1));
-          acc = ftz(acc + bf16_value(w[0]) * b_at(img, oy, ox, 2 * p));
+          acc = bf16_ftz(acc + bf16_value(w[1]) * b_at(img, oy, ox, 2 * p + 1));
+          acc = bf16_ftz(acc + bf16_value(w[0]) * b_at(img, oy, ox, 2 * p));
         }
         const int64_t at = img * g.dst_img + oc * g.dst_ch + int64_t(oy * g.y_step + g.y_off) * g.dst_row +
                            ox * g.x_step + g.x_off;

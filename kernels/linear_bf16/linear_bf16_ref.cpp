@@ -7,16 +7,6 @@
 #include "kernels/linear_bf16/linear_bf16.h"
 
 namespace m2d {
-namespace {
-
-inline float ftz(float x) {
-  uint32_t u;
-  std::memcpy(&u, &x, 4);
-  return (u & 0x7f800000u) == 0 ? std::copysign(0.f, x) : x;
-}
-
-}  // namespace
-
 void linear_bf16_panels_scalar(const LinearShape& s, const LinearBf16Args& a, const ThreadSplit& t, float*) {
   const int64_t pairs = gemm_bf16_pairs(s.in);
   const IndexRange panels = split_range((s.out + kLinearNr - 1) / kLinearNr, t);
@@ -29,8 +19,8 @@ void linear_bf16_panels_scalar(const LinearShape& s, const LinearBf16Args& a, co
         float acc = 0.f;
         for (int64_t j = 0; j < pairs; ++j) {
           const uint16_t* w = a.packed + ((p * pairs + j) * kLinearNr + c) * 2;
-          acc = ftz(acc + bf16_value(w[1]) * x_at(r, 2 * j + 1));
-          acc = ftz(acc + bf16_value(w[0]) * x_at(r, 2 * j));
+          acc = bf16_ftz(acc + bf16_value(w[1]) * x_at(r, 2 * j + 1));
+          acc = bf16_ftz(acc + bf16_value(w[0]) * x_at(r, 2 * j));
         }
         if (a.bias) acc += a.bias[o];
         const int64_t at = int64_t(r) * s.out + o;
