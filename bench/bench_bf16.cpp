@@ -66,9 +66,31 @@ void run_bf16_benches(BenchReport& report, const std::regex& filter,
       Conv2dShape s = shape;
       s.n = batch;
       const std::string name = "conv2d/" + layer + "/bs" + std::to_string(batch) + "/gemm_conv_bf16_avx512bf16";
-      if (!std::regex_search(name, filter)) continue;
-      const Timing t = time_bf16_gemm(conv2d_gemm_geom(s), threads, repeat, cpu_clock);
-      report.add({name, t.median, t.best, 2 * double(s.macs()), 0, 1, "gemm_conv_bf16_avx512bf16", threads, isa, {}, peak});
+      if (std::regex_search(name, filter)) {
+        const Timing t = time_bf16_gemm(conv2d_gemm_geom(s), threads, repeat, cpu_clock);
+        report.add({name, t.median, t.best, 2 * double(s.macs()), 0, 1, "gemm_conv_bf16_avx512bf16", threads, isa, {}, peak});
+      }
+      // The 3x3 stride-1 layers also on the bf16 Winograd engine (what a bf16 model runs them on);
+      // GFLOP/s of the direct convolution's multiply-adds, as the fp32 Winograd entries count them.
+      const WinogradTile tile = winograd_bf16_tile_for(s);
+      const std::string wname = "conv2d/" + layer + "/bs" + std::to_string(batch) + "/winograd_bf16_avx512bf16";
+      if (tile == WinogradTile::none || !std::regex_search(wname, filter)) continue;
+      std::vector<float> w(size_t(s.c_out) * s.c_in * 9, -0.05f);
+      std::vector<uint16_t> packed(winograd_bf16_packed_elems(tile, s.c_out, s.c_in));
+      winograd_bf16_pack_oihw(tile, s.c_out, s.c_in, w.data(), packed.data());
+      BenchBuffer src = bench_buffer(size_t(batch) * s.c_in * s.h * s.w, 0.1f), bias = bench_buffer(size_t(s.c_out), 0.01f);
+      BenchBuffer dst = bench_buffer(size_t(batch) * s.c_out * s.h * s.w);
+      const size_t stride = (winograd_bf16_scratch_floats(tile, s) + 15) / 16 * 16;
+      BenchBuffer scratch = bench_buffer(stride * size_t(threads) + 16);
+      const GemmBf16Args a{src.get(), packed.data(), bias.get(), nullptr, dst.get(), Activation::relu};
+      const Timing tw = time_ms(repeat, [&] {
+#pragma omp parallel num_threads(threads)
+        {
+          const ThreadSplit split{omp_get_thread_num(), omp_get_num_threads()};
+          conv2d_bf16_winograd(tile, s, a, split, scratch.get() + stride * size_t(split.index));
+        }
+      }, cpu_clock);
+      report.add({wname, tw.median, tw.best, 2 * double(s.macs()), 0, 1, "winograd_bf16_avx512bf16", threads, isa, {}, peak});
     }
     for (const auto& [layer, shape] : linears) {
       const LinearShape s{batch, shape.in, shape.out};

@@ -1,6 +1,7 @@
 // m2d-bench's entries for the bf16 engine (kernels/gemm_bf16/gemm_bf16.h), with --precision bf16:
 //   peak/bf16/avx512_bf16                              the vdpbf16ps peak, GFLOP/s
 //   conv2d/<layer>/bsN/gemm_conv_bf16_avx512bf16       every encoder conv2d shape
+//   conv2d/<layer>/bsN/winograd_bf16_avx512bf16        the 3x3 stride-1 ones on the bf16 Winograd engine
 //   linear/<layer>/bsN/linear_bf16_panels_avx512bf16   every predictor linear shape
 // each with % of the bf16 peak (flops = 2 x multiply-adds, as the fp32 entries count them).
 #pragma once

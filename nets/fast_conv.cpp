@@ -48,6 +48,13 @@ void Conv2dLayer::pack_fast() {
 }
 
 void Conv2dLayer::pack_bf16() {
+  // Winograd where it applies (F(2x2) only: winograd_bf16_tile_for), as pack_fast chooses it.
+  winograd = !stored_16bit && best_isa() == Isa::avx512 ? winograd_bf16_tile_for(shape) : WinogradTile::none;
+  if (winograd != WinogradTile::none) {
+    packed_bf16.assign(winograd_bf16_packed_elems(winograd, shape.c_out, shape.c_in), 0);
+    winograd_bf16_pack_oihw(winograd, shape.c_out, shape.c_in, weights.data(), packed_bf16.data());
+    return;
+  }
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
   packed_bf16.assign(gemm_bf16_packed_elems(shape.c_out, k), 0);
   gemm_bf16_pack_oihw(shape.c_out, k, weights.data(), packed_bf16.data());
@@ -69,7 +76,9 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 }
 
 size_t Conv2dLayer::scratch_floats() const {
-  if (!packed_bf16.empty()) return gemm_bf16_scratch_floats(conv2d_gemm_geom(shape));
+  if (!packed_bf16.empty())
+    return winograd != WinogradTile::none ? winograd_bf16_scratch_floats(winograd, shape)
+                                          : gemm_bf16_scratch_floats(conv2d_gemm_geom(shape));
   if (winograd != WinogradTile::none) return winograd_scratch_floats(winograd, shape);
   const size_t gemm = gemm_scratch_floats(conv2d_gemm_geom(shape));  // also a mono layer's below AVX-512
   return mono ? std::max(gemm, conv2d_mono_maxpool_scratch_floats(shape)) : gemm;  // >= the unfused one's
@@ -97,7 +106,10 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   const GemmConvGeom g = conv2d_gemm_geom(s);
   if (!packed_bf16.empty()) {
     const GemmBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
-    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_bf16(g, a, t, scratch); });
+    if (winograd != WinogradTile::none)
+      exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { conv2d_bf16_winograd(winograd, s, a, t, scratch); });
+    else
+      exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_bf16(g, a, t, scratch); });
     return;
   }
   if (!half.empty()) {

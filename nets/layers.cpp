@@ -80,11 +80,9 @@ bool half_weight(const TensorSource& src, const std::string& weight, HalfType& t
 void drop(std::vector<float>& v) { std::vector<float>().swap(v); }
 
 // Precision::bf16 keeps fp32 where the fp32 engine measured faster than the bf16 one
-// (docs/precision.md): the 3x3 stride-1 layers on Winograd (F(4x4) does 4x fewer multiplies, more
-// than bf16's 2x) and the stem on its single-channel engine fused with the max-pool.
+// (docs/precision.md): the stem on its single-channel engine fused with the max-pool.
 bool keeps_fp32(const Conv2dLayer& l) {
-  return !l.stored_16bit && best_isa() == Isa::avx512 &&
-         (winograd_tile_for(l.shape) != WinogradTile::none || conv2d_mono_applies(l.shape, nullptr));
+  return !l.stored_16bit && best_isa() == Isa::avx512 && conv2d_mono_applies(l.shape, nullptr);
 }
 bool keeps_fp32(const LinearLayer&) { return false; }
 

@@ -73,6 +73,38 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
 void gemm_conv_bf16(const GemmConvGeom& g, const GemmBf16Args& a, const ThreadSplit& t, float* scratch);
 bool gemm_bf16_fast_available();  // cpu_has(avx512_bf16) and the build compiled the engine
 
+// ---- Winograd in bf16: the fp32 Winograd engines (kernels/winograd/winograd.h) with V (the
+// transformed input) rounded to bf16 pairs along c_in and U (the transformed weights) packed as
+// bf16 pairs [ceil(c_out/8)][xis][ceil(c_in/2)][8][2], the alpha^2 GEMMs in vdpbf16ps order; the
+// transforms, bias, residual and activation stay fp32.
+// The tile a bf16 layer takes: F(2x2, 3x3) wherever Winograd applies. F(4x4)'s transforms
+// amplify V's rounding: 2.8e-2 of the output's scale against fp32, F(2x2) 3e-3 like the GEMM
+// engine (tests/kernels/test_gemm_bf16.cpp); with bf16's 2x, F(2x2) still does 4.5x fewer
+// multiply instructions than the direct fp32 convolution.
+inline WinogradTile winograd_bf16_tile_for(const Conv2dShape& s) {
+  return winograd_applies(s, nullptr) ? WinogradTile::f2x2 : WinogradTile::none;
+}
+size_t winograd_bf16_packed_elems(WinogradTile tile, int c_out, int c_in);
+void winograd_bf16_pack_oihw(WinogradTile tile, int c_out, int c_in, const float* oihw, uint16_t* packed);
+size_t winograd_bf16_scratch_floats(WinogradTile tile, const Conv2dShape& s);  // per thread
+// Plain loops, the same rounding and dot-product order (kernels/winograd/winograd.cpp).
+void conv2d_bf16_winograd_scalar(WinogradTile tile, const Conv2dShape& s, const GemmBf16Args& a, const ThreadSplit& t,
+                                 float* scratch);
+// AVX-512 with the AVX-512 BF16 GEMMs (kernels/winograd/winograd_avx512.cpp); only where
+// gemm_bf16_fast_available().
+void conv2d_bf16_winograd_avx512bf16(WinogradTile tile, const Conv2dShape& s, const GemmBf16Args& a,
+                                     const ThreadSplit& t, float* scratch);
+// The AVX-512 BF16 engine where this CPU has it, else the scalar twin.
+void conv2d_bf16_winograd(WinogradTile tile, const Conv2dShape& s, const GemmBf16Args& a, const ThreadSplit& t,
+                          float* scratch);
+// The bf16 pieces the Winograd engine calls (gemm_bf16_avx512bf16.cpp): b [k][32] fp32 -> bh
+// [ceil(k/2)][32][2]; c [8][32] = a [pairs][8][2] x b [pairs][32][2]; two row blocks (c0, c1) and
+// one row block x 16 lanes for narrow panels.
+void gemm_bf16_round_b_pairs(const float* b, int64_t k, uint16_t* bh);
+void gemm_bf16_micro_8x32(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c);
+void gemm_bf16_micro_16x16(int64_t pairs, const uint16_t* a0, const uint16_t* a1, const uint16_t* b, float* c0, float* c1);
+void gemm_bf16_micro_8x16(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c);
+
 // The fp32 engine's AVX-512 pieces the bf16 engine reuses (kernels/conv2d/conv2d_avx512.cpp):
 // im2col of rows [k0, k1) of one panel into bbuf [k1-k0][32], and the epilogue of row blocks
 // [block0, block1) from the fp32 tile cpanel [block][8][32].

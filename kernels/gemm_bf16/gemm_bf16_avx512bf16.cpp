@@ -125,6 +125,13 @@ __attribute__((always_inline)) inline void micro_8x16(int64_t pairs, const uint1
 
 }  // namespace
 
+void gemm_bf16_round_b_pairs(const float* b, int64_t k, uint16_t* bh) { round_b_pairs(b, k, bh); }
+void gemm_bf16_micro_8x32(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c) { micro_8x32(pairs, a, b, c, true); }
+void gemm_bf16_micro_16x16(int64_t pairs, const uint16_t* a0, const uint16_t* a1, const uint16_t* b, float* c0, float* c1) {
+  micro_16x16(pairs, a0, a1, b, c0, c1, true);
+}
+void gemm_bf16_micro_8x16(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c) { micro_8x16(pairs, a, b, c, true); }
+
 void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, const ThreadSplit& t, float* scratch) {
   const GemmWork work = gemm_work(g, t.count);
   if (work.items() <= 0) return;

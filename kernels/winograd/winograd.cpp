@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "kernels/conv2d/conv2d_pack.h"
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/winograd/winograd_tiles.h"
 
 namespace m2d {
@@ -106,9 +107,25 @@ GemmConvGeom winograd_tile_geom(const Conv2dShape& s, int tile) {
 
 namespace {
 
+// Bf16: V rounded to bf16, a.weights holds winograd_bf16_pack_oihw's pairs (as uint16), and each
+// dot product runs in vdpbf16ps order (kernels/gemm_bf16/gemm_bf16.h).
+void bf16_row_dots(const uint16_t* u, int64_t b, int r, int xis, int c_in, const float* v, float* m) {
+  const int64_t pairs = gemm_bf16_pairs(c_in);
+  for (int xi = 0; xi < xis; ++xi) {
+    const float* vx = v + int64_t(xi) * c_in;
+    float acc = 0.f;
+    for (int64_t p = 0; p < pairs; ++p) {
+      const uint16_t* w = u + (((b * xis + xi) * pairs + p) * kGemmMr + r) * 2;
+      acc = bf16_ftz(acc + bf16_value(w[1]) * (2 * p + 1 < c_in ? vx[2 * p + 1] : 0.f));
+      acc = bf16_ftz(acc + bf16_value(w[0]) * vx[2 * p]);
+    }
+    m[xi] = acc;
+  }
+}
+
 // The scalar engine of either tile size: per tile, V of every channel, then per output channel
 // the alpha^2 dot products over c_in and the output transform.
-template <int Tile>
+template <int Tile, bool Bf16 = false>
 void scalar_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   constexpr int alpha = Tile + 2, xis = alpha * alpha;
   const GemmConvGeom tg = winograd_tile_geom(s, Tile);
@@ -128,14 +145,15 @@ void scalar_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit&
       float vt[xis];
       if constexpr (Tile == 2) winograd_input_tile(d, vt);
       else winograd43_input_tile(d, vt);
-      for (int xi = 0; xi < xis; ++xi) v[int64_t(xi) * s.c_in + ic] = vt[xi];
+      for (int xi = 0; xi < xis; ++xi) v[int64_t(xi) * s.c_in + ic] = Bf16 ? bf16_value(bf16_round(vt[xi])) : vt[xi];
     }
     for (int64_t b = share.row_blocks.begin; b < share.row_blocks.end; ++b)
       for (int r = 0; r < kGemmMr; ++r) {
         const int oc = int(b) * kGemmMr + r;
         if (oc >= s.c_out) break;
         float m[xis];
-        winograd_row_dots(a.weights, b, r, xis, s.c_in, v, m);
+        if constexpr (Bf16) bf16_row_dots(reinterpret_cast<const uint16_t*>(a.weights), b, r, xis, s.c_in, v, m);
+        else winograd_row_dots(a.weights, b, r, xis, s.c_in, v, m);
         float y[Tile][Tile];
         if constexpr (Tile == 2) winograd_output_tile(m, y);
         else winograd43_output_tile(m, y);
@@ -231,6 +249,13 @@ void conv2d_f32_winograd(WinogradTile tile, Isa isa, const Conv2dShape& s, const
                          float* scratch) {
   if (tile == WinogradTile::f4x4) conv2d_f32_winograd43(isa, s, a, t, scratch);
   else conv2d_f32_winograd(isa, s, a, t, scratch);
+}
+
+void conv2d_bf16_winograd_scalar(WinogradTile tile, const Conv2dShape& s, const GemmBf16Args& a, const ThreadSplit& t,
+                                 float* scratch) {
+  const Conv2dArgs ca{a.src, reinterpret_cast<const float*>(a.packed), a.bias, a.residual, a.dst, a.act};
+  if (tile == WinogradTile::f4x4) scalar_engine<4, true>(s, ca, t, scratch);
+  else scalar_engine<2, true>(s, ca, t, scratch);
 }
 
 }  // namespace m2d

@@ -22,6 +22,7 @@
 
 #include "kernels/activation_avx512.h"
 #include "kernels/conv2d/gemm_micro_avx512.h"
+#include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/winograd/winograd.h"
 #include "kernels/winograd/winograd_deconv.h"
 #include "kernels/winograd/winograd_tiles.h"
@@ -486,7 +487,10 @@ struct Deconv3x3 {
   }
 };
 
-template <class F>
+// Bf16: a.weights holds winograd_bf16_pack_oihw's pairs (as uint16), V is rounded to bf16 pairs
+// after the input transform, and the GEMMs are the bf16 engine's (gemm_bf16.h, only called where
+// the CPU has AVX-512 BF16).
+template <class F, bool Bf16 = false>
 void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   constexpr int xis = F::kXi, patch = F::kPatch;
   const GemmConvGeom tg = F::geom(s);
@@ -496,6 +500,11 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
   float* mbuf = scratch + int64_t(xis) * winograd_v_stride(s.c_in);  // [2][xis][8][32]
   const int64_t a_block = int64_t(xis) * s.c_in * kGemmMr;      // packed floats per row block
   const int64_t m_block = int64_t(xis) * kGemmMr * kGemmNr;
+  const int64_t pairs = (s.c_in + 1) / 2;
+  const int64_t h_block = int64_t(xis) * pairs * kGemmMr * 2;  // bf16 weights per row block
+  // Bf16: V as bf16 pairs [xis][pairs][32][2] after the fp32 engine's scratch (winograd_bf16_scratch_floats).
+  uint16_t* vh = reinterpret_cast<uint16_t*>(
+      scratch + (int64_t(xis) * winograd_v_stride(s.c_in) + 2 * m_block + 15) / 16 * 16);
   GemmSegment segs[kGemmNr], next_segs[kGemmNr];
   InSeg pre[kGemmNr];
   // Planes of 64x64 and more (D1.6): the next panel's input rows are prefetched into L2, a slice
@@ -523,6 +532,9 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
         nseg0 += segs[i].lane0 < 16;
       }
       F::input(s, pre, nseg, nseg0, vbuf);
+      if constexpr (Bf16)
+        for (int xi = 0; xi < xis; ++xi)
+          gemm_bf16_round_b_pairs(vbuf + int64_t(xi) * winograd_v_stride(s.c_in), s.c_in, vh + int64_t(xi) * pairs * 64);
       transformed = p;
     }
     const int64_t next_item = items.likely_next(item);
@@ -535,6 +547,15 @@ void run_engine(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t,
       const float* ab = a.weights + b * a_block;
       const bool pair = narrow && b + 1 < rows.end;
       for (int xi = 0; xi < xis; ++xi) {
+        if constexpr (Bf16) {
+          const uint16_t* ub = reinterpret_cast<const uint16_t*>(a.weights) + b * h_block + xi * pairs * 16;
+          const uint16_t* bx = vh + int64_t(xi) * pairs * 64;
+          float* mx = mbuf + xi * kGemmMr * kGemmNr;
+          if (!narrow) gemm_bf16_micro_8x32(pairs, ub, bx, mx);
+          else if (pair) gemm_bf16_micro_16x16(pairs, ub, ub + h_block, bx, mx, mx + m_block);
+          else gemm_bf16_micro_8x16(pairs, ub, bx, mx);
+          continue;
+        }
         const int64_t ax = int64_t(xi) * s.c_in * kGemmMr;
         const float* bx = vbuf + int64_t(xi) * winograd_v_stride(s.c_in);
         float* mx = mbuf + xi * kGemmMr * kGemmNr;
@@ -561,6 +582,15 @@ void conv2d_f32_winograd_avx512(const Conv2dShape& s, const Conv2dArgs& a, const
 void conv2d_f32_winograd43_avx512(const Conv2dShape& s, const Conv2dArgs& a, const ThreadSplit& t, float* scratch) {
   run_engine<F4x4>(s, a, t, scratch);
 }
+
+#if M2D_HAS_AVX512BF16
+void conv2d_bf16_winograd_avx512bf16(WinogradTile tile, const Conv2dShape& s, const GemmBf16Args& a,
+                                     const ThreadSplit& t, float* scratch) {
+  const Conv2dArgs ca{a.src, reinterpret_cast<const float*>(a.packed), a.bias, a.residual, a.dst, a.act};
+  if (tile == WinogradTile::f4x4) run_engine<F4x4, true>(s, ca, t, scratch);
+  else run_engine<F2x2, true>(s, ca, t, scratch);
+}
+#endif
 
 void conv_transpose2d_f32_winograd_avx512(const ConvTranspose2dShape& s, const ConvTranspose2dArgs& a,
                                           const ThreadSplit& t, float* scratch) {

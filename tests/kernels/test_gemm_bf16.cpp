@@ -166,4 +166,47 @@ TEST_CASE("bf16 linear: the AVX-512 BF16 panels equal their scalar twin; both ar
 #endif
       }
 }
+
+TEST_CASE("bf16 Winograd: the AVX-512 BF16 engine matches its scalar twin; both are within bf16 of fp32") {
+  // The transforms are fp32 in both, in different orders, so V can round to a neighbouring bf16
+  // here and there: the twins agree to 2e-3 of the output's scale, not bit for bit. Both tiles
+  // against the twin; against fp32 the tile bf16 layers take (winograd_bf16_tile_for: F(2x2)).
+  uint32_t seed = 700;
+  double worst = 0;
+  for (const Conv2dShape s : {Conv2dShape{1, 3, 8, 8, 8, 3, 3, 1, 1}, Conv2dShape{3, 17, 8, 8, 9, 3, 3, 1, 1},
+                              Conv2dShape{2, 8, 16, 16, 24, 3, 3, 1, 1}, Conv2dShape{1, 64, 32, 32, 64, 3, 3, 1, 1},
+                              Conv2dShape{2, 33, 8, 14, 17, 3, 3, 1, 1}, Conv2dShape{2, 128, 16, 16, 128, 3, 3, 1, 1},
+                              Conv2dShape{1, 256, 8, 8, 32, 3, 3, 1, 1}, Conv2dShape{2, 5, 16, 48, 9, 3, 3, 1, 1}}) {
+   for (const WinogradTile tile : {WinogradTile::f2x2, WinogradTile::f4x4}) {
+    if (tile == WinogradTile::f4x4 ? !winograd43_applies(s, nullptr) : !winograd_applies(s, nullptr)) continue;
+    const size_t out = size_t(s.n) * s.c_out * s.h * s.w;
+    const auto src = random_floats(size_t(s.n) * s.c_in * s.h * s.w, ++seed);
+    const auto oihw = random_floats(size_t(s.c_out) * s.c_in * 9, ++seed);
+    const auto bias = random_floats(size_t(s.c_out), ++seed), residual = random_floats(out, ++seed);
+    std::vector<uint16_t> packed(winograd_bf16_packed_elems(tile, s.c_out, s.c_in));
+    winograd_bf16_pack_oihw(tile, s.c_out, s.c_in, oihw.data(), packed.data());
+    std::vector<float> want(out), ref(out, -777.f), got(out, -777.f);
+    conv2d_f32_nchw_ref(s, {src.data(), oihw.data(), bias.data(), residual.data(), want.data(), Activation::relu});
+    AlignedFloats scratch = aligned_floats(winograd_bf16_scratch_floats(tile, s) + 16);
+    GemmBf16Args a{src.data(), packed.data(), bias.data(), residual.data(), ref.data(), Activation::relu};
+    CAPTURE(s.n); CAPTURE(s.c_in); CAPTURE(s.h); CAPTURE(s.w); CAPTURE(s.c_out); CAPTURE(int(tile));
+    for_each_share(1, [&](ThreadSplit t) { conv2d_bf16_winograd_scalar(tile, s, a, t, scratch.get()); });
+    const double err = max_rel_error(ref.data(), want.data(), out);
+    if (tile == winograd_bf16_tile_for(s)) {
+      worst = std::max(worst, err);
+      CHECK(err <= kBf16RelTolerance);
+    }
+    if (!gemm_bf16_fast_available()) continue;
+#if M2D_HAS_AVX512BF16
+    for (int threads : {1, 2}) {
+      CAPTURE(threads);
+      a.dst = got.data();
+      for_each_share(threads, [&](ThreadSplit t) { conv2d_bf16_winograd_avx512bf16(tile, s, a, t, scratch.get()); });
+      CHECK(max_rel_error(got.data(), ref.data(), out) <= 2e-3);
+    }
+#endif
+   }
+  }
+  MESSAGE("bf16 Winograd vs the fp32 reference: max relative error " << worst);
+}
 }
