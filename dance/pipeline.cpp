@@ -90,7 +90,9 @@ Pipeline::Pipeline(const PipelineOptions& o, std::shared_ptr<const WeightFile> f
   }
   // E + P only, one resident copy of the weights (the choreography runs neither the decoders
   // nor the reference backend; docs/decisions/004-weight-footprint.md).
-  model_ = std::make_shared<const Model>(file, LoadOptions::deploy());
+  LoadOptions load = LoadOptions::deploy();
+  load.storage.precision = o.precision;
+  model_ = std::make_shared<const Model>(file, load);
   namespace fs = std::filesystem;
   model_ref_ = {config_.model_id, fs::path(o.model_path).filename().string(), xxh64_checksum_text(file->checksum())};
   // The folder's own name: "models/demo_library/" and "." (inside it) both give "demo_library".

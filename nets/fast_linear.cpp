@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "kernels/linear/linear_pack.h"
+#include "kernels/linear_bf16/linear_bf16.h"
 #include "nets/layers.h"
 
 namespace m2d {
@@ -20,6 +21,13 @@ void LinearLayer::pack_fast() {
   linear_pack_out_in(shape.in, shape.out, weights.data(), packed.data());
 }
 
+void LinearLayer::pack_bf16() {
+  packed_bf16.assign(linear_bf16_packed_elems(shape.in, shape.out), 0);
+  linear_bf16_pack_out_in(shape.in, shape.out, weights.data(), packed_bf16.data());
+}
+
+size_t LinearLayer::scratch_floats() const { return packed_bf16.empty() ? 0 : linear_bf16_scratch_floats(shape.in); }
+
 void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
   std::vector<float> tmp(linear_packed_floats(shape.in, shape.out), 0.f);
   linear_pack_out_in(shape.in, shape.out, weights.data(), tmp.data());
@@ -29,6 +37,11 @@ void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) 
 
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
+  if (!packed_bf16.empty()) {
+    const LinearBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { linear_bf16_panels(s, a, t, scratch); });
+    return;
+  }
   if (!half.empty()) {
     // 16-bit weights: each thread widens (and BN-scales) its share of the panels into the
     // context's weight scratch, a barrier, then the layer, in one region.

@@ -306,7 +306,10 @@ class Service {
   // answers /v1/health). Returns an exit code: 0, or the failure's, after logging it.
   int load() {
     try {
-      model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir);
+      const bool bf16 = o_.precision == "bf16";
+      model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir, bf16 ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32);
+      if (bf16 && model_->precision() != M2D_PRECISION_BF16)
+        std::fprintf(stderr, "m2d-server: precision bf16: this CPU has no AVX-512 BF16; running fp32\n");
       model_id_ = model_identity(*model_, o_.model_path);
       library_id_ = library_identity(o_.library_dir);
       m2d_context_options options;
