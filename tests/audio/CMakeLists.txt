@@ -1,6 +1,6 @@
 # zlib inflates the corpus .npz fixtures (test-only dependency; zlib1g-dev).
 find_package(ZLIB REQUIRED)
 m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp npz.cpp DEPS ZLIB::ZLIB)
-# Corpus clips against their librosa fixtures: the bundled six (a few seconds), and every clip of
+# Corpus clips against their librosa fixtures: the bundled seven (a few seconds), and every clip of
 # the full corpus in test_audio_corpus_corpus (~20 clips, tens of seconds).
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB CORPUS)

@@ -227,7 +227,7 @@ void check_clips(const std::string& dir, size_t min_clips) {
 
 TEST_SUITE("audio") {
 TEST_CASE("corpus: the bundled clips match their librosa fixtures") {
-  check_clips(m2d_test::data_corpus(), 6);
+  check_clips(m2d_test::data_corpus(), 7);
 }
 }
 

@@ -29,6 +29,9 @@ CLIPS = {
     "edge_clipped_noise": ("edge_clipped_noise.wav", ANALYSIS_KEYS),
     "edge_hires_96k": ("edge_hires_96k.flac", ANALYSIS_KEYS + SEGMENT_KEYS),
     "midi_say_what": ("midi_say_what.flac", ANALYSIS_KEYS + SEGMENT_KEYS),
+    # The one clip at 22050 Hz (not resampled: the decoder's output is compared bit for bit) and
+    # in Ogg Vorbis; the same file as examples/librosa_fishin.ogg.
+    "librosa_fishin": ("librosa_fishin.ogg", ANALYSIS_KEYS),
     "midi_city_blues": (None, SEGMENT_KEYS),
     "supertux_chipdisko": (None, SEGMENT_KEYS),
     "lincity_pronobozo": (None, SEGMENT_KEYS),
