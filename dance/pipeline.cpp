@@ -49,6 +49,18 @@ AnalysisConfig frontend_analysis_config(const FrontendConfig& f, int threads) {
   return a;
 }
 
+std::filesystem::path find_bundled_models(const std::filesystem::path& start) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path dir = start;
+  for (int up = 0; up <= 4 && !dir.empty(); ++up, dir = dir.parent_path()) {
+    for (const fs::path& candidate : {dir / "share" / "m2d" / "models", dir / "models"})
+      if (fs::exists(candidate / "demo.m2dw", ec) && fs::is_directory(candidate / "demo_library", ec)) return candidate;
+    if (dir == dir.parent_path()) break;
+  }
+  return {};
+}
+
 std::string song_name(const std::string& audio_path) { return std::filesystem::path(audio_path).stem().string(); }
 
 std::string per_song_path(const std::string& pattern, const std::string& song, bool several) {

@@ -6,6 +6,7 @@
 // several threads at once.
 #pragma once
 
+#include <filesystem>
 #include <memory>
 #include <string>
 #include <vector>
@@ -89,6 +90,12 @@ class Pipeline {
 // extension ("a-<song>.svg").
 std::string per_song_path(const std::string& pattern, const std::string& song, bool several);
 std::string song_name(const std::string& audio_path);  // the file's stem
+
+// The folder holding the bundled demo.m2dw and demo_library/, looked for from `start` (the folder
+// of an executable or of the Python module) and its parents, four levels up: an installed tree
+// (<prefix>/bin, <prefix>/lib/python3/dist-packages -> <prefix>/share/m2d/models) or the source
+// tree (<repo>/<build>/bin, <repo>/<build>/python -> <repo>/models). Empty when there is none.
+std::filesystem::path find_bundled_models(const std::filesystem::path& start);
 
 // The front-end settings a model was trained with (its file's m2d.frontend.*), as an analysis
 // config with `threads` threads and the samples kept (melody needs them).

@@ -1,6 +1,7 @@
 #include "nets/model.h"
 
 #include <algorithm>
+#include <cmath>
 #include <mutex>
 #include <string>
 
@@ -223,6 +224,33 @@ void Model::run_chunk(const float* x, int n, Outputs& out, const RunOptions& opt
   if (float* dst = at(out.mel, first)) mel_->run(n, u, dst, ws, ctx);
   if (float* dst = at(out.melody, first)) melody_->run(n, ft, dst, ws, ctx);
   if (float* dst = at(out.rhythm, first)) rhythm_->run(n, ft, dst, ws, ctx);
+}
+
+std::vector<std::pair<const char*, const Tensor*>> named_outputs(const Outputs& out) {
+  return {{"logits", &out.logits}, {"u", &out.u},         {"ft", &out.ft},
+          {"mel", &out.mel},       {"melody", &out.melody}, {"rhythm", &out.rhythm}};
+}
+
+std::vector<float> encoder_input(const NpyArray& x, const ArchConfig& arch, const std::string& name) {
+  if (x.dtype != NpyDtype::f32 && x.dtype != NpyDtype::f64)
+    throw Error(Status::bad_argument, name + ": input tensor must be float32 (or float64)");
+  auto shape_text = [](const std::vector<int64_t>& shape) {
+    std::string s = "[";
+    for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
+    return s + "]";
+  };
+  if (x.shape.size() != 4 || x.shape[0] < 1 || x.shape[1] != 1 || x.shape[2] != arch.input_frames || x.shape[3] != arch.input_bands)
+    throw Error(Status::bad_argument, name + ": shape " + shape_text(x.shape) + ", expected [N,1," +
+                                          std::to_string(arch.input_frames) + "," + std::to_string(arch.input_bands) +
+                                          "] with N >= 1 (the model's m2d.arch.input_frames/bands)");
+  if (x.shape[0] > (int64_t(1) << 20))
+    throw Error(Status::bad_argument, name + ": batch of " + std::to_string(x.shape[0]) + " is too large");
+  std::vector<float> src = x.to_float();
+  for (size_t i = 0; i < src.size(); ++i)
+    if (!std::isfinite(src[i]))
+      throw Error(Status::bad_argument, name + ": element " + std::to_string(i) +
+                                            " is not finite (NaN or Inf); the graph would only propagate it");
+  return src;
 }
 
 }  // namespace m2d

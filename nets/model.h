@@ -13,8 +13,11 @@
 #include <cstdint>
 #include <memory>
 #include <optional>
+#include <string>
+#include <utility>
 #include <vector>
 
+#include "common/npy.h"
 #include "nets/decoders.h"
 #include "nets/encoder.h"
 #include "nets/layers.h"
@@ -38,6 +41,15 @@ struct Outputs {
   Tensor melody;  // [n][1][128]        D2
   Tensor rhythm;  // [n][1][128]        D3 (sigmoid)
 };
+
+// The outputs by the names m2d-infer --input-tensor writes them under (<name>.npy) and
+// m2d.Model.run returns them by; an empty Tensor is an output the model has not.
+std::vector<std::pair<const char*, const Tensor*>> named_outputs(const Outputs& out);
+
+// Checks an encoder input held as an NPY array (float32, or float64: converted) against the
+// model's [N, 1, input_frames, input_bands] with 1 <= N <= 2^20 and every element finite, and
+// returns it as float32. `name` starts every message. Throws Error(bad_argument).
+std::vector<float> encoder_input(const NpyArray& x, const ArchConfig& arch, const std::string& name);
 
 struct RunOptions {
   int threads = 1;       // OpenMP threads, >= 1; the batch is split between them, so results

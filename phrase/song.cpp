@@ -97,4 +97,21 @@ nlohmann::json phrases_json(const SongPhrases& s) {
   return j;
 }
 
+CapRule parse_cap_rule(const std::string& text) {
+  if (text == "cap_beat") return CapRule::cap_beat;
+  if (text == "strongest_onset") return CapRule::strongest_onset;
+  throw Error(Status::bad_argument, "--cap-rule '" + text + "' is not cap_beat or strongest_onset");
+}
+
+SongAnalysis analyze_song_file(const std::string& path, AnalysisConfig config, const SongConfig& song) {
+  validate(song);
+  config.keep_samples = true;  // the melody reads the samples
+  SongAnalysis out;
+  out.analysis = analyze_file(path, config);
+  out.song = analyze_phrases(out.analysis, song, config.threads);
+  out.json = analysis_json(out.analysis);
+  out.json.update(phrases_json(out.song));
+  return out;
+}
+
 }  // namespace m2d

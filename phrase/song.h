@@ -5,6 +5,7 @@
 // every thread count. Thread-safe (no shared state); `threads` OpenMP threads inside the melody.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -51,5 +52,18 @@ std::vector<float> song_phrase_tensors(const AnalysisResult& r, const SongPhrase
 //  "structure": {"n_types", "mu", "sigma"}, "fragments": [{"start", "end", "label"}...],
 //  "phrases": [{"start", "end", "first_beat", "end_beat", "beats": [indices], "end_reason"}...]}
 nlohmann::json phrases_json(const SongPhrases& s);
+
+// "cap_beat" | "strongest_onset"; anything else is Error(bad_argument) naming the option.
+CapRule parse_cap_rule(const std::string& text);
+
+// One file through the front end, melody, structure and phrases: what m2d-analyze --json writes
+// and m2d.analyze (Python) returns. `json` is analysis_json(analysis) updated with
+// phrases_json(song). Validates `song`; keeps the samples (the melody reads them).
+struct SongAnalysis {
+  AnalysisResult analysis;
+  SongPhrases song;
+  nlohmann::json json;
+};
+SongAnalysis analyze_song_file(const std::string& path, AnalysisConfig config, const SongConfig& song);
 
 }  // namespace m2d

@@ -13,6 +13,7 @@ PACKAGES=(
   libopenblas0-pthread                       # torch links the reference BLAS without it: bench/train_step.py baseline
   python3-mir-eval python3-soundfile          # bench/phrase_metrics.py (melody and segment metrics, decoding for the Essentia baseline)
   python3-jsonschema chromium                # dance tests: choreography schema, the HTML viewer in headless Chromium
+  pybind11-dev python3-pybind11 python3-dev  # the Python module (python/)
   libdnnl-dev                                # optional -DM2D_WITH_ONEDNN=ON build (backends/onednn) and its tests
 )
 

@@ -59,24 +59,18 @@ void add_options(CLI::App& app, Options& o) {
 
 void run(Options& o) {
   o.config.resampler = m2d::parse_resampler(o.resampler);
-  if (o.cap_rule == "cap_beat") o.song.phrase.cap_rule = m2d::CapRule::cap_beat;
-  else if (o.cap_rule == "strongest_onset") o.song.phrase.cap_rule = m2d::CapRule::strongest_onset;
-  else throw m2d::Error(m2d::Status::bad_argument, "--cap-rule '" + o.cap_rule + "' is not cap_beat or strongest_onset");
-  m2d::validate(o.song);
-  o.config.keep_samples = true;  // the melody reads the samples
-  const m2d::AnalysisResult r = m2d::analyze_file(o.audio, o.config);
-  const m2d::SongPhrases song = m2d::analyze_phrases(r, o.song, o.config.threads);
+  o.song.phrase.cap_rule = m2d::parse_cap_rule(o.cap_rule);
+  const m2d::SongAnalysis sa = m2d::analyze_song_file(o.audio, o.config, o.song);
+  const m2d::AnalysisResult& r = sa.analysis;
   if (!o.phrase_tensors.empty()) {
-    const std::vector<float> x = m2d::song_phrase_tensors(r, song, o.song.tensor);
+    const std::vector<float> x = m2d::song_phrase_tensors(r, sa.song, o.song.tensor);
     m2d::npy_write_f32(o.phrase_tensors, x.data(),
-                       {static_cast<int64_t>(song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
+                       {static_cast<int64_t>(sa.song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
   }
   if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
-  nlohmann::json j = m2d::analysis_json(r);
-  j.update(m2d::phrases_json(song));
-  m2d::write_file_atomic(o.json, j.dump(2) + "\n");
+  m2d::write_file_atomic(o.json, sa.json.dump(2) + "\n");
 }
 
 }  // namespace

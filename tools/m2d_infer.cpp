@@ -43,22 +43,13 @@ struct TensorModeOptions {
   m2d::Backend backend = m2d::Backend::fast;
 };
 
-std::string shape_text(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 // The outputs of one run are a set: each is written to its own temporary file, all of them are
 // flushed, and only then are they renamed into place, so that a full disk leaves none of them.
 void write_outputs(const std::string& dir, const m2d::Outputs& out) {
-  const std::pair<const char*, const m2d::Tensor*> all[] = {{"logits.npy", &out.logits}, {"u.npy", &out.u},
-                                                           {"ft.npy", &out.ft},         {"mel.npy", &out.mel},
-                                                           {"melody.npy", &out.melody}, {"rhythm.npy", &out.rhythm}};
   std::vector<std::unique_ptr<m2d::AtomicFile>> files;
-  for (const auto& [name, t] : all) {
+  for (const auto& [name, t] : m2d::named_outputs(out)) {
     if (t->shape.empty()) continue;
-    files.push_back(std::make_unique<m2d::AtomicFile>((std::filesystem::path(dir) / name).string()));
+    files.push_back(std::make_unique<m2d::AtomicFile>((std::filesystem::path(dir) / (std::string(name) + ".npy")).string()));
     files.back()->write(m2d::npy_serialize_f32(t->data.data(), t->shape));
   }
   for (auto& f : files) f->flush();
@@ -73,21 +64,8 @@ int run_tensor_mode(const TensorModeOptions& o) {
   const m2d::Model model(m2d::WeightFile::open(o.model_path), load);
   const m2d::ArchConfig& arch = model.arch();
   const m2d::NpyArray x = m2d::npy_read(o.input_path);
-  if (x.dtype != m2d::NpyDtype::f32 && x.dtype != m2d::NpyDtype::f64)
-    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": input tensor must be float32 (or float64)");
-  const std::vector<int64_t> want = {-1, 1, arch.input_frames, arch.input_bands};
-  if (x.shape.size() != 4 || x.shape[0] < 1 || x.shape[1] != 1 || x.shape[2] != want[2] || x.shape[3] != want[3])
-    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": shape " + shape_text(x.shape) + ", expected [N,1," +
-                                                     std::to_string(want[2]) + "," + std::to_string(want[3]) +
-                                                     "] with N >= 1 (the model's m2d.arch.input_frames/bands)");
-  if (x.shape[0] > (int64_t(1) << 20))
-    throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": batch of " + std::to_string(x.shape[0]) + " is too large");
+  const std::vector<float> src = m2d::encoder_input(x, arch, o.input_path);
   const int n = int(x.shape[0]);
-  const std::vector<float> src = x.to_float();
-  for (size_t i = 0; i < src.size(); ++i)
-    if (!std::isfinite(src[i]))
-      throw m2d::Error(m2d::Status::bad_argument, o.input_path + ": element " + std::to_string(i) +
-                                                       " is not finite (NaN or Inf); the graph would only propagate it");
 
   m2d::RunOptions options;
   options.threads = o.threads;

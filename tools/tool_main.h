@@ -18,6 +18,7 @@
 
 #include "common/error.h"
 #include "common/version.h"
+#include "dance/pipeline.h"
 
 namespace m2d::tool {
 
@@ -49,19 +50,16 @@ int run_main(const char* tool, CLI::App& app, int argc, char** argv, Body&& body
   }
 }
 
-// Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent: beside an
-// installed executable (<prefix>/bin -> <prefix>/share/m2d/models), beside one in a build folder
-// of the source tree (<repo>/<build>/bin -> <repo>/models), else ./models. Looked up from the
+// Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent
+// (find_bundled_models from the executable's folder), else ./models. Looked up from the
 // executable, not the working directory, so that `build/bin/m2d-infer song.ogg` works anywhere.
 inline std::filesystem::path bundled_models_dir(const char* argv0) {
   namespace fs = std::filesystem;
   std::error_code ec;
   fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (ec) exe = fs::absolute(argv0, ec);
-  const fs::path bin = exe.parent_path();
-  for (const fs::path& dir : {bin.parent_path() / "share" / "m2d" / "models", bin.parent_path().parent_path() / "models"})
-    if (fs::exists(dir / "demo.m2dw", ec)) return dir;
-  return "models";
+  const fs::path found = find_bundled_models(exe.parent_path());
+  return found.empty() ? fs::path("models") : found;
 }
 
 }  // namespace m2d::tool
