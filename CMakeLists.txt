@@ -191,3 +191,9 @@ configure_file(cmake/m2d.pc.in ${CMAKE_BINARY_DIR}/m2d.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/m2d.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/ DESTINATION ${CMAKE_INSTALL_BINDIR}
         USE_SOURCE_PERMISSIONS FILES_MATCHING PATTERN "m2d-*")
+# m2d-server links libm2d.so: found relative to the executable, in the build tree (build/bin ->
+# build/lib) and in an installed or unpacked tree (bin -> lib) alike.
+if(TARGET m2d-server)
+  set_target_properties(m2d-server PROPERTIES BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+endif()
+include(M2dPackage)

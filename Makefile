@@ -24,7 +24,7 @@ SANITIZER_ENV = ASAN_OPTIONS=halt_on_error=1:abort_on_error=1:detect_leaks=1:det
 ASAN_CTEST_ARGS ?=
 san_configure = @[ -f $(1)/CMakeCache.txt ] || CC=clang CXX=clang++ cmake -S . -B $(1) $(SAN_CMAKE_FLAGS) $(CMAKE_FLAGS)
 
-.PHONY: all deps configure check check-asan check-fuzz demo clean
+.PHONY: all deps configure check check-asan check-fuzz demo package clean
 all: configure
 	cmake --build $(BUILD) -j $(JOBS)
 
@@ -56,6 +56,10 @@ check-fuzz: deps
 
 demo: all
 	scripts/demo.sh $(BUILD)
+
+# The Debian package (cmake/M2dPackage.cmake): $(BUILD)/m2d_<version>_amd64.deb
+package: all
+	cd $(BUILD) && cpack -G DEB
 
 clean:
 	rm -rf $(BUILD) $(ASAN_BUILD) $(FUZZ_BUILD)

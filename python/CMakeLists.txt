@@ -20,6 +20,6 @@ if(M2D_SANITIZE OR M2D_BUILD_FUZZERS)
   # A sanitized extension cannot be loaded into an uninstrumented python; the sanitizer build
   # leaves it out (the Python tests then report that they were not run).
   set_target_properties(m2d_python PROPERTIES EXCLUDE_FROM_ALL ON)
+else()
+  install(TARGETS m2d_python LIBRARY DESTINATION lib/python3/dist-packages)
 endif()
-install(TARGETS m2d_python LIBRARY DESTINATION lib/python3/dist-packages COMPONENT python)
-set(M2D_PYTHON_MODULE_DIR ${CMAKE_BINARY_DIR}/python PARENT_SCOPE)

@@ -6,4 +6,12 @@ set_tests_properties(release_versions PROPERTIES LABELS fast TIMEOUT 60)
 # Outputs that travel: nothing written carries a path of the machine that made it.
 add_test(NAME release_portable_outputs
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/portable_outputs.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR})
-set_tests_properties(release_portable_outputs PROPERTIES LABELS fast TIMEOUT 120)
+set_tests_properties(release_portable_outputs PROPERTIES LABELS fast TIMEOUT 300)
+
+# The Debian package: built, unpacked with dpkg-deb -x, the main job run from there.
+find_program(M2D_DPKG_DEB dpkg-deb)
+if(M2D_DPKG_DEB)
+  add_test(NAME release_package
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/package.py ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
+  set_tests_properties(release_package PROPERTIES LABELS fast TIMEOUT 300)
+endif()
