@@ -89,6 +89,14 @@ std::vector<float> load_decoded(AudioDecoder& dec, const std::string& path, cons
   }
   const int64_t n_in = dec.frames_read();
   if (n_in == 0) throw Error(Status::bad_file, path + ": contains no audio frames");
+  if (native) {
+    // Named by the file's name only: the warnings go into outputs, which carry no folder.
+    const std::string file = std::filesystem::path(path).filename().string();
+    for (std::string w : dec.warnings()) {
+      if (w.compare(0, path.size(), path) == 0) w = file + w.substr(path.size());
+      native->warnings.push_back(std::move(w));
+    }
+  }
   if (resample) {
     if (y.empty())
       throw Error(Status::bad_file, path + ": " + std::to_string(n_in) + " frames at " + std::to_string(info.sample_rate) +
@@ -214,6 +222,7 @@ nlohmann::json analysis_json(const AnalysisResult& r) {
                  {"channels", r.native.channels},
                  {"frames", r.native.frames},
                  {"format", r.native.format}};
+  j["warnings"] = r.native.warnings;
   j["resampled"] = r.resampled;
   j["resampler"] = r.resampler;
   j["downmix"] = r.native.channels > 1 ? "mean of channels" : "none";

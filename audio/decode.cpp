@@ -92,8 +92,23 @@ void AudioDecoder::finish_open(void* file, int sample_rate, int channels, int64_
   file_ = f;
   info_.sample_rate = sample_rate;
   info_.channels = channels;
-  info_.frames = frames > 0 ? frames : 0;
+  // libsndfile says SF_COUNT_MAX when it cannot find the end (an Ogg stream cut short).
+  info_.frames = frames > 0 && frames != SF_COUNT_MAX ? frames : 0;
   info_.format = format_name(format);
+  promised_frames_ = info_.frames;
+  ogg_without_end_ = frames == SF_COUNT_MAX && (format & SF_FORMAT_TYPEMASK) == SF_FORMAT_OGG;
+  // A WAV / AIFF whose data chunk claims more bytes than the file has: libsndfile trims its frame
+  // count to what is there and logs "data : <claimed> (should be <present>)"; the claim is the
+  // header's promise.
+  char log[4096] = {};
+  sf_command(f, SFC_GET_LOG_INFO, log, sizeof log);
+  for (const char* key : {"\ndata : ", "\nSSND : "}) {
+    const char* at = std::strstr(log, key);
+    long long claimed = 0, present = 0;
+    if (at && std::sscanf(at + std::strlen(key), "%lld (should be %lld)", &claimed, &present) == 2 && present > 0 &&
+        claimed > present && info_.frames > 0)
+      promised_frames_ = static_cast<int64_t>(std::llround(static_cast<double>(info_.frames) * claimed / present));
+  }
   if (sfinfo.samplerate < kMinSampleRate || sfinfo.samplerate > kMaxSampleRate) {
     sf_close(f);
     file_ = nullptr;
@@ -121,12 +136,14 @@ size_t AudioDecoder::read(float* dst, size_t max_frames) {
   SNDFILE* f = static_cast<SNDFILE*>(file_);
   const int ch = info_.channels;
   size_t done = 0;
-  while (done < max_frames) {
+  while (done < max_frames && stopped_by_.empty()) {
     const size_t want = std::min(kChunkFrames, max_frames - done);
     const sf_count_t got = sf_readf_float(f, interleaved_.data(), static_cast<sf_count_t>(want));
     if (got < 0 || sf_error(f) != SF_ERR_NO_ERROR) {
-      throw Error(Status::bad_file, path_ + ": decode error after frame " + std::to_string(frames_read_) + " (" +
-                                        sf_strerror(f) + ")");
+      if (frames_read_ == 0)
+        throw Error(Status::bad_file, path_ + ": decode error after frame 0 (" + std::string(sf_strerror(f)) + ")");
+      stopped_by_ = sf_strerror(f);  // the frames before it are kept: the stream ends here
+      break;
     }
     if (got == 0) break;
     const float* src = interleaved_.data();
@@ -146,6 +163,27 @@ size_t AudioDecoder::read(float* dst, size_t max_frames) {
     frames_read_ += got;
   }
   return done;
+}
+
+std::vector<std::string> AudioDecoder::warnings() const {
+  auto frames_text = [&](int64_t n) {
+    char t[32];
+    std::snprintf(t, sizeof t, " (%.3f s)", static_cast<double>(n) / info_.sample_rate);
+    return std::to_string(n) + " frames" + t;
+  };
+  std::vector<std::string> out;
+  if (!stopped_by_.empty()) {
+    out.push_back(path_ + ": truncated or damaged: decoding stopped after " + frames_text(frames_read_) +
+                  (promised_frames_ > 0 ? " of the " + std::to_string(promised_frames_) + " the header promises" : "") +
+                  " (" + stopped_by_ + "); read as far as it goes");
+  } else if (promised_frames_ > frames_read_) {
+    out.push_back(path_ + ": truncated: the header promises " + frames_text(promised_frames_) + ", the file holds " +
+                  frames_text(frames_read_) + "; read as far as it goes");
+  } else if (ogg_without_end_) {
+    out.push_back(path_ + ": truncated: the Ogg stream has no final page; read as far as it goes: " +
+                  frames_text(frames_read_));
+  }
+  return out;
 }
 
 }  // namespace m2d

@@ -20,6 +20,7 @@ struct AudioInfo {
   int channels = 0;
   int64_t frames = 0;     // as the file header says (0 when unknown, e.g. some MP3 streams)
   std::string format;     // e.g. "FLAC PCM_16", "OGG VORBIS", "WAV PCM_16"
+  std::vector<std::string> warnings;  // after decoding: AudioDecoder::warnings() (a truncated file)
 };
 
 // The rates a file may declare; outside this the file is rejected as bad (a corrupt header is the
@@ -46,8 +47,14 @@ class AudioDecoder {
   // Decodes up to `max_frames` frames into `dst` (mono, float32). Returns the number written;
   // 0 at the end. Throws Error(bad_file) on a decode error and on NaN/Inf samples, naming the
   // file and the index of the first bad frame.
+  // A decode error after the first frames ends the stream instead (read as far as it goes, as
+  // sox and ffmpeg do); warnings() then says so.
   size_t read(float* dst, size_t max_frames);
   int64_t frames_read() const { return frames_read_; }
+  // Once read() has returned 0: what the file promised but did not hold, one message each naming
+  // the file ("x.wav: truncated: the header promises 88200 frames (4.000 s), the file holds 44089
+  // frames (2.000 s); read as far as it goes"). Empty for an intact file.
+  std::vector<std::string> warnings() const;
 
  private:
   void finish_open(void* file, int sample_rate, int channels, int64_t frames, int format);
@@ -62,6 +69,9 @@ class AudioDecoder {
   void* file_ = nullptr;       // SNDFILE*
   std::vector<float> interleaved_;
   int64_t frames_read_ = 0;
+  int64_t promised_frames_ = 0;  // what the header says the file holds; 0: unknown
+  bool ogg_without_end_ = false;  // an Ogg stream whose last page is missing: its length is unknown
+  std::string stopped_by_;        // the decode error that ended the stream early, if one did
 };
 
 }  // namespace m2d

@@ -40,7 +40,9 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
     progress(log, tty, static_cast<int>(i), static_cast<int>(audio.size()), song_name(audio[i]), elapsed());
     std::string failure;
     try {
-      pipeline.run_song(audio[i], several);
+      const SongResult r = pipeline.run_song(audio[i], several);
+      for (const std::string& w : r.choreography.warnings)
+        std::fprintf(log, "%sm2d-infer: warning: %s\n", tty ? "\r\033[K" : "", w.c_str());
       ++s.ok;
     } catch (const Error& e) {
       failure = e.what();

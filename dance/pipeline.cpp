@@ -165,6 +165,7 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   c.song = song_name(path);
   c.model = model_ref_;
   c.library = library_ref_;
+  c.warnings = a.native.warnings;
   c.sample_rate = a.sample_rate;
   c.duration = a.duration;
   c.tempo = a.beats.bpm;

@@ -111,6 +111,13 @@ py::object to_python(const J& j) {
   }
 }
 
+// A truncated file's warnings (also in the result's "warnings") as Python RuntimeWarnings, where
+// the tools print them on stderr.
+void warn_all(const json& warnings) {
+  for (const json& w : warnings)
+    if (PyErr_WarnEx(PyExc_RuntimeWarning, w.get<std::string>().c_str(), 1) != 0) throw py::error_already_set();
+}
+
 // ---- analyze(path, **options): the flags of m2d-analyze, '-' spelt '_' ----
 
 struct AnalyzeOptions {
@@ -187,6 +194,7 @@ py::dict analyze(const std::string& path, const py::kwargs& kwargs) {
     py::gil_scoped_release release;
     j = m2d::analyze_song_file(path, o.config, o.song).json;
   }
+  warn_all(j["warnings"]);
   return to_python(j);
 }
 
@@ -295,7 +303,10 @@ class PyPipeline {
       m2d::Workspace ws;
       text = m2d::choreography_to_json(pipeline_->choreograph(a, path, request, ws));
     }
-    return to_python(nlohmann::ordered_json::parse(text));  // in the file's key order
+    const nlohmann::ordered_json c = nlohmann::ordered_json::parse(text);
+    for (const auto& w : c["warnings"])
+      if (PyErr_WarnEx(PyExc_RuntimeWarning, w.get<std::string>().c_str(), 1) != 0) throw py::error_already_set();
+    return to_python(c);  // in the file's key order
   }
 
  private:

@@ -62,6 +62,7 @@ void run(Options& o) {
   o.song.phrase.cap_rule = m2d::parse_cap_rule(o.cap_rule);
   const m2d::SongAnalysis sa = m2d::analyze_song_file(o.audio, o.config, o.song);
   const m2d::AnalysisResult& r = sa.analysis;
+  for (const std::string& w : r.native.warnings) std::fprintf(stderr, "m2d-analyze: warning: %s\n", w.c_str());
   if (!o.phrase_tensors.empty()) {
     const std::vector<float> x = m2d::song_phrase_tensors(r, sa.song, o.song.tensor);
     m2d::npy_write_f32(o.phrase_tensors, x.data(),

@@ -1,5 +1,7 @@
 # zlib inflates the corpus .npz fixtures (test-only dependency; zlib1g-dev).
 find_package(ZLIB REQUIRED)
 m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp npz.cpp DEPS ZLIB::ZLIB)
+# Truncated files: read as far as they go, with a warning (files made in the test).
+m2d_test(test_audio_truncated SOURCES test_truncated.cpp DEPS PkgConfig::SNDFILE)
 # Every corpus clip against its librosa fixture: ~20 clips, tens of seconds.
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB LABELS slow TIMEOUT 900)

@@ -15,3 +15,8 @@ if(M2D_DPKG_DEB)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/package.py ${CMAKE_BINARY_DIR} ${PROJECT_SOURCE_DIR} ${PROJECT_VERSION})
   set_tests_properties(release_package PROPERTIES LABELS fast TIMEOUT 300)
 endif()
+
+# Audio that lies about itself: truncated files read as far as they go, with a warning.
+add_test(NAME release_truncated_audio
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/truncated_audio.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY} ${PROJECT_SOURCE_DIR})
+set_tests_properties(release_truncated_audio PROPERTIES LABELS fast TIMEOUT 120 ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python")
