@@ -440,7 +440,7 @@ void micro_8x16_direct(int64_t kc, const float* a, const NarrowB& nb, const Gemm
   const bool relu = ar.act == Activation::relu;
   const auto out = [&](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7) {
 #define M2D_OUT(r) store_row16(ar, relu, m, oc0 + r, at + int64_t(r) * g.dst_ch, x##r);
-    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+    M2D_ROWS8(M2D_OUT)
 #undef M2D_OUT
   };
   if (nb.in_place) avx512_micro::micro_8x16_then<true>(kc, a, nb.b, nb.stride, m, nullptr, out);
@@ -456,7 +456,7 @@ void micro_16x16_direct(int64_t kc, const float* a0, const float* a1, const Narr
 #define M2D_OUT(r)                                                            \
   store_row16(ar, relu, m, oc0 + r, at + int64_t(r) * g.dst_ch, x##r);        \
   store_row16(ar, relu, m, oc0 + 8 + r, at + int64_t(8 + r) * g.dst_ch, y##r);
-    M2D_OUT(0) M2D_OUT(1) M2D_OUT(2) M2D_OUT(3) M2D_OUT(4) M2D_OUT(5) M2D_OUT(6) M2D_OUT(7)
+    M2D_ROWS8(M2D_OUT)
 #undef M2D_OUT
   };
   if (nb.in_place) avx512_micro::micro_16x16_then<true>(kc, a0, a1, nb.b, nb.stride, m, nullptr, nullptr, out);

@@ -28,6 +28,13 @@ constexpr auto kPrefetchAHint = _MM_HINT_NTA;
 // out(c0a, c0b, ..., c7b) with row r's lanes 0-15 / 16-31. 16 zmm accumulators, per k 2 loads of
 // B and 8 broadcasts. Everything inlines, so out must not call anything (a call would make gcc
 // keep the accumulators on the stack for the whole loop: every zmm is caller-saved).
+// The tiles' 8 rows, unrolled by the preprocessor: M(0) M(1) ... M(7). Each kernel below defines
+// its per-row step (M2D_FMA, M2D_LOAD, M2D_STORE) and expands it with this, so the accumulators
+// stay named registers (x0..x7) that the compiler keeps in zmm without an array to spill.
+#define M2D_ROWS8(M) M(0) M(1) M(2) M(3) M(4) M(5) M(6) M(7)
+// Row r of a 16-lane tile: acc<r> += broadcast(a[r]) * bv (micro_16x16_then, micro_8x16_then).
+#define M2D_FMA_ROW(acc, a, bv, r) acc##r = _mm512_fmadd_ps(_mm512_set1_ps((a)[r]), bv, acc##r);
+
 template <class Out>
 __attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const float* a, const float* b,
                                                            const float* c_init, Out&& out) {
@@ -37,7 +44,7 @@ __attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const flo
     c4a = c4b = c5a = c5b = c6a = c6b = c7a = c7b = _mm512_setzero_ps();
   } else {
 #define M2D_LOAD(r) c##r##a = _mm512_load_ps(c_init + 32 * r); c##r##b = _mm512_load_ps(c_init + 32 * r + 16);
-    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+    M2D_ROWS8(M2D_LOAD)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
@@ -49,7 +56,7 @@ __attribute__((always_inline)) inline void micro_8x32_then(int64_t kc, const flo
     c##r##a = _mm512_fmadd_ps(ar, b0, c##r##a);    \
     c##r##b = _mm512_fmadd_ps(ar, b1, c##r##b);    \
   }
-    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+    M2D_ROWS8(M2D_FMA)
 #undef M2D_FMA
     a += kMr;
     b += kNr;
@@ -76,7 +83,7 @@ inline void micro_8x32(int64_t kc, const float* a, const float* b, float* c, boo
                   [c](__m512 c0a, __m512 c0b, __m512 c1a, __m512 c1b, __m512 c2a, __m512 c2b, __m512 c3a, __m512 c3b,
                       __m512 c4a, __m512 c4b, __m512 c5a, __m512 c5b, __m512 c6a, __m512 c6b, __m512 c7a, __m512 c7b) {
 #define M2D_STORE(r) _mm512_store_ps(c + 32 * r, c##r##a); _mm512_store_ps(c + 32 * r + 16, c##r##b);
-                    M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+                    M2D_ROWS8(M2D_STORE)
 #undef M2D_STORE
                   });
 }
@@ -108,17 +115,15 @@ __attribute__((always_inline)) inline void micro_16x16_then(int64_t kc, const fl
     y0 = y1 = y2 = y3 = y4 = y5 = y6 = y7 = _mm512_setzero_ps();
   } else {
 #define M2D_LOAD(r) x##r = _mm512_load_ps(c0_init + 32 * r); y##r = _mm512_load_ps(c1_init + 32 * r);
-    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+    M2D_ROWS8(M2D_LOAD)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
     _mm_prefetch(reinterpret_cast<const char*>(a0 + kPrefetchA), kPrefetchAHint);
     _mm_prefetch(reinterpret_cast<const char*>(a1 + kPrefetchA), kPrefetchAHint);
     const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
-#define M2D_FMA(r)                                                 \
-  x##r = _mm512_fmadd_ps(_mm512_set1_ps(a0[r]), bv, x##r);         \
-  y##r = _mm512_fmadd_ps(_mm512_set1_ps(a1[r]), bv, y##r);
-    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#define M2D_FMA(r) M2D_FMA_ROW(x, a0, bv, r) M2D_FMA_ROW(y, a1, bv, r)
+    M2D_ROWS8(M2D_FMA)
 #undef M2D_FMA
     a0 += kMr;
     a1 += kMr;
@@ -133,7 +138,7 @@ inline void micro_16x16(int64_t kc, const float* a0, const float* a1, const floa
                    [c0, c1](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7,
                             __m512 y0, __m512 y1, __m512 y2, __m512 y3, __m512 y4, __m512 y5, __m512 y6, __m512 y7) {
 #define M2D_STORE(r) _mm512_store_ps(c0 + 32 * r, x##r); _mm512_store_ps(c1 + 32 * r, y##r);
-                     M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+                     M2D_ROWS8(M2D_STORE)
 #undef M2D_STORE
                    });
 }
@@ -149,14 +154,14 @@ __attribute__((always_inline)) inline void micro_8x16_then(int64_t kc, const flo
     x0 = x1 = x2 = x3 = x4 = x5 = x6 = x7 = _mm512_setzero_ps();
   } else {
 #define M2D_LOAD(r) x##r = _mm512_load_ps(c_init + 32 * r);
-    M2D_LOAD(0) M2D_LOAD(1) M2D_LOAD(2) M2D_LOAD(3) M2D_LOAD(4) M2D_LOAD(5) M2D_LOAD(6) M2D_LOAD(7)
+    M2D_ROWS8(M2D_LOAD)
 #undef M2D_LOAD
   }
   for (int64_t k = 0; k < kc; ++k) {
     _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchA), kPrefetchAHint);
     const __m512 bv = MaskedB ? _mm512_maskz_loadu_ps(b_mask, b) : _mm512_load_ps(b);
-#define M2D_FMA(r) x##r = _mm512_fmadd_ps(_mm512_set1_ps(a[r]), bv, x##r);
-    M2D_FMA(0) M2D_FMA(1) M2D_FMA(2) M2D_FMA(3) M2D_FMA(4) M2D_FMA(5) M2D_FMA(6) M2D_FMA(7)
+#define M2D_FMA(r) M2D_FMA_ROW(x, a, bv, r)
+    M2D_ROWS8(M2D_FMA)
 #undef M2D_FMA
     a += kMr;
     b += b_stride;
@@ -168,7 +173,7 @@ inline void micro_8x16(int64_t kc, const float* a, const float* b, float* c, boo
   micro_8x16_then(kc, a, b, kNr, 0xffff, init ? nullptr : c,
                   [c](__m512 x0, __m512 x1, __m512 x2, __m512 x3, __m512 x4, __m512 x5, __m512 x6, __m512 x7) {
 #define M2D_STORE(r) _mm512_store_ps(c + 32 * r, x##r);
-                    M2D_STORE(0) M2D_STORE(1) M2D_STORE(2) M2D_STORE(3) M2D_STORE(4) M2D_STORE(5) M2D_STORE(6) M2D_STORE(7)
+                    M2D_ROWS8(M2D_STORE)
 #undef M2D_STORE
                   });
 }
