@@ -50,6 +50,13 @@ std::string cut(const std::string& path, double keep, const std::string& name) {
   return out;
 }
 
+// `seconds` of song in `format`, then its first half as half.<ext>.
+std::string half_song(int format, double seconds, const std::string& ext) {
+  const std::string whole = temp_path("whole." + ext);
+  write_song(whole, format, seconds);
+  return cut(whole, 0.5, "half." + ext);
+}
+
 int64_t decode_all(m2d::AudioDecoder& dec) {
   std::vector<float> buf(4096);
   while (dec.read(buf.data(), buf.size()) > 0) {
@@ -74,9 +81,7 @@ TEST_CASE("truncated audio: an intact file has no warnings") {
 }
 
 TEST_CASE("truncated audio: WAV whose data chunk promises twice what is there") {
-  const std::string whole = temp_path("whole.wav");
-  write_song(whole, SF_FORMAT_WAV | SF_FORMAT_PCM_16, 8);
-  const std::string p = cut(whole, 0.5, "half.wav");
+  const std::string p = half_song(SF_FORMAT_WAV | SF_FORMAT_PCM_16, 8, "wav");
   m2d::AudioDecoder dec(p);
   const int64_t got = decode_all(dec);
   CHECK(got == doctest::Approx(4 * 22050).epsilon(0.01));
@@ -95,9 +100,7 @@ TEST_CASE("truncated audio: WAV whose data chunk promises twice what is there") 
 }
 
 TEST_CASE("truncated audio: FLAC cut in the middle is decoded up to the cut") {
-  const std::string whole = temp_path("whole.flac");
-  write_song(whole, SF_FORMAT_FLAC | SF_FORMAT_PCM_16, 8);
-  const std::string p = cut(whole, 0.5, "half.flac");
+  const std::string p = half_song(SF_FORMAT_FLAC | SF_FORMAT_PCM_16, 8, "flac");
   m2d::AudioDecoder dec(p);
   const int64_t got = decode_all(dec);
   CHECK(got > 22050);
@@ -112,9 +115,7 @@ TEST_CASE("truncated audio: FLAC cut in the middle is decoded up to the cut") {
 }
 
 TEST_CASE("truncated audio: Ogg Vorbis without its last pages") {
-  const std::string whole = temp_path("whole.ogg");
-  write_song(whole, SF_FORMAT_OGG | SF_FORMAT_VORBIS, 20);
-  const std::string p = cut(whole, 0.5, "half.ogg");
+  const std::string p = half_song(SF_FORMAT_OGG | SF_FORMAT_VORBIS, 20, "ogg");
   m2d::AudioDecoder dec(p);
   CHECK(dec.info().frames == 0);  // unknown, not libsndfile's SF_COUNT_MAX
   const int64_t got = decode_all(dec);
