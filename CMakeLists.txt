@@ -184,6 +184,10 @@ add_library(m2d INTERFACE)
 target_link_libraries(m2d INTERFACE m2d_static)
 
 add_subdirectory(tools)
+option(M2D_BUILD_PYTHON "the Python module m2d (python/, pybind11)" ON)
+if(M2D_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 add_subdirectory(bench)
 add_subdirectory(server)
 if(M2D_BUILD_FUZZERS)
@@ -214,3 +218,9 @@ configure_file(cmake/m2d.pc.in ${CMAKE_BINARY_DIR}/m2d.pc @ONLY)
 install(FILES ${CMAKE_BINARY_DIR}/m2d.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 install(DIRECTORY ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/ DESTINATION ${CMAKE_INSTALL_BINDIR}
         USE_SOURCE_PERMISSIONS FILES_MATCHING PATTERN "m2d-*")
+# m2d-server links libm2d.so: found relative to the executable, in the build tree (build/bin ->
+# build/lib) and in an installed or unpacked tree (bin -> lib) alike.
+if(TARGET m2d-server)
+  set_target_properties(m2d-server PROPERTIES BUILD_WITH_INSTALL_RPATH ON INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+endif()
+include(M2dPackage)

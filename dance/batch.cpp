@@ -35,6 +35,7 @@ struct Results {
   std::condition_variable ready;
   std::vector<char> done;
   std::vector<std::string> failure;
+  std::vector<std::vector<std::string>> warnings;  // the choreography's, printed with its song
 };
 
 }  // namespace
@@ -84,6 +85,7 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
   Results r;
   r.done.assign(audio.size(), 0);
   r.failure.resize(audio.size());
+  r.warnings.resize(audio.size());
   std::atomic<size_t> next{0};
   std::vector<std::thread> pool;
   auto join_all = [&] {
@@ -94,12 +96,13 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
     Workspace ws;  // kept across this worker's songs: faulted in once
     for (size_t i; (i = next.fetch_add(1)) < audio.size();) {
       std::string failure;
+      std::vector<std::string> warnings;
       try {
         const AnalysisResult a = analyze_file(audio[i], analysis);
         add_analysis_stages(profile, a);
         loaded.wait();
         if (!pipeline) return;  // the load failed: the caller throws its error
-        pipeline->finish_song(audio[i], a, several, &ws, profile);
+        warnings = pipeline->finish_song(audio[i], a, several, &ws, profile).choreography.warnings;
       } catch (const Error& e) {
         failure = e.what();
       } catch (const std::bad_alloc&) {
@@ -109,6 +112,7 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
       }
       std::lock_guard<std::mutex> lock(r.mutex);
       r.failure[i] = std::move(failure);
+      r.warnings[i] = std::move(warnings);
       r.done[i] = 1;
       r.ready.notify_all();
     }
@@ -134,7 +138,10 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
     std::unique_lock<std::mutex> lock(r.mutex);
     r.ready.wait(lock, [&] { return r.done[i] != 0; });
     const std::string failure = std::move(r.failure[i]);
+    const std::vector<std::string> warnings = std::move(r.warnings[i]);
     lock.unlock();
+    for (const std::string& w : warnings) std::fprintf(log, "%sm2d-infer: warning: %s
+", tty ? "[K" : "", w.c_str());
     if (failure.empty()) {
       ++s.ok;
     } else {

@@ -15,6 +15,7 @@ PACKAGES=(
   python3-mir-eval python3-soundfile          # bench/phrase_metrics.py (melody and segment metrics, decoding for the Essentia baseline)
   python3-jsonschema chromium                # dance tests: choreography schema, the HTML viewer in headless Chromium
   blender assimp-utils nodejs                # motion outputs in real clients (tests/dance/clients; npm: its setup.sh)
+  pybind11-dev python3-pybind11 python3-dev  # the Python module (python/)
   libdnnl-dev                                # optional -DM2D_WITH_ONEDNN=ON build (backends/onednn) and its tests
 )
 

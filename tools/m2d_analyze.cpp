@@ -62,31 +62,25 @@ void add_options(CLI::App& app, Options& o) {
 
 void run(Options& o) {
   o.config.resampler = m2d::parse_resampler(o.resampler);
-  if (o.cap_rule == "cap_beat") o.song.phrase.cap_rule = m2d::CapRule::cap_beat;
-  else if (o.cap_rule == "strongest_onset") o.song.phrase.cap_rule = m2d::CapRule::strongest_onset;
-  else throw m2d::Error(m2d::Status::bad_argument, "--cap-rule '" + o.cap_rule + "' is not cap_beat or strongest_onset");
-  m2d::validate(o.song);
-  o.config.keep_samples = true;  // the melody reads the samples
+  o.song.phrase.cap_rule = m2d::parse_cap_rule(o.cap_rule);
   const double t0 = m2d::wall_seconds();
   m2d::Profile profile_data;
   m2d::Profile* profile = o.profile || m2d::profile_requested_by_env() ? &profile_data : nullptr;
-  const m2d::AnalysisResult r = m2d::analyze_file(o.audio, o.config);
-  m2d::add_analysis_stages(profile, r);
-  const m2d::SongPhrases song = m2d::analyze_phrases(r, o.song, o.config.threads, profile);
+  const m2d::SongAnalysis sa = m2d::analyze_song_file(o.audio, o.config, o.song, profile);
+  const m2d::AnalysisResult& r = sa.analysis;
+  for (const std::string& w : r.native.warnings) std::fprintf(stderr, "m2d-analyze: warning: %s\n", w.c_str());
   m2d::Profile::Scope tensor_stage(profile, "phrase tensors");
   if (!o.phrase_tensors.empty()) {
-    const std::vector<float> x = m2d::song_phrase_tensors(r, song, o.song.tensor);
+    const std::vector<float> x = m2d::song_phrase_tensors(r, sa.song, o.song.tensor);
     m2d::npy_write_f32(o.phrase_tensors, x.data(),
-                       {static_cast<int64_t>(song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
+                       {static_cast<int64_t>(sa.song.phrases.size()), 1, o.song.tensor.frames, r.mel_db.rows});
   }
   tensor_stage.stop();
   m2d::Profile::Scope outputs_stage(profile, "outputs");
   if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
-  nlohmann::json j = m2d::analysis_json(r);
-  j.update(m2d::phrases_json(song));
-  m2d::write_file_atomic(o.json, j.dump(2) + "\n");
+  m2d::write_file_atomic(o.json, sa.json.dump(2) + "\n");
   outputs_stage.stop();
   if (profile) std::fprintf(stderr, "m2d-analyze: profile of %s\n%s", o.audio.c_str(), profile->table(m2d::wall_seconds() - t0).c_str());
 }

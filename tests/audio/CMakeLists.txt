@@ -4,3 +4,5 @@ m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp 
 # Corpus clips against their librosa fixtures: the bundled seven (a few seconds), and every clip of
 # the full corpus in test_audio_corpus_corpus (~20 clips, tens of seconds).
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB CORPUS)
+# Truncated files: read as far as they go, with a warning (files made in the test).
+m2d_test(test_audio_truncated SOURCES test_truncated.cpp DEPS PkgConfig::SNDFILE)
