@@ -29,9 +29,13 @@ Clock::duration seconds(double s) {
   return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
 }
 
-void ip_and_port(const sockaddr_storage& addr, socklen_t len, std::string& ip, int& port) {
+// The numeric address and port of either end of a socket (get: getpeername or getsockname).
+void socket_address(int fd, int (*get)(int, sockaddr*, socklen_t*), std::string& ip, int& port) {
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
   char host[NI_MAXHOST] = "", serv[NI_MAXSERV] = "";
-  if (getnameinfo(reinterpret_cast<const sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
+  if (get(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0 &&
+      getnameinfo(reinterpret_cast<const sockaddr*>(&addr), len, host, sizeof host, serv, sizeof serv,
                   NI_NUMERICHOST | NI_NUMERICSERV) == 0) {
     ip = host;
     port = std::atoi(serv);
@@ -129,19 +133,11 @@ ssize_t ConnectionStream::write(const char* ptr, size_t size) {
 }
 
 void ConnectionStream::get_remote_ip_and_port(std::string& ip, int& port) const {
-  sockaddr_storage addr{};
-  socklen_t len = sizeof addr;
-  if (getpeername(fd_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) return ip_and_port(addr, len, ip, port);
-  ip.clear();
-  port = 0;
+  socket_address(fd_, ::getpeername, ip, port);
 }
 
 void ConnectionStream::get_local_ip_and_port(std::string& ip, int& port) const {
-  sockaddr_storage addr{};
-  socklen_t len = sizeof addr;
-  if (getsockname(fd_, reinterpret_cast<sockaddr*>(&addr), &len) == 0) return ip_and_port(addr, len, ip, port);
-  ip.clear();
-  port = 0;
+  socket_address(fd_, ::getsockname, ip, port);
 }
 
 bool ConnectionStream::wait_request(double wait_seconds) {
@@ -278,9 +274,7 @@ void GuardedServer::refuse(int fd) {
   // On the listener's thread: never wait on this client.
   std::string ip;
   int port = 0;
-  sockaddr_storage addr{};
-  socklen_t len = sizeof addr;
-  if (getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len) == 0) ip_and_port(addr, len, ip, port);
+  socket_address(fd, ::getpeername, ip, port);
   std::pair<std::string, std::string> answer{"{\"error\": \"too many open connections\", \"status\": \"busy\"}\n", ""};
   if (hooks_.refused) answer = hooks_.refused(ip);
   write_raw_response(fd, 503, answer.first, answer.second, 0.0);

@@ -52,7 +52,7 @@ spec:
             failureThreshold: 3
           resources:
             # 4 cores: --workers 2 x --threads 2. Memory: the soak's peak resident size with
-            # the demo model is ~90 MiB; the request leaves room for a larger model's weights and
+            # the demo model is ~91 MB after the first minute of the soak; the request leaves room for a larger model's weights and
             # for (2 + 8) x 64 MB of uploads in the worst case, the limit for a burst above it.
             requests: {cpu: "4", memory: 512Mi}
             limits: {memory: 1536Mi}
