@@ -1,8 +1,8 @@
 cmake_minimum_required(VERSION 3.22)
-project(m2d VERSION 0.1.0 LANGUAGES C CXX)
+project(m2d VERSION 0.2.0 LANGUAGES C CXX)
 
 # Music to dance: a hand-written SIMD + OpenMP inference engine, audio front end, phrase cutter,
-# predictor training and choreography tools. See README.md and ../shared/SPEC.md.
+# predictor training and choreography tools. See README.md and docs/design.md.
 
 option(M2D_WITH_ONEDNN   "convolutions through oneDNN, selectable at run time" OFF)
 option(M2D_WITH_OPENMP   "OpenMP threading" ON)
@@ -34,7 +34,7 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 if(M2D_NATIVE)
   add_compile_options(-march=native)
 endif()
-# The sanitizer build (docs/notes/issue-10.md): ASan + UBSan on every module, tool and test; the
+# The sanitizer build (docs/decisions/010-sanitizer-build.md): ASan + UBSan on every module, tool and test; the
 # first UBSan report aborts. M2D_BUILD_FUZZERS implies it and adds libFuzzer's coverage counters
 # (fuzzer-no-link) everywhere, so one clang build serves both the sanitizer suite and fuzz/
 # (`make check-asan`). M2D_SANITIZER_FLAGS (compile and link) and M2D_SANITIZER_LIBS (end of the
@@ -62,8 +62,15 @@ if(M2D_BUILD_FUZZERS)
   add_compile_options(-fsanitize=fuzzer-no-link)
 endif()
 
-get_filename_component(M2D_SHARED_DEFAULT "${PROJECT_SOURCE_DIR}/../shared" ABSOLUTE)
-set(M2D_SHARED_DIR "${M2D_SHARED_DEFAULT}" CACHE PATH "the shared corpus, dance data and seed (tests read fixtures from it)")
+# The suite's data lives in tests/data/. The whole audio corpus (every clip with its librosa
+# fixtures, tests/data/README.md) adds the long cases; without it they are reported as skipped.
+set(M2D_CORPUS_DIR "" CACHE PATH "the full audio corpus folder, for the long test cases (empty: they are skipped)")
+if(M2D_CORPUS_DIR AND NOT EXISTS "${M2D_CORPUS_DIR}/corpus_manifest.json")
+  message(FATAL_ERROR "M2D_CORPUS_DIR=${M2D_CORPUS_DIR}: no corpus_manifest.json there; pass the corpus folder itself")
+endif()
+if(NOT M2D_CORPUS_DIR)
+  message(STATUS "M2D_CORPUS_DIR not set: the full-corpus test cases (*_corpus) will be reported as skipped")
+endif()
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
 include(M2dModule)
 
@@ -139,6 +146,9 @@ add_subdirectory(capi)
 # one shared library (embedders). Object libraries linked directly contribute their objects;
 # consumers of m2d_static only inherit their usage requirements.
 get_property(M2D_MODULE_TARGETS GLOBAL PROPERTY M2D_MODULES)
+# The version reaches the code through this one file (common/version.h: m2d::version_string()).
+set_source_files_properties(${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp PROPERTIES
+                            COMPILE_DEFINITIONS "M2D_VERSION_STRING=\"${PROJECT_VERSION}\"")
 add_library(m2d_static STATIC ${PROJECT_SOURCE_DIR}/cmake/m2d_version.cpp)
 target_link_libraries(m2d_static PUBLIC ${M2D_MODULE_TARGETS})
 set_target_properties(m2d_static PROPERTIES OUTPUT_NAME m2d)

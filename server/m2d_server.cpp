@@ -40,6 +40,7 @@
 
 #include "http_guard.h"
 #include "inference_pool.h"
+#include "common/version.h"  // header-only parts: the format versions
 #include "m2d.hpp"
 #include "metrics.h"
 #include "options.h"
@@ -645,6 +646,8 @@ int main(int argc, char** argv) {
   CLI::App app{"m2d-server: audio upload in, choreography JSON out (docs/server.md)"};
   ServerOptions o;
   add_options(app, o);
+  app.set_version_flag("--version", m2d::version_text("m2d-server", m2d_version(), {m2d::kWeightFile, m2d::kDanceLibrary, m2d::kChoreography}),
+                       "print the version and the file formats it uses, then exit");
   CLI11_PARSE(app, argc, argv);
   o.limits.body_min_bytes_per_second = o.body_min_rate_kb * 1024;
   if (!is_loopback(o.host) && o.token_file.empty() && !o.insecure) {

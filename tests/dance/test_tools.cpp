@@ -44,7 +44,7 @@ TEST_CASE("m2d-infer: a batch with a broken file in the middle writes the rest, 
                        std::to_string(k) + " --transition --model-id test-random " + model);
   REQUIRE_MESSAGE(conv.rc == 0, conv.out);
   m2d::write_file_atomic(dir + "/broken.wav", std::string("RIFF\x10\0\0\0WAVEjunkjunkjunk", 24));
-  const std::string corpus = std::string(M2D_SHARED_DIR) + "/corpus/";
+  const std::string corpus = std::string(M2D_TEST_DATA) + "/corpus/";
   const std::string songs = corpus + "edge_hires_96k.flac " + dir + "/broken.wav " + corpus + "midi_say_what.flac";
   const Ran r = run(bin("m2d-infer") + " --model " + model + " --library " + lib + " --out-dir " + dir + "/out --threads 2" +
                     " --plot " + dir + "/out/{song}.svg --html " + dir + "/out/{song}.html --motion --top-k 3 " + songs);
@@ -60,7 +60,9 @@ TEST_CASE("m2d-infer: a batch with a broken file in the middle writes the rest, 
     const Ran v = run(std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR + "/tools/dance/validate_choreography.py " + base + ".json");
     CHECK_MESSAGE(v.rc == 0, v.out);
     const auto j = nlohmann::json::parse(m2d::read_file(base + ".json"));
-    CHECK(j["model_id"] == "test-random");
+    CHECK(j["model"]["id"] == "test-random");
+    CHECK(j["model"]["file"] == "model.m2dw");
+    CHECK(j["source"] == std::string(song) + ".flac");
     CHECK(!j["phrases"].empty());
     CHECK(j["phrases"][0]["alternatives"].size() == 3);
   }
