@@ -11,17 +11,18 @@
 #include <string>
 #include <thread>
 
+#include <nlohmann/json.hpp>
+
 #include "audio/analysis.h"
 #include "common/error.h"
 #include "common/version.h"
 #include "dance/choreography.h"
 #include "dance/pipeline.h"
 #include "nets/model.h"
-#include "nets/weight_file.h"
 
 struct m2d_model {
   std::unique_ptr<m2d::Pipeline> pipeline;
-  std::string id, checksum;  // m2d_model_id / m2d_model_checksum
+  std::string identity_json;  // m2d_model_identity_json
 };
 
 struct m2d_context {
@@ -138,12 +139,11 @@ m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d
     po.library_dir = library_dir;
     auto m = std::make_unique<m2d_model>();
     m->pipeline = std::make_unique<m2d::Pipeline>(po);
-    if (const m2d::WeightFile* f = m->pipeline->model().file()) {
-      m->id = f->config().model_id;
-      char hex[17];
-      std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(f->checksum()));
-      m->checksum = hex;
-    }
+    nlohmann::json identity;
+    for (const auto& [key, ref] : {std::make_pair("model", m->pipeline->model_ref()),
+                                   std::make_pair("library", m->pipeline->library_ref())})
+      identity[key] = {{"id", ref.id}, {"file", ref.file}, {"checksum", ref.checksum}};
+    m->identity_json = identity.dump();
     *out = m.release();
   });
 }
@@ -151,8 +151,7 @@ m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d
 void m2d_model_close(m2d_model* model) { delete model; }
 
 int m2d_model_num_classes(const m2d_model* model) { return model ? model->pipeline->num_classes() : 0; }
-const char* m2d_model_id(const m2d_model* model) { return model ? model->id.c_str() : ""; }
-const char* m2d_model_checksum(const m2d_model* model) { return model ? model->checksum.c_str() : ""; }
+const char* m2d_model_identity_json(const m2d_model* model) { return model ? model->identity_json.c_str() : ""; }
 
 void m2d_context_options_default(m2d_context_options* options) {
   if (!options) return;

@@ -61,11 +61,11 @@ M2D_API m2d_status m2d_model_open(const char* weights_path, const char* library_
 M2D_API void m2d_model_close(m2d_model* model);
 /* K, the number of dance phrases the predictor chooses from. */
 M2D_API int m2d_model_num_classes(const m2d_model* model);
-/* The model's id (its weight file's m2d.model.id, e.g. "demo-small"), owned by model. */
-M2D_API const char* m2d_model_id(const m2d_model* model);
-/* The weight file's checksum: the XXH64 its trailer carries (verified at open), as 16 lower-case
- * hex digits, owned by model. Names the exact file without naming where it lives. */
-M2D_API const char* m2d_model_checksum(const m2d_model* model);
+/* The model and its dance library as the choreographies name them, never by a path:
+ * {"model": {"id", "file", "checksum"}, "library": {"id", "file", "checksum"}}, where file is
+ * the base name and checksum "xxh64:<16 hex digits>" (docs/choreography.md). NUL-terminated
+ * JSON, owned by model. */
+M2D_API const char* m2d_model_identity_json(const m2d_model* model);
 
 typedef struct m2d_context_options {
   int threads;         /* OpenMP threads for this context's work; 0 = physical cores (default 0) */

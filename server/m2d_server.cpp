@@ -18,7 +18,6 @@
 #include <pthread.h>
 #include <strings.h>
 #include <unistd.h>
-#include <xxhash.h>
 
 #include <array>
 #include <atomic>
@@ -36,6 +35,8 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "http_guard.h"
@@ -139,23 +140,14 @@ struct Identity {
   json to_json() const { return json{{"id", id}, {"file", file}, {"checksum", checksum}}; }
 };
 
-Identity model_identity(const m2d::api::Model& model, const std::string& path) {
-  return {m2d_model_id(model.get()), base_name(path), m2d_model_checksum(model.get())};
-}
-
-// The library's name from library.json, and the XXH64 of that file (the clips it lists are
-// named by it; the engine has validated all of them by now).
-Identity library_identity(const std::string& dir) {
-  std::ifstream in(dir + "/library.json", std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  const std::string bytes = ss.str();
-  char hex[17];
-  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(XXH64(bytes.data(), bytes.size(), 0)));
-  std::string id = "unnamed";
-  const json j = json::parse(bytes, nullptr, false);
-  if (j.is_object() && j.contains("name") && j["name"].is_string()) id = j["name"].get<std::string>();
-  return {id, base_name(dir), hex};
+// The engine's own names for them (m2d_model_identity_json), as its choreographies carry them.
+std::pair<Identity, Identity> identities(const m2d::api::Model& model) {
+  const json j = json::parse(m2d_model_identity_json(model.get()));
+  auto one = [&](const char* key) {
+    const json& r = j.at(key);
+    return Identity{r.at("id").get<std::string>(), r.at("file").get<std::string>(), r.at("checksum").get<std::string>()};
+  };
+  return {one("model"), one("library")};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -307,8 +299,7 @@ class Service {
   int load() {
     try {
       model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir);
-      model_id_ = model_identity(*model_, o_.model_path);
-      library_id_ = library_identity(o_.library_dir);
+      std::tie(model_id_, library_id_) = identities(*model_);
       m2d_context_options options;
       m2d_context_options_default(&options);
       options.threads = o_.threads;
@@ -533,17 +524,7 @@ class Service {
     }
     const Outcome out = done.get();
     if (!out.ok) return error(res, http_status_for(out.status), status_text(out.status), scrub_paths(out.message));
-    res.set_content(describe(out.json), "application/json");
-  }
-
-  // The choreography as the engine wrote it, with its model and library named by identity:
-  // an engine that still writes their paths gets them replaced.
-  std::string describe(const std::string& choreography) const {
-    json j = json::parse(choreography, nullptr, false);
-    if (!j.is_object()) return choreography;
-    if (j.contains("model") && j["model"].is_string()) j["model"] = model_id_.to_json();
-    if (j.contains("library") && j["library"].is_string()) j["library"] = library_id_.to_json();
-    return j.dump(1, ' ', false, json::error_handler_t::replace) + "\n";
+    res.set_content(out.json, "application/json");  // names model and library by identity, no paths
   }
 
   void info(httplib::Response& res) {
@@ -679,10 +660,6 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "m2d-server: cannot listen on %s:%d\n", o.host.c_str(), o.port);
     return kExitIo;
   }
-  if (!o.port_file.empty() && !write_port_file(o.port_file, bound)) {
-    std::fprintf(stderr, "m2d-server: %s: cannot write the port file\n", o.port_file.c_str());
-    return kExitIo;
-  }
   std::fprintf(stderr, "m2d-server: listening on %s:%d, %d workers x %d threads\n", o.host.c_str(), bound, o.workers,
                o.threads);
 
@@ -690,6 +667,11 @@ int main(int argc, char** argv) {
   std::atomic<int> load_status{0};
   std::thread loader([&] {
     load_status = service->load();
+    // The port file appears once the server is ready: scripts wait for it, probes for /v1/ready.
+    if (load_status == 0 && !o.port_file.empty() && !write_port_file(o.port_file, bound)) {
+      std::fprintf(stderr, "m2d-server: %s: cannot write the port file\n", o.port_file.c_str());
+      load_status = kExitIo;
+    }
     if (load_status != 0) {
       service->begin_drain();
       while (!finished && !service->stop_listening()) std::this_thread::sleep_for(std::chrono::milliseconds(20));

@@ -40,7 +40,7 @@ inline void add_options(CLI::App& app, ServerOptions& o) {
 
   app.add_option("--host", o.host, "address to listen on (default 127.0.0.1); beyond loopback needs --token-file or --insecure");
   app.add_option("--port", o.port, "TCP port (default 8080); 0 picks a free one (see --port-file)")->check(CLI::Range(0, 65535));
-  app.add_option("--port-file", o.port_file, "write the port actually bound to this file");
+  app.add_option("--port-file", o.port_file, "write the port actually bound to this file once the model is loaded");
 
   app.add_option("--workers", o.workers, "songs processed at once, one inference thread and context each (default 2)")
       ->check(CLI::Range(1, 256));

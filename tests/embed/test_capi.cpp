@@ -48,8 +48,11 @@ TEST_CASE("C API: bad input is a status and a message naming it") {
 
   REQUIRE(m2d_model_open(model_path().c_str(), lib_dir().c_str(), &m, &err) == M2D_STATUS_OK);
   CHECK(m2d_model_num_classes(m) == 107);
-  CHECK(std::string(m2d_model_id(m)).size() > 0);
-  CHECK(std::string(m2d_model_checksum(m)).size() == 16);  // the trailer's XXH64, hex
+  const std::string identity = m2d_model_identity_json(m);  // names, no paths
+  CHECK(identity.find("\"model\":{\"checksum\":\"xxh64:") != std::string::npos);
+  CHECK(identity.find("\"file\":\"model.m2dw\",\"id\":\"embed\"") != std::string::npos);
+  CHECK(identity.find("\"library\":{\"checksum\":\"xxh64:") != std::string::npos);
+  CHECK(identity.find('/') == std::string::npos);
   m2d_context_options o;
   m2d_context_options_default(&o);
   o.max_batch = 0;

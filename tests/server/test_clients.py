@@ -42,7 +42,7 @@ try:
         for out in ("song.json", "song-form.json"):
             doc = json.load(open(os.path.join(work, out)))
             check(doc["format"] == "m2d-choreography" and doc["phrases"], out)
-            check(doc["model"]["file"] == "demo.m2dw" and len(doc["model"]["checksum"]) == 16, doc["model"])
+            check(doc["model"]["file"] == "demo.m2dw" and doc["model"]["checksum"].startswith("xxh64:"), doc["model"])
             check(doc["library"]["file"] == "demo_library", doc["library"])
             no_paths(open(os.path.join(work, out)).read(), out, roots)
         check(json.load(open(os.path.join(work, "song.json")))["song"] == "song", "?name= names the song")
