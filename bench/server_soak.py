@@ -1,7 +1,8 @@
 """Soak benchmark of m2d-server over loopback: SECONDS (default 300) at CONCURRENCY (4) clients
 sending a mix of good songs, broken files, oversize uploads, slow uploads and bad tokens.
-Fails (exit 1) on any 5xx other than 503 "busy", a dropped connection, a crash, or resident
-memory after the run more than 10 % above its value after the first minute. Prints p50/p99
+Fails (exit 1) on any 5xx other than 503 "busy", a dropped connection, a crash, or a resident
+size after the run more than 10 % away from the one after the first minute (both sampled with
+no request in flight). Prints p50/p99
 latencies and requests per second. Stops by itself.
 Usage: /usr/bin/python3 bench/server_soak.py [--bin build/bin] [--seconds 300] [--concurrency 4]"""
 import argparse, collections, os, random, socket, sys, threading, time
@@ -80,10 +81,20 @@ stop_at = t_start + args.seconds
 rss_first_minute = []
 
 
+# At the first minute every client finishes its request and waits, so that the resident size
+# is sampled at rest, as it is after the run: the two compare the same state.
+pause = threading.Event()
+resting = threading.Semaphore(0)
+
+
 def client(i):
     rng = random.Random(args.seed * 1000 + i)
     population = [k for k, w in KINDS for _ in range(w)]
     while time.time() < stop_at:
+        if pause.is_set():
+            resting.release()
+            while pause.is_set():
+                time.sleep(0.01)
         kind = rng.choice(population)
         t0 = time.perf_counter()
         try:
@@ -113,7 +124,12 @@ for t in threads:
 minute = min(60.0, args.seconds / 5)
 while any(t.is_alive() for t in threads):
     if not rss_first_minute and time.time() - t_start >= minute:
+        pause.set()
+        for _ in threads:
+            resting.acquire()
+        time.sleep(0.5)
         rss_first_minute.append(rss_kb())
+        pause.clear()
     if server.proc.poll() is not None:
         failures.append(("server", "exited with %s" % server.proc.returncode))
         break
@@ -121,6 +137,7 @@ while any(t.is_alive() for t in threads):
 for t in threads:
     t.join()
 wall = time.time() - t_start
+time.sleep(0.5)
 rss_end = rss_kb() if server.proc.poll() is None else 0
 rss_peak = rss_kb("VmHWM:") if server.proc.poll() is None else 0
 code = server.stop()
@@ -143,8 +160,8 @@ print("  songs answered 200: %d, %.2f songs/s, latency p50 %.3f s p99 %.3f s" % 
 r0 = rss_first_minute[0] if rss_first_minute else 0
 print("  RSS after %.0f s %.1f MB, after the run %.1f MB (%+.1f %%), peak %.1f MB; exit %s"
       % (minute, r0 / 1024, rss_end / 1024, 100.0 * (rss_end - r0) / max(r0, 1), rss_peak / 1024, code))
-if r0 and rss_end > 1.10 * r0:
-    failures.append(("rss", "grew %.1f %%" % (100.0 * (rss_end - r0) / r0)))
+if not r0 or abs(rss_end - r0) > 0.10 * r0:
+    failures.append(("rss", "%.1f MB after the first minute, %.1f MB after the run" % (r0 / 1024, rss_end / 1024)))
 if code != 0:
     failures.append(("server", "exit %s" % code))
 if failures:

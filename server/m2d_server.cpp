@@ -13,6 +13,7 @@
 // "request_id"}; no response carries a stack trace, an exception's text from outside the engine,
 // or a path of this machine.
 #include <httplib.h>
+#include <malloc.h>
 #include <openssl/crypto.h>
 #include <openssl/sha.h>
 #include <pthread.h>
@@ -52,7 +53,7 @@ namespace {
 using json = nlohmann::ordered_json;
 
 // Exit codes, as the other tools' (docs/errors.md).
-constexpr int kExitBadArgument = 2, kExitBadFile = 3, kExitIo = 4;
+constexpr int kExitBadArgument = 2, kExitBadFile = 3, kExitIo = 4, kExitInternal = 70;
 constexpr size_t kMultipartSlackBytes = 64 * 1024;  // boundaries and part headers beyond the file
 constexpr int kRequestIdMax = 64;
 
@@ -311,6 +312,9 @@ class Service {
     } catch (const m2d::api::api_error& e) {
       std::fprintf(stderr, "m2d-server: %s\n", e.what());
       return e.status() == M2D_STATUS_IO_ERROR ? kExitIo : e.status() == M2D_STATUS_BAD_ARGUMENT ? kExitBadArgument : kExitBadFile;
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "m2d-server: loading the model: %s\n", e.what());
+      return kExitInternal;
     }
   }
 
@@ -647,6 +651,13 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   std::signal(SIGPIPE, SIG_IGN);
+  // glibc's allocator, tuned for a long-lived server whose big buffers (uploads, one song's
+  // analysis) come and go on changing threads: a fixed mmap threshold, so that every big buffer
+  // goes back to the system when freed (the default threshold rises after the first free and
+  // keeps later ones in the heap), and few arenas, so that freed memory is reused rather than
+  // kept in one arena per connection thread.
+  mallopt(M_MMAP_THRESHOLD, 256 * 1024);
+  mallopt(M_ARENA_MAX, 2);
 
   std::unique_ptr<Service> service;
   try {

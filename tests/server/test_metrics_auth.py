@@ -84,3 +84,14 @@ r = subprocess.run([os.path.join(bin_dir, "m2d-server"), "--model", "x", "--libr
                    capture_output=True, timeout=30)
 check(r.returncode == 2 and b"16 characters" in r.stderr, (r.returncode, r.stderr))
 print("--host 0.0.0.0 without a token: exit 2 naming --token-file and --insecure; bad token files named")
+
+# A model that does not load: its exit code, its message, and no port file (nothing waits on one).
+bad_model = os.path.join(tmp, "bad.m2dw")
+with open(bad_model, "wb") as f:
+    f.write(b"not a weight file")
+port_file = os.path.join(tmp, "port")
+r = subprocess.run([os.path.join(bin_dir, "m2d-server"), "--model", bad_model, "--library",
+                    os.path.join(src, "models", "demo_library"), "--port", "0", "--port-file", port_file],
+                   capture_output=True, timeout=30)
+check(r.returncode == 3 and b"bad.m2dw" in r.stderr and not os.path.exists(port_file), (r.returncode, r.stderr))
+print("a bad weight file: exit 3 naming it, no port file")
