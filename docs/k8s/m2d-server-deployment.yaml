@@ -51,9 +51,10 @@ spec:
             timeoutSeconds: 5
             failureThreshold: 3
           resources:
-            # 4 cores: --workers 2 x --threads 2. Memory: the soak's peak resident size with
-            # the demo model is ~91 MB after the first minute of the soak; the request leaves room for a larger model's weights and
-            # for (2 + 8) x 64 MB of uploads in the worst case, the limit for a burst above it.
+            # 4 cores: --workers 2 x --threads 2. Memory: with the demo model the soak measured
+            # 29 MB at rest and an 87 MB peak (two 133 s songs analysed at once); the request
+            # adds room for a larger model's weights, the limit (2 + 8) x 64 MB of uploads held
+            # at once in the worst case.
             requests: {cpu: "4", memory: 512Mi}
             limits: {memory: 1536Mi}
           volumeMounts:

@@ -58,14 +58,11 @@ class Server:
         self.url = "http://127.0.0.1:%d" % self.port
         if wait_ready:
             while True:
-                status, _, _ = request(self.port, "GET", "/v1/ready", headers=self.ops_headers())
+                status, _, _ = request(self.port, "GET", "/v1/ready")
                 if status == 200:
                     break
                 check(time.time() < deadline, "m2d-server never became ready")
                 time.sleep(0.02)
-
-    def ops_headers(self):
-        return {}
 
     def stderr(self):
         self.log.flush()

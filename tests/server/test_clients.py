@@ -5,7 +5,7 @@ Usage: test_clients.py BIN_DIR SOURCE_DIR [curl|python|js|refusals]..."""
 import json, os, re, shutil, subprocess, sys, zlib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from harness import Server, check, fail, json_error, metric, no_paths, request, write_song  # noqa: E402
+from harness import SANITIZED, Server, check, json_error, metric, no_paths, request, write_song  # noqa: E402
 
 bin_dir, src = sys.argv[1:3]
 parts = sys.argv[3:] or ["curl", "python", "js", "refusals"]
@@ -19,18 +19,16 @@ def doc_blocks(lang):
     return blocks
 
 
-class TokenServer(Server):
-    def ops_headers(self):
-        return {}
-
-
 work = os.path.join(os.environ.get("TMPDIR", "/tmp"), "m2d_clients_%d" % os.getpid())
 os.makedirs(work)
 token_file = os.path.join(work, "tokens")
 with open(token_file, "w") as f:
     f.write("# clients of the test\n%s\n" % TOKEN)
-shutil.copy(os.path.join(src, "examples", "librosa_fishin.ogg"), os.path.join(work, "song.ogg"))
-server = TokenServer(bin_dir, src, "--token-file", token_file, "--max-body-mb", "2", "--workers", "2")
+if SANITIZED:  # the 133 s clip takes too long under the sanitizers: a generated 10 s one
+    write_song(os.path.join(work, "song.ogg"), seconds=10)
+else:
+    shutil.copy(os.path.join(src, "examples", "librosa_fishin.ogg"), os.path.join(work, "song.ogg"))
+server = Server(bin_dir, src, "--token-file", token_file, "--max-body-mb", "2", "--workers", "2")
 roots = [os.path.abspath(src), os.path.realpath(src), work, server.tmp, os.path.abspath(bin_dir)]
 env = dict(os.environ, M2D=server.url, TOKEN=TOKEN)
 try:
