@@ -98,7 +98,13 @@ bool ConnectionStream::is_readable() const {
 }
 
 bool ConnectionStream::is_writable() const {
-  return wait_for(POLLOUT, Clock::now() + seconds(limits_.write_seconds));
+  // One deadline for the whole response, from its first write: a client that reads a byte
+  // now and then cannot hold the connection by resetting a per-write timer.
+  if (!writing_) {
+    writing_ = true;
+    write_start_ = Clock::now();
+  }
+  return wait_for(POLLOUT, write_start_ + seconds(limits_.write_seconds));
 }
 
 ssize_t ConnectionStream::read(char* ptr, size_t size) {
@@ -164,7 +170,7 @@ bool ConnectionStream::wait_request(double wait_seconds) {
 void ConnectionStream::begin_request() {
   phase_ = Phase::headers;
   request_start_ = Clock::now();
-  timed_out_ = false;
+  timed_out_ = writing_ = false;
   body_bytes_ = request_bytes_in_ = request_bytes_out_ = 0;
   request_bytes_in_ = buf_len_ - buf_off_;  // bytes of this request already buffered
   request_id.clear();

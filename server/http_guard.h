@@ -9,7 +9,8 @@
 //   headers  from the request's first byte to the end of its headers: --header-timeout;
 //   body     from the end of the headers: --body-timeout to the first bytes, then on average at
 //            least --body-min-rate (deadline = start + body_timeout + received / min_rate);
-//   writes   each send waits at most --write-timeout for room in the socket buffer.
+//   response the whole answer must be taken by the client within --write-timeout of its first
+//            byte.
 // At most --max-connections connections are served at once (one thread each); the listener
 // answers the next one 503 at once and closes it, so the kernel's backlog never fills with
 // clients that wait for a thread. Inference runs on threads of its own (inference_pool.h), so a
@@ -92,6 +93,8 @@ class ConnectionStream : public httplib::Stream {
   bool timed_out_ = false;
   Phase timed_out_phase_ = Phase::idle;
   Clock::time_point request_start_{}, body_start_{};
+  mutable bool writing_ = false;  // the response has begun (is_writable is const in Stream)
+  mutable Clock::time_point write_start_{};
   uint64_t body_bytes_ = 0, request_bytes_in_ = 0, request_bytes_out_ = 0;
   std::vector<char> buf_;
   size_t buf_off_ = 0, buf_len_ = 0;

@@ -56,7 +56,7 @@ inline void add_options(CLI::App& app, ServerOptions& o) {
       ->check(CLI::Range(0.1, 3600.0));
   app.add_option("--body-min-rate", o.body_min_rate_kb, "slowest average upload after the grace, KB/s (default 32; 408 below)")
       ->check(CLI::Range(0.001, 1e6));
-  app.add_option("--write-timeout", l.write_seconds, "seconds a response waits for the client to read (default 10)")
+  app.add_option("--write-timeout", l.write_seconds, "seconds the client has to read a whole response (default 10)")
       ->check(CLI::Range(0.1, 3600.0));
   app.add_option("--idle-timeout", l.idle_seconds, "seconds a kept-alive connection waits for its next request (default 5)")
       ->check(CLI::Range(0.1, 3600.0));
