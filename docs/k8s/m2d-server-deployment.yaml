@@ -52,9 +52,9 @@ spec:
             failureThreshold: 3
           resources:
             # 4 cores: --workers 2 x --threads 2. Memory: with the demo model the soak measured
-            # 29 MB at rest and an 87 MB peak (two 133 s songs analysed at once); the request
-            # adds room for a larger model's weights, the limit (2 + 8) x 64 MB of uploads held
-            # at once in the worst case.
+            # 29 MB at rest and an 87 MB peak (two 133 s songs analysed at once); the paper fp16
+            # model 117 MB after start and 360 MB with two 3-minute songs in flight. The request
+            # covers that, the limit adds (2 + 8) x 64 MB of uploads held at once (worst case).
             requests: {cpu: "4", memory: 512Mi}
             limits: {memory: 1536Mi}
           volumeMounts:
