@@ -41,7 +41,7 @@ inline void add_options(CLI::App& app, ServerOptions& o) {
 
   app.add_option("--host", o.host, "address to listen on (default 127.0.0.1); beyond loopback needs --token-file or --insecure");
   app.add_option("--port", o.port, "TCP port (default 8080); 0 picks a free one (see --port-file)")->check(CLI::Range(0, 65535));
-  app.add_option("--port-file", o.port_file, "write the port actually bound to this file");
+  app.add_option("--port-file", o.port_file, "write the port actually bound to this file once the model is loaded");
 
   app.add_option("--workers", o.workers, "songs processed at once, one inference thread and context each (default 2)")
       ->check(CLI::Range(1, 256));
@@ -59,7 +59,7 @@ inline void add_options(CLI::App& app, ServerOptions& o) {
       ->check(CLI::Range(0.1, 3600.0));
   app.add_option("--body-min-rate", o.body_min_rate_kb, "slowest average upload after the grace, KB/s (default 32; 408 below)")
       ->check(CLI::Range(0.001, 1e6));
-  app.add_option("--write-timeout", l.write_seconds, "seconds a response waits for the client to read (default 10)")
+  app.add_option("--write-timeout", l.write_seconds, "seconds the client has to read a whole response (default 10)")
       ->check(CLI::Range(0.1, 3600.0));
   app.add_option("--idle-timeout", l.idle_seconds, "seconds a kept-alive connection waits for its next request (default 5)")
       ->check(CLI::Range(0.1, 3600.0));
