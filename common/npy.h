@@ -1,5 +1,5 @@
 // NumPy .npy files (format versions 1.0-3.0), little-endian, C order. Enough of the format for
-// m2d's inputs and outputs: float32/float64/int32/int64/uint8/bool arrays of any rank.
+// m2d's inputs and outputs: float16/float32/float64/int32/int64/uint8/bool arrays of any rank.
 // Reading validates every header field against the file's size and names the file on failure.
 #pragma once
 
@@ -9,7 +9,7 @@
 
 namespace m2d {
 
-enum class NpyDtype { f32, f64, i32, i64, u8, boolean };
+enum class NpyDtype { f16, f32, f64, i32, i64, u8, boolean };
 
 struct NpyArray {
   NpyDtype dtype = NpyDtype::f32;
@@ -28,6 +28,8 @@ NpyArray npy_read(const std::string& path);
 
 // Serialises a float32 / int64 array to an .npy image (version 1.0).
 std::string npy_serialize_f32(const float* data, const std::vector<int64_t>& shape);
+// float16 (IEEE binary16, round to nearest even; finite values beyond 65504 become inf).
+std::string npy_serialize_f16(const float* data, const std::vector<int64_t>& shape);
 std::string npy_serialize_i64(const int64_t* data, const std::vector<int64_t>& shape);
 // Writes atomically (temporary file, then rename).
 void npy_write_f32(const std::string& path, const float* data, const std::vector<int64_t>& shape);

@@ -8,12 +8,13 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/skeleton_ops.h"
 
 namespace m2d {
 namespace {
 
 using nlohmann::json;
-constexpr int kLibraryVersion = 1;
+constexpr int kLibraryVersion = 2;  // the newest this build reads; 1 still loads
 constexpr int kMaxPhraseBeats = 64;
 
 [[noreturn]] void fail(Status s, const std::string& where, const std::string& what) {
@@ -42,6 +43,89 @@ double need_number(const json& obj, const char* key, const std::string& where) {
 std::string opt_string(const json& obj, const char* key) {
   auto it = obj.find(key);
   return it != obj.end() && it->is_string() ? it->get<std::string>() : std::string();
+}
+
+void check_beats_inside(const DancePhrase& p, int frames, const std::string& where) {
+  const double dur = (frames - 1) / static_cast<double>(p.frame_rate);
+  if (p.beat_times.front() < 0 || p.beat_times.back() > dur + 1e-6)
+    fail(Status::bad_file, where, "beat_times [" + std::to_string(p.beat_times.front()) + ", " +
+                                      std::to_string(p.beat_times.back()) + "] s fall outside the clip (" +
+                                      std::to_string(dur) + " s)");
+}
+
+// Version 2 skeleton: parents, offsets (metres) and the coco13 map, validated.
+void parse_rig(const json& skel, const std::string& where, const std::vector<std::string>& names, Skeleton& rig,
+               std::vector<int>& coco) {
+  const std::string w = where + ": skeleton";
+  const json& parents = need(skel, "parents", w);
+  const json& offsets = need(skel, "offsets", w);
+  if (!parents.is_array() || parents.size() != names.size())
+    fail(Status::bad_file, w, "parents must hold one integer per joint (" + std::to_string(names.size()) + ")");
+  if (!offsets.is_array() || offsets.size() != names.size())
+    fail(Status::bad_file, w, "offsets must hold one [x, y, z] per joint (" + std::to_string(names.size()) + ")");
+  rig.names = names;
+  for (size_t j = 0; j < names.size(); ++j) {
+    if (!parents[j].is_number_integer()) fail(Status::bad_file, w, "parents[" + std::to_string(j) + "] is not an integer");
+    rig.parents.push_back(parents[j].get<int>());
+    const json& o = offsets[j];
+    if (!o.is_array() || o.size() != 3 || !o[0].is_number() || !o[1].is_number() || !o[2].is_number())
+      fail(Status::bad_file, w, "offsets[" + std::to_string(j) + "] is not [x, y, z]");
+    rig.offsets.push_back({o[0].get<float>(), o[1].get<float>(), o[2].get<float>()});
+  }
+  try {
+    rig.validate();
+  } catch (const Error& e) {
+    fail(Status::bad_file, where, e.what());
+  }
+  const json& map = need(skel, "coco13", w);
+  if (!map.is_object()) fail(Status::bad_file, w, "coco13 must map each of the 13 coco joints to a skeleton joint");
+  coco.clear();
+  for (const std::string& c : coco13_joint_names()) {
+    auto it = map.find(c);
+    if (it == map.end() || !it->is_string()) fail(Status::bad_file, w, "coco13 has no joint for '" + c + "'");
+    const int j = rig.find(it->get<std::string>());
+    if (j < 0) fail(Status::bad_file, w, "coco13 maps '" + c + "' to '" + it->get<std::string>() + "', which is not a joint");
+    coco.push_back(j);
+  }
+}
+
+// Version 2 clip: root [F, 3] and rotations [F, J, 4] (float16 or float32), finite, unit
+// quaternions within float16 rounding (renormalised); coco13 positions by forward kinematics.
+void load_rotation_clip(const json& e, const std::string& where, const std::string& dir, const Skeleton& rig,
+                        const std::vector<int>& coco, DancePhrase& p) {
+  namespace fs = std::filesystem;
+  p.root_file = need_string(e, "root", where);
+  p.rotations_file = need_string(e, "rotations", where);
+  const std::string root_path = (fs::path(dir) / p.root_file).string();
+  const std::string rot_path = (fs::path(dir) / p.rotations_file).string();
+  for (const std::string& f : {root_path, rot_path})
+    if (!fs::exists(f)) fail(Status::io_error, where, "clip file '" + f + "' not found");
+  const NpyArray root = npy_read(root_path), rot = npy_read(rot_path);
+  const int J = rig.joints();
+  if (root.shape.size() != 2 || root.shape[1] != 3 || root.shape[0] < 2)
+    fail(Status::bad_file, root_path, "root translation must be [frames >= 2, 3]");
+  if (rot.shape.size() != 3 || rot.shape[0] != root.shape[0] || rot.shape[1] != J || rot.shape[2] != 4)
+    fail(Status::bad_file, rot_path, "rotations must be [" + std::to_string(root.shape[0]) + ", " + std::to_string(J) +
+                                         ", 4] (the root's frames, the skeleton's joints, x y z w)");
+  SkeletonMotion& m = p.motion;
+  m.fps = p.frame_rate;
+  m.frames = static_cast<int>(root.shape[0]);
+  m.root_translation = root.to_float();
+  m.rotations = rot.to_float();
+  for (float v : m.root_translation)
+    if (!std::isfinite(v)) fail(Status::bad_file, root_path, "holds a non-finite value");
+  for (size_t i = 0; i < m.rotations.size(); i += 4) {
+    float* q = &m.rotations[i];
+    const double n = std::sqrt(double(q[0]) * q[0] + double(q[1]) * q[1] + double(q[2]) * q[2] + double(q[3]) * q[3]);
+    if (!std::isfinite(n) || n < 0.9 || n > 1.1)
+      fail(Status::bad_file, rot_path, "frame " + std::to_string(i / 4 / J) + ", joint '" + rig.names[(i / 4) % J] +
+                                           "': not a unit quaternion (norm " + std::to_string(n) + ")");
+    for (int k = 0; k < 4; ++k) q[k] = static_cast<float>(q[k] / n);
+  }
+  check_beats_inside(p, m.frames, where);
+  p.data.frames = m.frames;
+  p.data.joints = kCoco13Joints;
+  p.data.positions = coco13_positions(rig, coco, forward_kinematics(rig, m), m.frames);
 }
 
 }  // namespace
@@ -81,13 +165,14 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
   if (opt_string(doc, "format") != "m2d-dance-library")
     fail(Status::bad_file, index_path, "field 'format' must be \"m2d-dance-library\"");
   const double version = need_number(doc, "version", index_path);
-  if (version != kLibraryVersion)
+  if (version != 1 && version != kLibraryVersion)
     fail(Status::unsupported, index_path,
-         "version " + doc["version"].dump() + " is not the one this build reads (" +
-             std::to_string(kLibraryVersion) + "); rebuild it with tools/dance/build_library.py");
+         "version " + doc["version"].dump() + " is not one this build reads (1 or " + std::to_string(kLibraryVersion) +
+             "); rebuild it with m2d-library import");
 
   DanceLibrary lib;
   lib.dir_ = dir;
+  lib.version_ = static_cast<int>(version);
   lib.name_ = opt_string(doc, "name");
   const json& skel = need(doc, "skeleton", index_path);
   if (!skel.is_object()) fail(Status::bad_file, index_path, "field 'skeleton' must be an object");
@@ -98,8 +183,11 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
     if (!j.is_string()) fail(Status::bad_file, index_path, "skeleton.joints must hold strings");
     lib.joint_names_.push_back(j.get<std::string>());
   }
-  if (lib.skeleton_ == "coco13" && lib.joint_names_ != coco13_joint_names())
+  if (lib.version_ == 1 && lib.skeleton_ == "coco13" && lib.joint_names_ != coco13_joint_names())
     fail(Status::bad_file, index_path, "skeleton 'coco13' must list the 13 joints in the order of docs/dance_library.md");
+  if (lib.version_ == 1 && lib.skeleton_ != "coco13" && lib.joint_names_.size() != static_cast<size_t>(kCoco13Joints))
+    fail(Status::bad_file, index_path, "a version 1 library stores the 13 coco13 joints");
+  if (lib.version_ >= 2) parse_rig(skel, index_path, lib.joint_names_, lib.rig_, lib.coco13_);
 
   const json& list = need(doc, "phrases", index_path);
   if (!list.is_array() || list.empty()) fail(Status::bad_file, index_path, "field 'phrases' must be a non-empty array");
@@ -121,7 +209,7 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
     if (beats != std::floor(beats) || beats < 1 || beats > kMaxPhraseBeats)
       fail(Status::bad_file, where, "beats = " + e["beats"].dump() + " is not an integer in [1, " + std::to_string(kMaxPhraseBeats) + "]");
     p.beats = static_cast<int>(beats);
-    p.clip = need_string(e, "clip", where);
+    p.clip = lib.version_ >= 2 ? opt_string(e, "clip") : need_string(e, "clip", where);
     p.frame_rate = static_cast<float>(need_number(e, "frame_rate", where));
     if (!(p.frame_rate > 0 && p.frame_rate <= 1000)) fail(Status::bad_file, where, "frame_rate must be in (0, 1000]");
     p.skeleton = e.contains("skeleton") ? need_string(e, "skeleton", where) : lib.skeleton_;
@@ -139,6 +227,11 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
     }
     p.source = opt_string(e, "source");
     p.license = opt_string(e, "license");
+    if (lib.version_ >= 2) {
+      load_rotation_clip(e, where, dir, lib.rig_, lib.coco13_, p);
+      lib.phrases_.push_back(std::move(p));
+      continue;
+    }
 
     const std::string clip_path = (fs::path(dir) / p.clip).string();
     if (!fs::exists(clip_path)) fail(Status::io_error, where, "clip '" + clip_path + "' not found");
@@ -151,11 +244,7 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
     p.data.positions = arr.to_float();
     for (float v : p.data.positions)
       if (!std::isfinite(v)) fail(Status::bad_file, clip_path, "clip holds a non-finite position");
-    const double dur = (p.data.frames - 1) / static_cast<double>(p.frame_rate);
-    if (p.beat_times.front() < 0 || p.beat_times.back() > dur + 1e-6)
-      fail(Status::bad_file, where, "beat_times [" + std::to_string(p.beat_times.front()) + ", " +
-                                        std::to_string(p.beat_times.back()) + "] s fall outside the clip (" +
-                                        std::to_string(dur) + " s)");
+    check_beats_inside(p, p.data.frames, where);
     lib.phrases_.push_back(std::move(p));
   }
   return lib;
@@ -178,6 +267,12 @@ void DanceLibrary::check_model(const ModelConfig& config, const std::string& mod
                                               "' but library '" + dir_ + "' has '" + phrases_[i].id +
                                               "' there; the model was trained for another library");
   }
+}
+
+void DanceLibrary::require_rotations(const std::string& what) const {
+  if (!has_rotations())
+    throw Error(Status::unsupported, what + " needs joint rotations, but dance library '" + dir_ +
+                                         "' is version 1 (joint positions only); rebuild it from BVH with m2d-library import");
 }
 
 int DanceLibrary::find(const std::string& id) const {

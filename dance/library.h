@@ -1,11 +1,15 @@
-// The dance-phrase library: a folder with library.json and one clip per dance phrase (joint
-// positions as NPY). The format is specified in docs/dance_library.md. A DanceLibrary is
+// The dance-phrase library: a folder with library.json and one clip per dance phrase. The format
+// is specified in docs/dance_library.md: version 2 stores one skeleton (joint names, parents,
+// rest offsets) and per clip a root translation and local joint rotations; version 1 stores 13
+// joint positions per frame. Both load; the coco13 positions (the detector's, the metrics' and
+// the pictures' input) of a version 2 clip come from forward kinematics. A DanceLibrary is
 // immutable after load() and safe to share between threads.
 #pragma once
 
 #include <string>
 #include <vector>
 
+#include "dance/skeleton.h"
 #include "nets/model_config.h"
 
 namespace m2d {
@@ -39,7 +43,9 @@ struct DancePhrase {
   std::vector<double> beat_times;
   std::string source;   // where the motion came from (take, frames), free text
   std::string license;  // the license the clip's data is under, free text
-  DanceClip data;       // the loaded clip
+  std::string root_file, rotations_file;  // version 2: the clip's two NPY files (relative)
+  DanceClip data;       // coco13 positions (version 1: as stored; version 2: from forward kinematics)
+  SkeletonMotion motion;  // version 2 only (frames = 0 in a version 1 library): root + local rotations
   double duration() const { return data.frames / static_cast<double>(frame_rate); }
 };
 
@@ -58,6 +64,13 @@ class DanceLibrary {
   const std::string& name() const { return name_; }
   const std::string& skeleton() const { return skeleton_; }
   const std::vector<std::string>& joint_names() const { return joint_names_; }
+  int version() const { return version_; }
+  // Version 2: the library's skeleton and, per coco13 joint, its index in that skeleton.
+  bool has_rotations() const { return version_ >= 2; }
+  const Skeleton& rig() const { return rig_; }
+  const std::vector<int>& coco13_joints() const { return coco13_; }
+  // Throws Error(unsupported) naming `what` (an output) when the library has no rotations.
+  void require_rotations(const std::string& what) const;
   const std::vector<DancePhrase>& phrases() const { return phrases_; }
   int size() const { return static_cast<int>(phrases_.size()); }
   const DancePhrase& phrase(int i) const { return phrases_.at(static_cast<size_t>(i)); }
@@ -65,7 +78,10 @@ class DanceLibrary {
 
  private:
   std::string dir_, name_, skeleton_;
+  int version_ = 1;
   std::vector<std::string> joint_names_;
+  Skeleton rig_;
+  std::vector<int> coco13_;
   std::vector<DancePhrase> phrases_;
 };
 

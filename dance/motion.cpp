@@ -8,6 +8,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/skeleton_ops.h"
 
 namespace m2d {
 namespace {
@@ -45,22 +46,8 @@ double smoothstep(double x) {
   return x * x * (3 - 2 * x);
 }
 
-}  // namespace
-
-void AssemblyOptions::validate() const {
-  if (!(fps > 0 && fps <= 240)) throw Error(Status::bad_argument, "motion: fps = " + std::to_string(fps) + " is not in (0, 240]");
-  if (!(blend_seconds >= 0 && blend_seconds <= 2))
-    throw Error(Status::bad_argument, "motion: blend = " + std::to_string(blend_seconds) + " s is not in [0, 2]");
-}
-
-std::vector<PhraseChoice> phrase_choices(const Choreography& c) {
-  std::vector<PhraseChoice> out;
-  for (const ChoreographyPhrase& p : c.phrases) out.push_back({p.beats, p.end, p.dance_index});
-  return out;
-}
-
-Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration, const DanceLibrary& lib,
-                       const AssemblyOptions& opt) {
+std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, const DanceLibrary& lib,
+                                    const AssemblyOptions& opt) {
   opt.validate();
   if (phrases.empty()) throw Error(Status::bad_argument, "motion: no phrases to assemble");
   std::vector<Segment> segs;
@@ -95,35 +82,187 @@ Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration
       }
     }
   }
+  return segs;
+}
 
+// Which segment plays at t, and the crossfade partner with its weight (0 when none): the
+// crossfade is centred on each hand-over, the partner's pose coming from its own extrapolated
+// warp, i.e. from the padding its clip carries beyond its beats.
+struct Playing {
+  size_t cur = 0;
+  const Segment* other = nullptr;
+  size_t other_index = 0;
+  double w_other = 0;
+};
+
+Playing playing_at(const std::vector<Segment>& segs, double t, double h, size_t& si) {
+  while (si + 1 < segs.size() && t >= segs[si].end()) ++si;
+  Playing p;
+  p.cur = si;
+  const Segment& cur = segs[si];
+  if (h > 0 && si > 0 && t - cur.start() < h) {
+    p.other_index = si - 1;
+    p.w_other = 1 - smoothstep((t - cur.start() + h) / (2 * h));
+  } else if (h > 0 && si + 1 < segs.size() && cur.end() - t < h) {
+    p.other_index = si + 1;
+    p.w_other = smoothstep((t - cur.end() + h) / (2 * h));
+  }
+  if (p.w_other > 0) p.other = &segs[p.other_index];
+  return p;
+}
+
+// A floor-plane rigid transform: turn by yaw about y, then move by (x, z).
+struct RootAlign {
+  float yaw = 0, x = 0, z = 0;
+};
+
+struct Pose {
+  std::vector<float> root, rot;  // [3], [J, 4]
+};
+
+void sample_segment(const DancePhrase& d, const Segment& s, double t, int joints, Pose& out) {
+  out.root.resize(3);
+  out.rot.resize(size_t(joints) * 4);
+  sample_pose(d.motion, joints, s.clip_time(t), out.root.data(), out.rot.data());
+}
+
+void apply_align(const RootAlign& a, Pose& p) {
+  const Quat q = quat_from_axis_angle({0, 1, 0}, a.yaw);
+  const Vec3 r = quat_rotate(q, {p.root[0], p.root[1], p.root[2]});
+  p.root = {r[0] + a.x, r[1], r[2] + a.z};
+  const Quat r0 = quat_multiply(q, {p.rot[0], p.rot[1], p.rot[2], p.rot[3]});
+  std::copy(r0.begin(), r0.end(), p.rot.begin());
+}
+
+// The facing yaw of a pose (from its hips) and its root.
+float pose_yaw(const Skeleton& sk, const std::vector<int>& coco, const Pose& p) {
+  SkeletonMotion one;
+  one.frames = 1;
+  one.root_translation = p.root;
+  one.rotations = p.rot;
+  const std::vector<float> fk = forward_kinematics(sk, one);
+  auto at = [&](int j) { return Vec3{fk[j * 3], fk[j * 3 + 1], fk[j * 3 + 2]}; };
+  return facing_yaw(at(coco[7]), at(coco[8]));
+}
+
+void blend_into(Pose& a, const Pose& b, double w_b) {
+  if (w_b <= 0) return;
+  const int joints = static_cast<int>(a.rot.size() / 4);
+  for (int k = 0; k < 3; ++k) a.root[k] = static_cast<float>((1 - w_b) * a.root[k] + w_b * b.root[k]);
+  for (int j = 0; j < joints; ++j) {
+    const Quat q = quat_slerp({a.rot[j * 4], a.rot[j * 4 + 1], a.rot[j * 4 + 2], a.rot[j * 4 + 3]},
+                              {b.rot[j * 4], b.rot[j * 4 + 1], b.rot[j * 4 + 2], b.rot[j * 4 + 3]}, static_cast<float>(w_b));
+    std::copy(q.begin(), q.end(), a.rot.begin() + j * 4);
+  }
+}
+
+}  // namespace
+
+void AssemblyOptions::validate() const {
+  if (!(fps > 0 && fps <= 240)) throw Error(Status::bad_argument, "motion: fps = " + std::to_string(fps) + " is not in (0, 240]");
+  if (!(blend_seconds >= 0 && blend_seconds <= 2))
+    throw Error(Status::bad_argument, "motion: blend = " + std::to_string(blend_seconds) + " s is not in [0, 2]");
+}
+
+std::vector<PhraseChoice> phrase_choices(const Choreography& c) {
+  std::vector<PhraseChoice> out;
+  for (const ChoreographyPhrase& p : c.phrases) out.push_back({p.beats, p.end, p.dance_index});
+  return out;
+}
+
+SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phrases, double duration,
+                                          const DanceLibrary& lib, const AssemblyOptions& opt) {
+  lib.require_rotations("skeletal motion assembly");
+  const std::vector<Segment> segs = build_segments(phrases, lib, opt);
+  const Skeleton& sk = lib.rig();
+  const std::vector<int>& coco = lib.coco13_joints();
+  const int J = sk.joints();
+
+  // Root alignment, segment by segment: at each hand-over the incoming clip is turned and moved
+  // so that its root's floor position and its facing equal the outgoing clip's there.
+  std::vector<RootAlign> align(segs.size());
+  Pose out_pose, in_pose;
+  for (size_t i = 1; i < segs.size() && opt.align_roots; ++i) {
+    const double tb = segs[i].start();
+    sample_segment(lib.phrase(segs[i - 1].dance), segs[i - 1], tb, J, out_pose);
+    apply_align(align[i - 1], out_pose);
+    sample_segment(lib.phrase(segs[i].dance), segs[i], tb, J, in_pose);
+    RootAlign a;
+    a.yaw = pose_yaw(sk, coco, out_pose) - pose_yaw(sk, coco, in_pose);
+    a.yaw = static_cast<float>(std::remainder(a.yaw, 2 * M_PI));
+    const Vec3 r = quat_rotate(quat_from_axis_angle({0, 1, 0}, a.yaw), {in_pose.root[0], in_pose.root[1], in_pose.root[2]});
+    a.x = out_pose.root[0] - r[0];
+    a.z = out_pose.root[2] - r[2];
+    align[i] = a;
+  }
+
+  SkeletalAssembly out;
+  out.skeleton = sk;
+  for (size_t i = 1; i < segs.size(); ++i) out.boundaries.push_back(segs[i].start());
+  SkeletonMotion& m = out.motion;
+  m.fps = opt.fps;
+  m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
+  m.root_translation.assign(size_t(m.frames) * 3, 0.f);
+  m.rotations.assign(size_t(m.frames) * J * 4, 0.f);
+  // The front view: the same blend of the clips as stored (no alignment).
+  SkeletonMotion front = m;
+  const double h = 0.5 * opt.blend_seconds;
+  size_t si = 0;
+  Pose a, b, fa, fb;
+  for (int f = 0; f < m.frames; ++f) {
+    const double t = f / static_cast<double>(opt.fps);
+    const Playing pl = playing_at(segs, t, h, si);
+    sample_segment(lib.phrase(segs[pl.cur].dance), segs[pl.cur], t, J, fa);
+    a = fa;
+    apply_align(align[pl.cur], a);
+    if (pl.other) {
+      sample_segment(lib.phrase(pl.other->dance), *pl.other, t, J, fb);
+      b = fb;
+      apply_align(align[pl.other_index], b);
+      blend_into(a, b, pl.w_other);
+      blend_into(fa, fb, pl.w_other);
+    }
+    if (opt.in_place) a.root[0] = a.root[2] = 0;
+    std::copy(a.root.begin(), a.root.end(), m.root_translation.begin() + size_t(f) * 3);
+    std::copy(a.rot.begin(), a.rot.end(), m.rotations.begin() + size_t(f) * J * 4);
+    std::copy(fa.root.begin(), fa.root.end(), front.root_translation.begin() + size_t(f) * 3);
+    std::copy(fa.rot.begin(), fa.rot.end(), front.rotations.begin() + size_t(f) * J * 4);
+  }
+  out.positions.fps = opt.fps;
+  out.positions.frames = m.frames;
+  out.positions.joints = kCoco13Joints;
+  out.positions.positions = coco13_positions(sk, coco, forward_kinematics(sk, front), m.frames);
+  return out;
+}
+
+std::vector<double> assembly_boundaries(const std::vector<PhraseChoice>& phrases, const DanceLibrary& lib,
+                                        const AssemblyOptions& opt) {
+  const std::vector<Segment> segs = build_segments(phrases, lib, opt);
+  std::vector<double> out;
+  for (size_t i = 1; i < segs.size(); ++i) out.push_back(segs[i].start());
+  return out;
+}
+
+Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration, const DanceLibrary& lib,
+                       const AssemblyOptions& opt) {
+  if (lib.has_rotations()) return assemble_skeleton_motion(phrases, duration, lib, opt).positions;
+  const std::vector<Segment> segs = build_segments(phrases, lib, opt);
   Motion m;
   m.fps = opt.fps;
   m.joints = lib.phrase(0).data.joints;
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
   m.positions.assign(static_cast<size_t>(m.frames) * m.joints * 3, 0.f);
   const double h = 0.5 * opt.blend_seconds;
-  std::vector<float> a(m.joints * 3), b(m.joints * 3);
+  std::vector<float> b(m.joints * 3);
   size_t si = 0;
   for (int f = 0; f < m.frames; ++f) {
     const double t = f / static_cast<double>(opt.fps);
-    while (si + 1 < segs.size() && t >= segs[si].end()) ++si;
+    const Playing pl = playing_at(segs, t, h, si);
     float* dst = m.positions.data() + static_cast<size_t>(f) * m.joints * 3;
-    const Segment& cur = segs[si];
-    sample_clip(lib.phrase(cur.dance), cur.clip_time(t), dst);
-    // Crossfade centred on each joint: the neighbour's pose comes from its own extrapolated
-    // warp, i.e. from the padding its clip carries beyond its beats.
-    const Segment* other = nullptr;
-    double w_other = 0;
-    if (h > 0 && si > 0 && t - cur.start() < h) {
-      other = &segs[si - 1];
-      w_other = 1 - smoothstep((t - cur.start() + h) / (2 * h));
-    } else if (h > 0 && si + 1 < segs.size() && cur.end() - t < h) {
-      other = &segs[si + 1];
-      w_other = smoothstep((t - cur.end() + h) / (2 * h));
-    }
-    if (other && w_other > 0) {
-      sample_clip(lib.phrase(other->dance), other->clip_time(t), b.data());
-      for (int k = 0; k < m.joints * 3; ++k) dst[k] = static_cast<float>((1 - w_other) * dst[k] + w_other * b[k]);
+    sample_clip(lib.phrase(segs[pl.cur].dance), segs[pl.cur].clip_time(t), dst);
+    if (pl.other) {
+      sample_clip(lib.phrase(pl.other->dance), pl.other->clip_time(t), b.data());
+      for (int k = 0; k < m.joints * 3; ++k) dst[k] = static_cast<float>((1 - pl.w_other) * dst[k] + pl.w_other * b[k]);
     }
   }
   return m;

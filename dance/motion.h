@@ -1,6 +1,10 @@
 // Motion assembly: the chosen dance clips time-warped onto their music phrases' beats and
-// joined with a short crossfade; output as joint positions (NPY), a positions-only BVH, and
-// the orthographic 2D projection the dance-beat detector and the viewer use.
+// joined with a short crossfade. With a version 2 library (rotations) the result is skeletal
+// motion (assemble_skeleton_motion): per joint slerp crossfades, each incoming clip's root
+// aligned to the outgoing one (yaw about y and floor-plane translation) at the boundary. The
+// coco13 joint positions (NPY, a positions-only BVH, the orthographic 2D projection the
+// dance-beat detector and the viewer use) come from forward kinematics of that motion, or,
+// with a version 1 library, from the stored positions blended linearly.
 #pragma once
 
 #include <string>
@@ -8,6 +12,7 @@
 
 #include "dance/choreography.h"
 #include "dance/library.h"
+#include "dance/skeleton.h"
 
 namespace m2d {
 
@@ -17,6 +22,13 @@ struct AssemblyOptions {
   // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
   // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.
   bool time_warp = true;
+  // Skeletal motion only. Root motion is kept by default (a game plays it as root motion or
+  // extracts it); in_place removes the root's floor-plane translation (x, z) from every frame.
+  bool in_place = false;
+  // Align each clip's root to the previous one at the boundary (yaw and x, z). false: every
+  // clip plays as stored (facing +z, centred), so the dancer jumps and turns at boundaries
+  // (the measure m2d-eval compares against).
+  bool align_roots = true;
   void validate() const;  // throws Error(bad_argument)
 };
 
@@ -40,6 +52,25 @@ std::vector<PhraseChoice> phrase_choices(const Choreography& c);
 // Throws Error(bad_argument) on an out-of-range dance index or an empty phrase.
 Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration, const DanceLibrary& library,
                        const AssemblyOptions& options);
+
+// Skeletal assembly of a version 2 library, on the library's skeleton.
+struct SkeletalAssembly {
+  Skeleton skeleton;               // the library's
+  SkeletonMotion motion;           // opt.fps, covering [0, duration); root aligned across clips
+  // coco13 positions (docs/dance_library.md convention: pelvis at x = z = 0, body heights),
+  // each clip seen from the front as stored (facing +z), i.e. the view the detector and the
+  // pictures use; what assemble_motion returns for a version 2 library.
+  Motion positions;
+  std::vector<double> boundaries;  // s: where one clip hands over to the next, ascending
+};
+
+// Same timing rules as assemble_motion. Throws Error(unsupported) for a version 1 library and
+// Error(bad_argument) as assemble_motion.
+SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phrases, double duration,
+                                          const DanceLibrary& library, const AssemblyOptions& options);
+// The clip hand-over times assemble_motion / assemble_skeleton_motion use (s, ascending).
+std::vector<double> assembly_boundaries(const std::vector<PhraseChoice>& phrases, const DanceLibrary& library,
+                                        const AssemblyOptions& options);
 
 // [frames, joints, 2]: orthographic frontal view, x lateral, y up (the library faces the
 // audience along +z, so depth is dropped).

@@ -198,10 +198,19 @@ SongResult Pipeline::run_song(const std::string& path, bool several) const {
   };
   add(base + ".json", choreography_to_json(c));
   if (options_.write_motion || !options_.html_path.empty()) {
-    const Motion motion = assemble_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
+    // A version 2 library gives skeletal motion (skeleton + root + local rotations, what the
+    // rigged outputs take) and its coco13 positions; a version 1 library positions only.
+    SkeletalAssembly skeletal;
+    Motion motion;
+    if (library_.has_rotations()) {
+      skeletal = assemble_skeleton_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
+      motion = skeletal.positions;
+    } else {
+      motion = assemble_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
+    }
     if (options_.write_motion) {
-      if (library_.skeleton() != "coco13")
-        throw Error(Status::unsupported, base + ".bvh: BVH output knows the coco13 skeleton only, library has '" +
+      if (motion.joints != kCoco13Joints)
+        throw Error(Status::unsupported, base + ".bvh: the positions-only BVH knows the coco13 skeleton only, library has '" +
                                              library_.skeleton() + "'");
       add(base + ".bvh", motion_to_bvh(motion, coco13_joint_names(), coco13_parents()));
       add(base + ".joints.npy", npy_serialize_f32(motion.positions.data(), {motion.frames, motion.joints, 3}));

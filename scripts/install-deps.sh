@@ -8,7 +8,7 @@ PACKAGES=(
   libomp-dev                                  # OpenMP runtime for clang builds
   libeigen3-dev libfftw3-dev libsndfile1-dev libsoxr-dev
   libxxhash-dev nlohmann-json3-dev libcli11-dev doctest-dev libcpp-httplib-dev
-  zlib1g-dev                                  # tests/audio: inflating the corpus .npz fixtures
+  zlib1g-dev                                  # dance/bvh_read: gzip BVH takes; tests/audio: the corpus .npz fixtures
   python3-torch python3-numpy python3-scipy  # the PyTorch oracle and tools/ (use /usr/bin/python3)
   libopenblas0-pthread                       # torch links the reference BLAS without it: bench/train_step.py baseline
   python3-mir-eval python3-soundfile          # bench/phrase_metrics.py (melody and segment metrics, decoding for the Essentia baseline)

@@ -158,6 +158,7 @@ int main(int argc, char** argv) {
   app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
+  app.add_flag("--in-place", audio.assembly.in_place, "skeletal motion: remove the root's floor-plane travel (default: root motion kept)");
   app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
   try {
     app.parse(argc, argv);

@@ -257,6 +257,9 @@ def main():
     ap.add_argument("--phrase-beats", type=int, default=8)
     ap.add_argument("--takes", choices=["all", "lead", "solo"], default="all")
     ap.add_argument("--trim", type=float, default=0.5, help="seconds dropped at each end of a take")
+    ap.add_argument("--beats-out", default="",
+                    help="also write each take's dance beats to DIR/<take id>.json (seconds from the first frame "
+                         "kept), the beat marks tools/dance/build_demo_library.sh gives m2d-library import")
     args = ap.parse_args()
     if not 4 <= args.phrase_beats <= 16:
         sys.exit("build_library: --phrase-beats must be in [4, 16]")
@@ -276,6 +279,10 @@ def main():
         p, height = normalise(p, args.fps)
         beats = detect_beats(p[:, :, :2], args.fps)
         cuts = cut_phrases(beats, args.phrase_beats)
+        if args.beats_out:
+            pathlib.Path(args.beats_out).mkdir(parents=True, exist_ok=True)
+            (pathlib.Path(args.beats_out) / f"{take['id']}.json").write_text(
+                json.dumps({"beats": [float(x) for x in beats], "fps": args.fps}) + "\n")
         med = float(np.median(np.diff(beats))) if len(beats) > 1 else 0.0
         report.append(f"{take['id']}: {len(p) / args.fps:.1f} s, {len(beats)} beats, median interval {med:.3f} s, "
                       f"{len(cuts)} phrases")
