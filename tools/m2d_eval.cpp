@@ -9,10 +9,16 @@
 //     music phrases, dances drawn uniformly, time-warped; mean over N draws) and the chosen
 //     phrases without time-warping (each clip at its own speed from its phrase's start).
 // Prints one JSON object: beat_coverage, beat_hit_rate, beat_align_score, dance_beats,
-// music_beats (and "baselines" with the same fields in choreography mode).
+// music_beats (and "baselines" with the same fields in choreography mode). With a version 2
+// library, choreography mode adds "motion" (docs/motion_metrics.md): at every clip boundary the
+// root jump (m/s), the joints' velocity jump (m/s per frame) and the turn rate (deg/s), the same
+// measures inside the clips the choreography uses and inside the assembly away from boundaries,
+// the same boundaries without root alignment, and foot skate of the assembly and of the clips.
 // Errors: "m2d-eval: <message>" on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <new>
 #include <nlohmann/json.hpp>
@@ -27,6 +33,7 @@
 #include "dance/choreography.h"
 #include "dance/library.h"
 #include "dance/motion.h"
+#include "dance/motion_metrics.h"
 #include "dance/pipeline.h"
 
 namespace {
@@ -37,6 +44,7 @@ struct EvalOptions {
   std::string motion_path, audio_path, beats_path, choreography_path, library_dir;
   float fps = 30;             // of --motion
   float eval_fps = 60;        // assembly rate in choreography mode (NOTES: detect at 60 fps)
+  bool in_place = false;
   double tolerance = 0.1, sigma = 0.05;
   int random_trials = 10;
   unsigned seed = 1;
@@ -102,12 +110,112 @@ int run_motion_mode(const EvalOptions& o) {
   return 0;
 }
 
+ojson spread_json(const m2d::Spread& s) { return {{"count", s.count}, {"p50", s.p50}, {"p99", s.p99}, {"max", s.max}}; }
+
+ojson skate_json(const m2d::FootSkate& s) {
+  return {{"contact_share", s.contact_share}, {"mean_contact_speed", s.mean_speed}, {"skating_share", s.skating_share},
+          {"contact_frames", s.contact_frames}};
+}
+
+// The largest value of per-frame measure `v` (v[i] belongs to frame i + first) in the frames
+// next to time t.
+double near(const std::vector<double>& v, int first, double t, float fps) {
+  const int fb = static_cast<int>(std::lround(t * fps));
+  double best = 0;
+  for (int f = fb - 1; f <= fb + 1; ++f) {
+    const int i = f - first;
+    if (i >= 0 && i < static_cast<int>(v.size())) best = std::max(best, v[i]);
+  }
+  return best;
+}
+
+struct Continuity {
+  std::vector<double> root, velocity, turn;  // per frame; root/turn from frame 1, velocity from frame 1
+};
+
+Continuity continuity(const m2d::Skeleton& sk, const std::vector<int>& coco, const m2d::SkeletonMotion& m) {
+  const std::vector<float> fk = m2d::forward_kinematics(sk, m);
+  return {m2d::root_speeds(m), m2d::velocity_jumps(fk, m.frames, sk.joints(), m.fps),
+          m2d::turn_rates(fk, m.frames, sk.joints(), coco[7], coco[8], m.fps)};
+}
+
+ojson boundary_json(const Continuity& c, const std::vector<double>& boundaries, float fps, ojson* list) {
+  std::vector<double> root, vel, turn;
+  for (double t : boundaries) {
+    root.push_back(near(c.root, 1, t, fps));
+    vel.push_back(near(c.velocity, 1, t, fps));
+    turn.push_back(near(c.turn, 1, t, fps));
+    if (list) list->push_back({{"time", t}, {"root_jump", root.back()}, {"velocity_jump", vel.back()}, {"turn_rate", turn.back()}});
+  }
+  return {{"root_jump", spread_json(m2d::spread(root))}, {"velocity_jump", spread_json(m2d::spread(vel))},
+          {"turn_rate", spread_json(m2d::spread(turn))}};
+}
+
+// Root jump, velocity jump, turn rate at the boundaries and inside the clips; foot skate.
+ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::PhraseChoice>& chosen, double duration,
+                     const m2d::SkeletalAssembly& sa, const m2d::AssemblyOptions& ao) {
+  const m2d::Skeleton& sk = lib.rig();
+  const std::vector<int>& coco = lib.coco13_joints();
+  const float fps = sa.motion.fps;
+  ojson j;
+  j["boundaries"] = static_cast<int>(sa.boundaries.size());
+  ojson list = ojson::array();
+  const Continuity c = continuity(sk, coco, sa.motion);
+  j["at_boundaries"] = boundary_json(c, sa.boundaries, fps, &list);
+  // Away from boundaries: frames farther than the half blend plus two frames from every one.
+  Continuity away;
+  const double guard = 0.5 * ao.blend_seconds + 2.0 / fps;
+  for (size_t i = 0; i < c.root.size(); ++i) {
+    const double t = (i + 1) / static_cast<double>(fps);
+    bool far = true;
+    for (double b : sa.boundaries) far = far && std::fabs(t - b) > guard;
+    if (!far) continue;
+    away.root.push_back(c.root[i]);
+    away.turn.push_back(c.turn[i]);
+    if (i < c.velocity.size()) away.velocity.push_back(c.velocity[i]);
+  }
+  j["inside_assembly"] = {{"root_jump", spread_json(m2d::spread(away.root))},
+                          {"velocity_jump", spread_json(m2d::spread(away.velocity))},
+                          {"turn_rate", spread_json(m2d::spread(away.turn))}};
+  // The clips the choreography uses, as stored.
+  std::vector<int> used;
+  for (const m2d::PhraseChoice& p : chosen)
+    if (std::find(used.begin(), used.end(), p.dance) == used.end()) used.push_back(p.dance);
+  Continuity clips;
+  std::vector<m2d::FootSkate> clip_skate;
+  for (int d : used) {
+    const m2d::SkeletonMotion& m = lib.phrase(d).motion;
+    const Continuity k = continuity(sk, coco, m);
+    clips.root.insert(clips.root.end(), k.root.begin(), k.root.end());
+    clips.velocity.insert(clips.velocity.end(), k.velocity.begin(), k.velocity.end());
+    clips.turn.insert(clips.turn.end(), k.turn.begin(), k.turn.end());
+    clip_skate.push_back(m2d::foot_skate(sk, coco, m2d::forward_kinematics(sk, m), m.frames, m.fps));
+  }
+  const m2d::Spread clip_root = m2d::spread(clips.root);
+  j["inside_clips"] = {{"clips", static_cast<int>(used.size())},
+                       {"root_jump", spread_json(clip_root)},
+                       {"velocity_jump", spread_json(m2d::spread(clips.velocity))},
+                       {"turn_rate", spread_json(m2d::spread(clips.turn))}};
+  j["boundary_root_jump_within_clip_p99"] = j["at_boundaries"]["root_jump"]["max"].get<double>() <= clip_root.p99;
+  // The same boundaries without root alignment: what the alignment removes.
+  m2d::AssemblyOptions raw = ao;
+  raw.align_roots = false;
+  const m2d::SkeletalAssembly unaligned = m2d::assemble_skeleton_motion(chosen, duration, lib, raw);
+  j["unaligned_at_boundaries"] = boundary_json(continuity(sk, coco, unaligned.motion), unaligned.boundaries, fps, nullptr);
+  j["foot_skate"] = {{"assembly", skate_json(m2d::foot_skate(sk, coco, m2d::forward_kinematics(sk, sa.motion),
+                                                             sa.motion.frames, fps))},
+                     {"clips", skate_json(m2d::combine(clip_skate))}};
+  j["per_boundary"] = list;
+  return j;
+}
+
 int run_choreography_mode(const EvalOptions& o) {
   const m2d::Choreography c = m2d::read_choreography(o.choreography_path);
   const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? c.library : o.library_dir);
   if (c.phrases.empty()) throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": no phrases to evaluate");
   m2d::AssemblyOptions ao;
   ao.fps = o.eval_fps;
+  ao.in_place = o.in_place;
   std::vector<m2d::PhraseChoice> chosen = m2d::phrase_choices_capped(c);
   for (size_t i = 0; i < chosen.size(); ++i) {
     const int idx = lib.find(c.phrases[i].dance_id);
@@ -116,7 +224,15 @@ int run_choreography_mode(const EvalOptions& o) {
                                                   c.phrases[i].dance_id + "', which library '" + lib.dir() + "' lacks");
     chosen[i].dance = idx;  // by id: an edited choreography may have changed the id only
   }
-  const m2d::BeatMetrics m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+  ojson quality;
+  m2d::BeatMetrics m2d_metrics;
+  if (lib.has_rotations()) {
+    const m2d::SkeletalAssembly sa = m2d::assemble_skeleton_motion(chosen, c.duration, lib, ao);
+    m2d_metrics = evaluate(sa.positions, c.beats, o);
+    quality = motion_quality(lib, chosen, c.duration, sa, ao);
+  } else {
+    m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+  }
 
   std::mt19937 rng(o.seed);
   std::uniform_int_distribution<int> pick(0, lib.size() - 1);
@@ -143,6 +259,7 @@ int run_choreography_mode(const EvalOptions& o) {
   j["baselines"]["random"] = metrics_json(random);
   j["baselines"]["random"]["trials"] = o.random_trials;
   j["baselines"]["no_warp"] = metrics_json(no_warp);
+  if (!quality.is_null()) j["motion"] = quality;
   std::printf("%s\n", j.dump(1).c_str());
   return 0;
 }
@@ -159,6 +276,7 @@ int main(int argc, char** argv) {
   app.add_option("--choreography", o.choreography_path, "a choreography from m2d-infer");
   app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names)");
   app.add_option("--eval-fps", o.eval_fps, "assembly frame rate in choreography mode")->capture_default_str();
+  app.add_flag("--in-place", o.in_place, "assemble with the root's floor-plane travel removed (m2d-infer --in-place)");
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
   app.add_option("--tolerance", o.tolerance, "hit window, s")->capture_default_str();
