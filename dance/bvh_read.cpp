@@ -16,6 +16,7 @@ namespace {
 
 constexpr size_t kMaxInflatedBytes = size_t(1) << 30;  // 1 GiB: CMU's longest take is ~10 MB
 constexpr int kMaxJoints = 1024;
+constexpr double kMaxValue = 1e9;  // degrees or units: beyond this a float loses every digit
 
 [[noreturn]] void fail(const std::string& name, int line, const std::string& what) {
   throw Error(Status::bad_file, name + ":" + std::to_string(line) + ": " + what);
@@ -50,6 +51,7 @@ double number(const std::string& name, const Token& t, const char* what) {
   if (!parse_float(t.text.data(), t.text.data() + t.text.size(), &v))
     fail(name, t.line, std::string(what) + ": '" + t.text + "' is not a number");
   if (!std::isfinite(v)) fail(name, t.line, std::string(what) + ": " + t.text + " is not finite");
+  if (std::fabs(v) > kMaxValue) fail(name, t.line, std::string(what) + ": " + t.text + " is out of range (|v| <= 1e9)");
   return v;
 }
 
@@ -291,6 +293,8 @@ BvhClip parse_bvh(const std::string& text, const std::string& name, const BvhRea
       if (!parse_float(words[k].first, words[k].second, &values[k]))
         fail(name, line, "value " + std::to_string(k + 1) + " '" + word(words[k]) + "' is not a number");
       if (!std::isfinite(values[k])) fail(name, line, "value " + std::to_string(k + 1) + " is " + word(words[k]));
+      if (std::fabs(values[k]) > kMaxValue)
+        fail(name, line, "value " + std::to_string(k + 1) + " (" + word(words[k]) + ") is out of range (|v| <= 1e9)");
     }
     int col = 0;
     for (size_t j = 0; j < joints.size(); ++j) {

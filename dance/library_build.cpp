@@ -101,7 +101,9 @@ ImportedTake import_one(const TakeImport& t, const Skeleton& rig, const std::vec
   ro.scale = t.bvh_scale;
   BvhClip clip = read_bvh(t.bvh_path, ro);
   SkeletonMotion m = clip.motion;
-  const float src_fps = t.source_fps > 0 ? t.source_fps : m.fps;
+  // A Frame Time of 0.008333 means 120 fps: rates within 0.1 % of a whole number are rounded.
+  const float file_fps = std::fabs(m.fps - std::round(m.fps)) < 1e-3f * m.fps ? std::round(m.fps) : m.fps;
+  const float src_fps = t.source_fps > 0 ? t.source_fps : file_fps;
   m.fps = src_fps;
   const int trim = static_cast<int>(t.trim_seconds * src_fps);
   const int first = t.skip_frames + trim, count = m.frames - t.skip_frames - 2 * trim;

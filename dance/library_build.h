@@ -21,7 +21,8 @@ struct TakeImport {
   std::string license = "see LICENSE.md";
   std::string source;       // free text; default: the file name
   float bvh_scale = kCmuMetresPerUnit;  // metres per BVH unit (dance/bvh_read.h)
-  float source_fps = 0;     // overrides the file's Frame Time when > 0
+  float source_fps = 0;     // overrides the file's Frame Time when > 0 (else 1 / Frame Time, rounded
+                            // to a whole rate when within 0.1 % of one)
   int skip_frames = 0;      // dropped at the start (a converter's T-pose), >= 0
   double trim_seconds = 0.5;  // dropped at each end after skip, >= 0
   bool have_beats = false;  // beats given: seconds from the first frame kept (after skip and trim)

@@ -73,7 +73,8 @@ void sample_pose(const SkeletonMotion& m, int joints, double seconds, float* roo
 SkeletonMotion resample_motion(const SkeletonMotion& m, int joints, float dst_fps) {
   if (!(dst_fps > 0)) throw Error(Status::bad_argument, "motion: resample rate must be > 0");
   const double last = (m.frames - 1) / static_cast<double>(m.fps);
-  const int frames = static_cast<int>(std::floor(last * dst_fps + 1e-9)) + 1;
+  // A thousandth of a frame of slack: a Frame Time printed as 0.00833333 is 120 fps, not 119.99995.
+  const int frames = static_cast<int>(std::floor(last * dst_fps + 1e-3)) + 1;
   SkeletonMotion out;
   out.fps = dst_fps;
   out.frames = frames;

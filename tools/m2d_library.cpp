@@ -26,6 +26,7 @@
 #include "common/error.h"
 #include "dance/library.h"
 #include "dance/library_build.h"
+#include "dance/motion_metrics.h"
 #include "dance/skeleton_ops.h"
 #include "nets/weight_file.h"
 
@@ -80,14 +81,6 @@ int run_import(ImportArgs a) {
   return 0;
 }
 
-double percentile(std::vector<double> v, double q) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const double pos = q * (v.size() - 1);
-  const size_t i = static_cast<size_t>(pos);
-  return i + 1 < v.size() ? v[i] + (pos - i) * (v[i + 1] - v[i]) : v.back();
-}
-
 int run_check(const std::string& dir, const std::string& model_path) {
   const m2d::DanceLibrary lib = m2d::DanceLibrary::load(dir);  // every format rule
   if (!model_path.empty()) lib.check_model(m2d::WeightFile::open(model_path)->config(), model_path);
@@ -103,20 +96,14 @@ int run_check(const std::string& dir, const std::string& model_path) {
     const std::vector<float> fk = m2d::forward_kinematics(lib.rig(), p.motion);
     for (float v : fk)
       if (!std::isfinite(v)) throw m2d::Error(m2d::Status::bad_file, dir + ": phrase '" + p.id + "': forward kinematics is not finite");
-    for (int f = 1; f < p.motion.frames; ++f) {
-      double d = 0;
-      for (int k = 0; k < 3; ++k) {
-        const double x = p.motion.root_translation[size_t(f) * 3 + k] - p.motion.root_translation[size_t(f - 1) * 3 + k];
-        d += x * x;
-      }
-      root_speed.push_back(std::sqrt(d) * p.frame_rate);
-    }
+    const std::vector<double> v = m2d::root_speeds(p.motion);
+    root_speed.insert(root_speed.end(), v.begin(), v.end());
   }
   j["frames"] = frames;
   if (lib.has_rotations()) {
     j["joints"] = lib.rig().joints();
-    j["root_speed_m_per_s"] = {{"p50", percentile(root_speed, 0.5)}, {"p99", percentile(root_speed, 0.99)},
-                               {"max", percentile(root_speed, 1.0)}};
+    const m2d::Spread sp = m2d::spread(root_speed);
+    j["root_speed_m_per_s"] = {{"p50", sp.p50}, {"p99", sp.p99}, {"max", sp.max}};
   }
   if (!model_path.empty()) j["model"] = model_path + ": K and dance ids match";
   j["ok"] = true;

@@ -1,4 +1,8 @@
+find_package(ZLIB REQUIRED)
 m2d_test(test_dance SOURCES test_library.cpp test_decode.cpp test_choreography.cpp test_beat_detect.cpp test_motion.cpp test_render.cpp)
+# The skeletal side: BVH reading, skeleton operations, library v2, skeletal assembly, metrics.
+m2d_test(test_dance_skeletal SOURCES test_bvh.cpp test_skeletal.cpp DEPS ZLIB::ZLIB)
+add_dependencies(test_dance_skeletal m2d-library)
 # End to end through the tools: a random small model (tools/convert.py), two corpus songs and a
 # broken file, about 10 s on two cores.
 m2d_test(test_dance_tools SOURCES test_tools.cpp)
