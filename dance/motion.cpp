@@ -204,8 +204,11 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
   m.root_translation.assign(size_t(m.frames) * 3, 0.f);
   m.rotations.assign(size_t(m.frames) * J * 4, 0.f);
-  // The front view: the same blend of the clips as stored (no alignment).
-  SkeletonMotion front = m;
+  // The front view: each clip as stored (no alignment) through forward kinematics, the two
+  // clips of a crossfade blended linearly in position as the version 1 assembly does (a slerp of
+  // un-aligned roots would swing the figure round during the blend).
+  SkeletonMotion front = m, front_other = m;
+  std::vector<float> w_other(static_cast<size_t>(m.frames), 0.f);
   const double h = 0.5 * opt.blend_seconds;
   size_t si = 0;
   Pose a, b, fa, fb;
@@ -220,8 +223,12 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
       b = fb;
       apply_align(align[pl.other_index], b);
       blend_into(a, b, pl.w_other);
-      blend_into(fa, fb, pl.w_other);
+      w_other[f] = static_cast<float>(pl.w_other);
+    } else {
+      fb = fa;
     }
+    std::copy(fb.root.begin(), fb.root.end(), front_other.root_translation.begin() + size_t(f) * 3);
+    std::copy(fb.rot.begin(), fb.rot.end(), front_other.rotations.begin() + size_t(f) * J * 4);
     if (opt.in_place) a.root[0] = a.root[2] = 0;
     std::copy(a.root.begin(), a.root.end(), m.root_translation.begin() + size_t(f) * 3);
     std::copy(a.rot.begin(), a.rot.end(), m.rotations.begin() + size_t(f) * J * 4);
@@ -232,6 +239,14 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   out.positions.frames = m.frames;
   out.positions.joints = kCoco13Joints;
   out.positions.positions = coco13_positions(sk, coco, forward_kinematics(sk, front), m.frames);
+  const std::vector<float> other = coco13_positions(sk, coco, forward_kinematics(sk, front_other), m.frames);
+  for (int f = 0; f < m.frames; ++f) {
+    const float w = w_other[f];
+    if (w <= 0) continue;
+    float* dst = &out.positions.positions[size_t(f) * kCoco13Joints * 3];
+    const float* o = &other[size_t(f) * kCoco13Joints * 3];
+    for (int k = 0; k < kCoco13Joints * 3; ++k) dst[k] = (1 - w) * dst[k] + w * o[k];
+  }
   return out;
 }
 

@@ -58,7 +58,8 @@ struct SkeletalAssembly {
   Skeleton skeleton;               // the library's
   SkeletonMotion motion;           // opt.fps, covering [0, duration); root aligned across clips
   // coco13 positions (docs/dance_library.md convention: pelvis at x = z = 0, body heights),
-  // each clip seen from the front as stored (facing +z), i.e. the view the detector and the
+  // each clip seen from the front as stored (facing +z) and, in a crossfade, the two clips'
+  // positions blended linearly as in the version 1 assembly: the view the detector and the
   // pictures use; what assemble_motion returns for a version 2 library.
   Motion positions;
   std::vector<double> boundaries;  // s: where one clip hands over to the next, ascending

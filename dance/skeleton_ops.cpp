@@ -70,8 +70,36 @@ void sample_pose(const SkeletonMotion& m, int joints, double seconds, float* roo
   }
 }
 
-SkeletonMotion resample_motion(const SkeletonMotion& m, int joints, float dst_fps) {
+SkeletonMotion box_lowpass(const SkeletonMotion& m, int joints, int w) {
+  // out[i] = mean of frames i - w/2 .. i + w - 1 - w/2, the ends held (numpy's 'valid'
+  // convolution of the edge-padded signal); quaternions averaged on the hemisphere of the
+  // window's centre, then normalised (exact enough for the few degrees a window spans).
+  SkeletonMotion out = m;
+  for (int i = 0; i < m.frames; ++i) {
+    double root[3] = {0, 0, 0};
+    for (int k = i - w / 2; k <= i + w - 1 - w / 2; ++k) {
+      const int f = std::min(std::max(k, 0), m.frames - 1);
+      for (int a = 0; a < 3; ++a) root[a] += m.root_translation[size_t(f) * 3 + a];
+    }
+    for (int a = 0; a < 3; ++a) out.root_translation[size_t(i) * 3 + a] = static_cast<float>(root[a] / w);
+    for (int j = 0; j < joints; ++j) {
+      const float* c = m.rotation(i, j, joints);
+      double q[4] = {0, 0, 0, 0};
+      for (int k = i - w / 2; k <= i + w - 1 - w / 2; ++k) {
+        const float* r = m.rotation(std::min(std::max(k, 0), m.frames - 1), j, joints);
+        const double sign = c[0] * r[0] + c[1] * r[1] + c[2] * r[2] + c[3] * r[3] < 0 ? -1 : 1;
+        for (int a = 0; a < 4; ++a) q[a] += sign * r[a];
+      }
+      store_quat(quat_normalize({float(q[0]), float(q[1]), float(q[2]), float(q[3])}), &out.rotations[(size_t(i) * joints + j) * 4]);
+    }
+  }
+  return out;
+}
+
+SkeletonMotion resample_motion(const SkeletonMotion& src, int joints, float dst_fps) {
   if (!(dst_fps > 0)) throw Error(Status::bad_argument, "motion: resample rate must be > 0");
+  const int w = static_cast<int>(std::lround(src.fps / dst_fps));
+  const SkeletonMotion m = w > 1 ? box_lowpass(src, joints, w) : src;
   const double last = (m.frames - 1) / static_cast<double>(m.fps);
   // A thousandth of a frame of slack: a Frame Time printed as 0.00833333 is 120 fps, not 119.99995.
   const int frames = static_cast<int>(std::floor(last * dst_fps + 1e-3)) + 1;

@@ -16,6 +16,8 @@ SkeletonMotion slice_motion(const SkeletonMotion& m, int joints, int first, int 
 
 // Samples `m` at dst_fps: frame k is source time k / dst_fps, for every k with that time
 // inside the source; root translation linear, rotations slerp between neighbouring frames.
+// Going down by a factor w = round(src / dst) >= 2, a box low-pass of w frames comes first
+// (quaternions averaged on one hemisphere and normalised), so that the sampling doesn't alias.
 SkeletonMotion resample_motion(const SkeletonMotion& m, int joints, float dst_fps);
 
 // Samples one pose at source time `seconds` (clamped to the motion): root [3], rotations [J*4].

@@ -129,7 +129,8 @@ TEST_CASE("skeleton ops: resampling, yaw and facing") {
   CHECK(r.frames == 31);
   for (int f = 0; f < r.frames; f += 5) {
     CAPTURE(f);
-    for (int k = 0; k < 4 * J; ++k) CHECK(r.rotations[f * J * 4 + k] == doctest::Approx(c.motion.rotations[f * 4 * J * 4 + k]).epsilon(1e-4));
+    // Equal to the source at the same time up to the 4-frame box low-pass (a slow swing here).
+    for (int k = 0; k < 4 * J; ++k) CHECK(std::fabs(r.rotations[f * J * 4 + k] - c.motion.rotations[f * 4 * J * 4 + k]) < 0.01);
   }
   SkeletonMotion turned = r;
   rotate_motion_yaw(turned, J, static_cast<float>(M_PI / 2));
