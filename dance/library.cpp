@@ -167,7 +167,7 @@ DanceLibrary DanceLibrary::load(const std::string& dir) {
   const double version = need_number(doc, "version", index_path);
   if (version != 1 && version != kLibraryVersion)
     fail(Status::unsupported, index_path,
-         "version " + doc["version"].dump() + " is not one this build reads (1 or " + std::to_string(kLibraryVersion) +
+         "version " + doc["version"].dump() + " is not the one this build reads (1 or " + std::to_string(kLibraryVersion) +
              "); rebuild it with m2d-library import");
 
   DanceLibrary lib;

@@ -1,7 +1,10 @@
 // Small synthetic dance libraries for the dance tests: clips whose beats are known exactly.
 #pragma once
 
+#include <array>
 #include <cmath>
+#include <cstdio>
+#include <sys/wait.h>
 #include <filesystem>
 #include <string>
 #include <unistd.h>
@@ -14,6 +17,24 @@
 #include "dance/library.h"
 
 namespace m2d_test {
+
+// Runs a shell command; its exit code (-1 when it did not exit) and stdout + stderr.
+struct Ran {
+  int rc = -1;
+  std::string out;
+};
+
+inline Ran run(const std::string& cmd) {
+  Ran r;
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
+  const int st = pclose(p);
+  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+  return r;
+}
 
 inline std::string temp_dir(const std::string& name) {
   namespace fs = std::filesystem;

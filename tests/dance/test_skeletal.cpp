@@ -56,22 +56,8 @@ std::string make_library(const std::string& name) {
   return dir + "/lib";
 }
 
-struct Ran {
-  int rc = -1;
-  std::string out;
-};
-
-Ran run(const std::string& cmd) {
-  Ran r;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf;
-  size_t k;
-  while ((k = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), k);
-  const int st = pclose(p);
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using m2d_test::Ran;
+using m2d_test::run;
 
 double max_near(const std::vector<double>& v, const std::vector<double>& times, float fps) {
   double m = 0;
@@ -224,7 +210,7 @@ TEST_CASE("library v2: import, load, validation; version 1 still loads") {
   CHECK_THROWS_WITH_AS(DanceLibrary::load(bad), doctest::Contains("missing field 'coco13'"), Error);
   j["version"] = 3;
   write_file_atomic(bad + "/library.json", j.dump());
-  CHECK_THROWS_WITH_AS(DanceLibrary::load(bad), doctest::Contains("version 3 is not one this build reads"), Error);
+  CHECK_THROWS_WITH_AS(DanceLibrary::load(bad), doctest::Contains("version 3 is not the one this build reads"), Error);
 
   // Version 1: positions only; skeletal outputs say what they need.
   const DanceLibrary v1 = DanceLibrary::load(m2d_test::write_library("v1", {{"a", "salsa", 4}}));

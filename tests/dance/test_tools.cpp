@@ -14,22 +14,8 @@
 
 namespace {
 
-struct Ran {
-  int rc = -1;
-  std::string out;
-};
-
-Ran run(const std::string& cmd) {
-  Ran r;
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  if (!p) return r;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.out.append(buf.data(), n);
-  const int st = pclose(p);
-  r.rc = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  return r;
-}
+using m2d_test::Ran;
+using m2d_test::run;
 
 std::string bin(const char* tool) { return std::string(M2D_BIN_DIR) + "/" + tool; }
 
