@@ -48,6 +48,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "dance"))
 import demo_data  # noqa: E402
 from build_library import detect_beats  # noqa: E402
+from library_positions import library_clips  # noqa: E402
 
 BEAT_TOLERANCE = 0.1  # s, m2d-eval's hit window
 
@@ -56,11 +57,9 @@ PHRASINGS = 6  # random phrasings per song on top of m2d-analyze's own
 
 class Choreographer:
     def __init__(self, library_dir: str, reference: list):
-        with open(os.path.join(library_dir, "library.json")) as f:
-            self.lib = json.load(f)["phrases"]
+        self.lib, clips = library_clips(library_dir)  # version 1 or 2, coco13 positions
         speed, fit = [], []
-        for p in self.lib:
-            clip = np.load(os.path.join(library_dir, p["clip"]))  # [frames, joints, 3]
+        for p, clip in zip(self.lib, clips):  # clip: [frames, 13, 3]
             v = np.linalg.norm(np.diff(clip, axis=0), axis=2).sum(axis=1) * float(p["frame_rate"])
             speed.append(float(v.mean()))
             fit.append(beat_fit(clip, float(p["frame_rate"]), np.asarray(p["beat_times"], float)))
