@@ -1,5 +1,7 @@
 # Dance library, sequence decoding, motion assembly, dance-beat evaluation, choreography JSON.
-m2d_module(dance DEPS m2d_nets m2d_phrase m2d_common)
+# zlib: gzip BVH input (dance/bvh_read.cpp); Eigen: the rest-pose alignment of a retarget.
+find_package(ZLIB REQUIRED)
+m2d_module(dance DEPS m2d_nets m2d_phrase m2d_common ZLIB::ZLIB Eigen3::Eigen)
 # The 3D viewer's page template and three.js, compiled in (dance/viewer.cpp).
 foreach(embed viewer/viewer.html:m2d_viewer_template viewer/third_party/three/three.min.js:m2d_viewer_three)
   string(REPLACE ":" ";" parts ${embed})
