@@ -8,7 +8,10 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/bvh_write.h"
+#include "dance/gltf_write.h"
 #include "dance/render.h"
+#include "dance/viewer.h"
 #include "nets/model.h"
 #include "nets/weight_file.h"
 #include "phrase/song.h"
@@ -236,6 +239,13 @@ SongResult Pipeline::finish_song(const std::string& path, const AnalysisResult& 
     outputs.add(p, content);
     r.written.push_back(p);
   };
+  // A version 1 library has positions only: the rigged outputs (the rotation BVH, the GLB, the
+  // 3D viewer) need rotations, so that song gets the positions-only BVH and the stick-figure
+  // viewer, and says so in its warnings.
+  if (options_.write_motion && !library_.has_rotations())
+    c.warnings.push_back(song + ": the dance library '" + library_.name() +
+                         "' is format version 1 (joint positions, no rotations): wrote the positions-only " + song +
+                         ".bvh and no " + song + ".glb; rebuild the library with m2d-library import for rigged outputs");
   add(base + ".json", choreography_to_json(c));
   if (options_.write_motion || !options_.html_path.empty()) {
     // A version 2 library gives skeletal motion (skeleton + root + local rotations, what the
@@ -249,10 +259,17 @@ SongResult Pipeline::finish_song(const std::string& path, const AnalysisResult& 
       motion = assemble_motion(phrase_choices_capped(c), c.duration, library_, options_.assembly);
     }
     if (options_.write_motion) {
-      if (motion.joints != kCoco13Joints)
-        throw Error(Status::unsupported, base + ".bvh: the positions-only BVH knows the coco13 skeleton only, library has '" +
-                                             library_.skeleton() + "'");
-      add(base + ".bvh", motion_to_bvh(motion, coco13_joint_names(), coco13_parents()));
+      if (library_.has_rotations()) {
+        // The rig: a 6-channel root and 3 rotation channels per joint; the same motion as a
+        // skinned glTF 2.0 binary (docs/motion_outputs.md).
+        add(base + ".bvh", skeleton_motion_to_bvh(skeletal.skeleton, skeletal.motion));
+        add(base + ".glb", skeleton_motion_to_glb(skeletal.skeleton, skeletal.motion));
+      } else {
+        if (motion.joints != kCoco13Joints)
+          throw Error(Status::unsupported, base + ".bvh: the positions-only BVH knows the coco13 skeleton only, library has '" +
+                                               library_.skeleton() + "'");
+        add(base + ".bvh", motion_to_bvh(motion, coco13_joint_names(), coco13_parents()));
+      }
       add(base + ".joints.npy", npy_serialize_f32(motion.positions.data(), {motion.frames, motion.joints, 3}));
       const std::vector<float> p2 = project_2d(motion);
       add(base + ".2d.npy", npy_serialize_f32(p2.data(), {motion.frames, motion.joints, 2}));
@@ -264,7 +281,28 @@ SongResult Pipeline::finish_song(const std::string& path, const AnalysisResult& 
       vi.embed_audio = options_.embed_audio;
       vi.audio_href = std::filesystem::relative(std::filesystem::absolute(path),
                                                 std::filesystem::absolute(p).parent_path()).string();
-      add(p, render_viewer_html(c, library_, motion, vi));
+      if (library_.has_rotations()) {
+        ViewerScene scene;
+        scene.skeleton = skeletal.skeleton;
+        scene.motion = skeletal.motion;
+        scene.choreography = c;
+        // Every dance a phrase can be switched to in the page: the chosen ones and the alternatives.
+        std::vector<char> carried(static_cast<size_t>(library_.size()), 0);
+        auto carry = [&](const std::string& id) {
+          const int k = library_.find(id);
+          if (k < 0 || carried[static_cast<size_t>(k)]) return;
+          carried[static_cast<size_t>(k)] = 1;
+          const DancePhrase& d = library_.phrase(k);
+          scene.clips.push_back({d.id, d.motion, d.beat_times});
+        };
+        for (const ChoreographyPhrase& q : c.phrases) {
+          carry(q.dance_id);
+          for (const ChoreographyAlternative& alt : q.alternatives) carry(alt.dance_id);
+        }
+        add(p, render_viewer_3d_html(scene, vi));
+      } else {
+        add(p, render_viewer_html(c, library_, motion, vi));
+      }
     }
   }
   if (!options_.plot_path.empty()) {

@@ -16,7 +16,8 @@ if [ ! -f models/demo.m2dw ]; then
 fi
 mkdir -p "$out"
 # No --model/--library: m2d-infer finds models/demo.m2dw and models/demo_library from its own path.
-"$build/bin/m2d-infer" --out-dir "$out" --plot "$out/$song.svg" --html "$out/$song.html" "examples/$song.ogg"
+"$build/bin/m2d-infer" --out-dir "$out" --motion --plot "$out/$song.svg" --html "$out/$song.html" "examples/$song.ogg"
 echo "demo: choreography $out/$song.json"
 echo "demo: timeline     $out/$song.svg"
-echo "demo: viewer       $out/$song.html (open it in a browser)"
+echo "demo: viewer       $out/$song.html (open it in a browser: the 3D dancer)"
+echo "demo: animation    $out/$song.glb (glTF 2.0: Blender, Godot, Unity; docs/demo.md) and $out/$song.bvh"
