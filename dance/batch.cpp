@@ -140,8 +140,7 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
     const std::string failure = std::move(r.failure[i]);
     const std::vector<std::string> warnings = std::move(r.warnings[i]);
     lock.unlock();
-    for (const std::string& w : warnings) std::fprintf(log, "%sm2d-infer: warning: %s
-", tty ? "[K" : "", w.c_str());
+    for (const std::string& w : warnings) std::fprintf(log, "%sm2d-infer: warning: %s\n", tty ? "\r\033[K" : "", w.c_str());
     if (failure.empty()) {
       ++s.ok;
     } else {
