@@ -32,6 +32,14 @@ MelConfig mel_config(const AnalysisConfig& c) {
 
 }  // namespace
 
+const char* beat_tracker_name(BeatTracker t) { return t == BeatTracker::m2d ? "m2d" : "librosa"; }
+
+BeatTracker parse_beat_tracker(const std::string& name) {
+  if (name == "m2d") return BeatTracker::m2d;
+  if (name == "librosa") return BeatTracker::librosa;
+  throw Error(Status::bad_argument, "beats: tracker '" + name + "' is not m2d or librosa");
+}
+
 void validate(const AnalysisConfig& c) {
   if (c.sample_rate < kMinSampleRate || c.sample_rate > kMaxSampleRate)
     throw Error(Status::bad_argument, "analysis: sample_rate = " + std::to_string(c.sample_rate) + " Hz is not within [" +
@@ -44,6 +52,8 @@ void validate(const AnalysisConfig& c) {
   if (!(c.beat.tempo.start_bpm > 0)) throw Error(Status::bad_argument, "tempo: start_bpm = " + std::to_string(c.beat.tempo.start_bpm) + " is not > 0");
   if (!(c.beat.tempo.std_bpm > 0)) throw Error(Status::bad_argument, "tempo: std_bpm = " + std::to_string(c.beat.tempo.std_bpm) + " is not > 0");
   if (!(c.beat.tempo.ac_size > 0)) throw Error(Status::bad_argument, "tempo: ac_size = " + std::to_string(c.beat.tempo.ac_size) + " is not > 0");
+  validate(c.m2d_beat);
+  validate(c.meter);
   if (!(c.db.amin > 0)) throw Error(Status::bad_argument, "power_to_db: amin = " + std::to_string(c.db.amin) + " is not > 0");
 }
 
@@ -148,11 +158,25 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
   r.cpu_seconds.onset = cpu_now() - c0;
   t0 = std::chrono::steady_clock::now();
   c0 = cpu_now();
-  BeatConfig bc = c.beat;
-  bc.tempo.sample_rate = c.sample_rate;
-  bc.tempo.hop_length = c.mel.hop_length;
-  bc.tempo.threads = c.threads;
-  r.beats = beat_track(r.onset, bc);
+  r.beat_tracker = c.beat_tracker;
+  if (c.beat_tracker == BeatTracker::librosa) {
+    BeatConfig bc = c.beat;
+    bc.tempo.sample_rate = c.sample_rate;
+    bc.tempo.hop_length = c.mel.hop_length;
+    bc.tempo.threads = c.threads;
+    r.beats = beat_track(r.onset, bc);
+  } else {
+    MusicalBeatConfig mc = c.m2d_beat;
+    mc.sample_rate = c.sample_rate;
+    mc.hop_length = c.mel.hop_length;
+    mc.n_fft = c.mel.n_fft;
+    mc.librosa_centered = c.onset.center;
+    r.beats = track_beats_m2d(r.onset, mc);
+    MeterConfig tc = c.meter;
+    tc.sample_rate = c.sample_rate;
+    tc.hop_length = c.mel.hop_length;
+    r.bars = track_bars(r.mel, align_librosa_onset(r.onset, mc), r.beats.frames, r.beats.times, tc);
+  }
   r.seconds.beats = seconds_since(t0);
   r.cpu_seconds.beats = cpu_now() - c0;
   if (c.keep_samples) r.samples = std::move(y);
@@ -206,6 +230,13 @@ nlohmann::json analysis_json(const AnalysisResult& r) {
   j["tempo"] = r.beats.bpm;
   j["beats"] = r.beats.times;
   j["beat_frames"] = r.beats.frames;
+  if (r.beat_tracker == BeatTracker::m2d) {  // the librosa path writes exactly what it always did
+    j["beat_tracker"] = beat_tracker_name(r.beat_tracker);
+    j["downbeats"] = r.bars.downbeats;
+    j["beat_positions"] = r.bars.positions;
+    j["meter"] = r.bars.meter;
+    j["meter_confidence"] = r.bars.confidence;
+  }
   j["native"] = {{"sample_rate", r.native.sample_rate},
                  {"channels", r.native.channels},
                  {"frames", r.native.frames},

@@ -18,13 +18,21 @@
 #include <nlohmann/json.hpp>
 
 #include "audio/beat.h"
+#include "audio/beat_tracker.h"
 #include "audio/db.h"
 #include "audio/decode.h"
+#include "audio/downbeat.h"
 #include "audio/mel.h"
 #include "audio/onset.h"
 #include "audio/resample.h"
 
 namespace m2d {
+
+// Which beat tracker fills AnalysisResult::beats: librosa's (audio/beat.h, the fixtures' and the
+// models' one, no bars) or m2d's (audio/beat_tracker.h, with downbeats and meter, audio/downbeat.h).
+enum class BeatTracker { librosa, m2d };
+const char* beat_tracker_name(BeatTracker t);      // "librosa" / "m2d"
+BeatTracker parse_beat_tracker(const std::string& name);  // throws Error(bad_argument)
 
 struct AnalysisConfig {
   int sample_rate = 22050;                 // Hz, the analysis rate; files at another rate are resampled
@@ -33,6 +41,9 @@ struct AnalysisConfig {
   DbConfig db;                             // for mel_db (ref = max)
   OnsetConfig onset;                       // its n_fft/hop_length are overridden by mel's
   BeatConfig beat;                         // its sample_rate/hop_length are overridden by mel's
+  BeatTracker beat_tracker = BeatTracker::librosa;  // the library's default keeps librosa parity
+  MusicalBeatConfig m2d_beat;              // for BeatTracker::m2d; rate, hop, n_fft from mel's
+  MeterConfig meter;                       // for BeatTracker::m2d; rate and hop from mel's
   int threads = 2;                         // >= 1
   bool keep_samples = true;                // keep y (the resampled mono signal) in the result
 };
@@ -50,7 +61,9 @@ struct AnalysisResult {
   Matrix mel;                              // [n_mels, T] power
   Matrix mel_db;                           // [n_mels, T] power_to_db(mel, ref=max)
   std::vector<float> onset;                // [T]
-  BeatResult beats;                        // bpm, frames, times, intermediates
+  BeatResult beats;                        // the chosen tracker's bpm, frames, times (intermediates: librosa only)
+  BeatTracker beat_tracker = BeatTracker::librosa;
+  BarResult bars;                          // meter, downbeats, beat positions (BeatTracker::m2d only; meter 0 else)
   // Seconds per stage of this call (load = decode + downmix + resample): wall clock, and the
   // process CPU time (all threads), which stays meaningful on a loaded machine.
   struct Timings { double load = 0, mel = 0, mel_db = 0, onset = 0, beats = 0; } seconds, cpu_seconds;
@@ -72,6 +85,7 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& confi
 AnalysisResult analyze_memory(const std::string& name, const void* data, size_t bytes, const AnalysisConfig& config = {});
 
 // {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
+//  with BeatTracker::m2d also "beat_tracker", "downbeats" (s), "beat_positions", "meter", "meter_confidence",
 //  "hop_length", "native": {...}, "resampled", "resampler", "seconds" and "cpu_seconds": {per stage}}.
 nlohmann::json analysis_json(const AnalysisResult& result);
 

@@ -57,8 +57,38 @@ SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg_in, i
   for (size_t i = 1; i < s.fragments.size(); ++i) in.boundaries.push_back(s.fragments[i].start);
   in.rests = s.rests;
   in.long_tones = s.long_tones;
-  s.phrases = cut_phrases(in, cfg_in.phrase);
+  PhraseConfig pc = cfg_in.phrase;
+  if (r.beat_tracker == BeatTracker::m2d && r.bars.meter > 0 && r.bars.positions.size() == r.beats.times.size()) {
+    s.beat_positions = r.bars.positions;
+    pc = phrase_config_in_bars(pc, r.bars.meter, r.bars.phase);
+  }
+  s.phrases = cut_phrases(in, pc);
   return s;
+}
+
+PhraseConfig phrase_config_in_bars(const PhraseConfig& cfg, int meter, int first_downbeat) {
+  if (meter <= 0) return cfg;
+  PhraseConfig pc = cfg;
+  // A 2-beat bar is too short for a phrase unit (min_beats 6): pairs of bars from the first downbeat.
+  pc.beats_per_bar = meter == 2 ? 4 : meter;
+  pc.bar_phase = first_downbeat;
+  int cap = -1;
+  for (int units : {2, 4}) {  // 2 or 4 bars (of 2/4: 4 or 8 bars, 8 or 16 beats)
+    const int len = units * pc.beats_per_bar;
+    if (len >= pc.min_beats && len <= pc.max_beats && (cap < 0 || std::abs(len - cfg.cap_beat) < std::abs(cap - cfg.cap_beat)))
+      cap = len;
+  }
+  if (cap < 0)  // no 2- or 4-bar length fits [min_beats, max_beats]: the nearest whole bars
+    for (int len = pc.beats_per_bar; len <= pc.max_beats; len += pc.beats_per_bar)
+      if (len >= pc.min_beats && (cap < 0 || std::abs(len - cfg.cap_beat) < std::abs(cap - cfg.cap_beat))) cap = len;
+  if (cap > 0) pc.cap_beat = cap;
+  return pc;
+}
+
+int phrase_bars(const std::vector<int>& pos, const Phrase& p) {
+  int bars = 0;
+  for (int b = p.first_beat; b < p.end_beat && b < static_cast<int>(pos.size()); ++b) bars += pos[b] == 1;
+  return bars;
 }
 
 std::vector<float> song_phrase_tensors(const AnalysisResult& r, const SongPhrases& s, const PhraseTensorConfig& cfg_in) {
@@ -91,8 +121,16 @@ nlohmann::json phrases_json(const SongPhrases& s) {
   for (const Phrase& p : s.phrases) {
     std::vector<int> beats;
     for (int b = p.first_beat; b < p.end_beat; ++b) beats.push_back(b);
-    j["phrases"].push_back({{"start", p.start}, {"end", p.end}, {"first_beat", p.first_beat}, {"end_beat", p.end_beat},
-                            {"beats", beats}, {"end_reason", phrase_end_name(p.why)}});
+    nlohmann::json q = {{"start", p.start}, {"end", p.end}, {"first_beat", p.first_beat}, {"end_beat", p.end_beat},
+                        {"beats", beats}, {"end_reason", phrase_end_name(p.why)}};
+    if (!s.beat_positions.empty()) {
+      std::vector<int> pos;
+      for (int b = p.first_beat; b < p.end_beat && b < static_cast<int>(s.beat_positions.size()); ++b)
+        pos.push_back(s.beat_positions[b]);
+      q["bars"] = phrase_bars(s.beat_positions, p);
+      q["beat_positions"] = pos;
+    }
+    j["phrases"].push_back(q);
   }
   return j;
 }

@@ -39,7 +39,16 @@ struct SongPhrases {
   Segmentation segmentation;       // per beat-synchronous column
   std::vector<Fragment> fragments; // tiling [0, duration]
   std::vector<Phrase> phrases;     // tiling [0, duration]
+  std::vector<int> beat_positions; // per beat its place in the bar, 1..meter (m2d tracker; empty with librosa's)
 };
+
+// The phrase cutter's settings for a song in bars (m2d tracker): bar lines on the downbeats,
+// 2-beat bars grouped in pairs, a capped phrase 2 or 4 bars (pairs) long (the one nearest cap_beat).
+// Unchanged when meter is 0 (librosa's tracker keeps its fixed 4-beat grid from the first beat).
+PhraseConfig phrase_config_in_bars(const PhraseConfig& cfg, int meter, int first_downbeat);
+
+// Whole bars of a phrase: the downbeats among its beats [first_beat, end_beat).
+int phrase_bars(const std::vector<int>& beat_positions, const Phrase& p);
 
 // Needs r.samples (AnalysisConfig::keep_samples). Throws Error(bad_argument) when they are absent.
 SongPhrases analyze_phrases(const AnalysisResult& r, const SongConfig& cfg, int threads);
@@ -49,7 +58,8 @@ std::vector<float> song_phrase_tensors(const AnalysisResult& r, const SongPhrase
 
 // {"melody": {"hop_seconds", "times", "f0_hz", "voiced"}, "rests": [[s, e]...], "long_tones": [...],
 //  "structure": {"n_types", "mu", "sigma"}, "fragments": [{"start", "end", "label"}...],
-//  "phrases": [{"start", "end", "first_beat", "end_beat", "beats": [indices], "end_reason"}...]}
+//  "phrases": [{"start", "end", "first_beat", "end_beat", "beats": [indices], "end_reason"}...]}; with bar
+//  positions (m2d tracker) each phrase also has "bars" and "beat_positions".
 nlohmann::json phrases_json(const SongPhrases& s);
 
 }  // namespace m2d

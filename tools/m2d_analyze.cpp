@@ -16,7 +16,7 @@
 namespace {
 
 struct Options {
-  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best";
+  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best", beats = "m2d";
   m2d::AnalysisConfig config;
   std::string phrase_tensors, cap_rule = "cap_beat";
   m2d::SongConfig song;
@@ -37,6 +37,8 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--fmax", o.config.mel.fmax, "highest mel frequency, Hz (0: sr/2)")->capture_default_str();
   app.add_option("--power", o.config.mel.power, "spectrogram exponent (2: power)")->capture_default_str();
   app.add_option("--top-db", o.config.db.top_db, "power_to_db floor below the max, dB")->capture_default_str();
+  app.add_option("--beats", o.beats, "beat tracker: m2d (with downbeats and meter) or librosa (librosa 0.9.2 parity)")
+      ->capture_default_str();
   app.add_option("--start-bpm", o.config.beat.tempo.start_bpm, "tempo prior centre, BPM")->capture_default_str();
   app.add_option("--tightness", o.config.beat.tightness, "beat tracker tightness")->capture_default_str();
   app.add_option("--bpm", o.config.beat.bpm, "use this tempo instead of estimating it (0: estimate)")->capture_default_str();
@@ -58,6 +60,7 @@ void add_options(CLI::App& app, Options& o) {
 
 void run(Options& o) {
   o.config.resampler = m2d::parse_resampler(o.resampler);
+  o.config.beat_tracker = m2d::parse_beat_tracker(o.beats);
   if (o.cap_rule == "cap_beat") o.song.phrase.cap_rule = m2d::CapRule::cap_beat;
   else if (o.cap_rule == "strongest_onset") o.song.phrase.cap_rule = m2d::CapRule::strongest_onset;
   else throw m2d::Error(m2d::Status::bad_argument, "--cap-rule '" + o.cap_rule + "' is not cap_beat or strongest_onset");

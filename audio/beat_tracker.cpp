@@ -1,0 +1,212 @@
+// m2d's beat tracker; see beat_tracker.h and docs/beats.md.
+#include "audio/beat_tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <cstdio>
+#include <cstdlib>
+
+#include "common/error.h"
+
+namespace m2d {
+namespace {
+
+void check(bool ok, const std::string& what) {
+  if (!ok) throw Error(Status::bad_argument, "beats (m2d): " + what);
+}
+
+// Autocorrelation of the mean-removed envelope at integer lags [0, max_lag].
+std::vector<double> autocorrelation(const std::vector<double>& o, int max_lag) {
+  const int n = static_cast<int>(o.size());
+  double mean = 0;
+  for (double v : o) mean += v;
+  mean /= std::max(1, n);
+  std::vector<double> x(o.size());
+  for (int i = 0; i < n; ++i) x[i] = o[i] - mean;
+  std::vector<double> ac(max_lag + 1, 0.0);
+  for (int lag = 0; lag <= max_lag && lag < n; ++lag) {
+    double s = 0;
+    for (int i = lag; i < n; ++i) s += x[i] * x[i - lag];
+    ac[lag] = s / (n - lag);
+  }
+  return ac;
+}
+
+// The envelope's value at a beat: its max within +-1 frame.
+double strength_at(const std::vector<double>& o, int64_t f) {
+  double s = 0;
+  for (int64_t k = f - 1; k <= f + 1; ++k)
+    if (k >= 0 && k < static_cast<int64_t>(o.size())) s = std::max(s, o[static_cast<size_t>(k)]);
+  return s;
+}
+
+// Weakest / strongest mean strength over the classes of beat index mod m (1 for m beats all alike).
+double class_ratio(const std::vector<double>& strength, int m) {
+  if (static_cast<int>(strength.size()) < 2 * m) return 1.0;
+  std::vector<double> sum(m, 0.0);
+  std::vector<int> cnt(m, 0);
+  for (size_t i = 0; i < strength.size(); ++i) {
+    sum[i % m] += strength[i];
+    ++cnt[i % m];
+  }
+  double lo = 1e300, hi = 0;
+  for (int k = 0; k < m; ++k) {
+    const double v = sum[k] / cnt[k];
+    lo = std::min(lo, v);
+    hi = std::max(hi, v);
+  }
+  return hi > 0 ? lo / hi : 1.0;
+}
+
+struct Candidate {
+  double bpm = 0;
+  BeatResult beats;
+  std::vector<double> strength;  // the envelope at each beat
+  double salience = 0;           // mean strength at the beats / mean of the envelope
+};
+
+}  // namespace
+
+void validate(const MusicalBeatConfig& c) {
+  check(c.sample_rate > 0, "sample_rate = " + std::to_string(c.sample_rate) + " is not > 0");
+  check(c.hop_length > 0, "hop_length = " + std::to_string(c.hop_length) + " is not > 0");
+  check(c.n_fft >= 2, "n_fft = " + std::to_string(c.n_fft) + " is not >= 2");
+  check(c.min_bpm > 0 && c.max_bpm > c.min_bpm, "tempo range [" + std::to_string(c.min_bpm) + ", " +
+                                                    std::to_string(c.max_bpm) + "] BPM is empty or not positive");
+  check(c.tightness > 0, "tightness = " + std::to_string(c.tightness) + " is not > 0");
+  check(c.subdivision_ratio > 0 && c.subdivision_ratio <= 1,
+        "subdivision_ratio = " + std::to_string(c.subdivision_ratio) + " is not within (0, 1]");
+  check(c.bpm >= 0, "bpm = " + std::to_string(c.bpm) + " is not >= 0");
+}
+
+std::vector<float> align_librosa_onset(const std::vector<float>& onset, const MusicalBeatConfig& c) {
+  const size_t shift = c.librosa_centered ? static_cast<size_t>(c.n_fft / (2 * c.hop_length)) : 0;
+  std::vector<float> aligned(onset.size(), 0.f);
+  for (size_t t = 0; t + shift < onset.size(); ++t) aligned[t] = onset[t + shift];
+  return aligned;
+}
+
+BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& c) {
+  validate(c);
+  BeatResult out;
+  const int n = static_cast<int>(onset.size());
+  const std::vector<float> aligned = align_librosa_onset(onset, c);
+  std::vector<double> o(aligned.begin(), aligned.end());
+  if (std::all_of(o.begin(), o.end(), [](double v) { return v == 0; })) return out;
+
+  const double fps = static_cast<double>(c.sample_rate) / c.hop_length;
+  const auto lag_of = [&](double bpm) { return 60.0 * fps / bpm; };
+  BeatConfig bc;
+  bc.tempo.sample_rate = c.sample_rate;
+  bc.tempo.hop_length = c.hop_length;
+  bc.tightness = c.tightness;
+  bc.trim = true;
+
+  double mean_o = 0;
+  for (double v : o) mean_o += v;
+  mean_o /= n;
+  auto track = [&](double bpm) {
+    Candidate k;
+    k.bpm = bpm;
+    bc.bpm = bpm;
+    k.beats = beat_track(aligned, bc);
+    for (int64_t f : k.beats.frames) k.strength.push_back(strength_at(o, f));
+    double s = 0;
+    for (double v : k.strength) s += v;
+    k.salience = k.strength.empty() ? 0.0 : s / k.strength.size() / mean_o;
+    return k;
+  };
+
+  Candidate best;
+  if (c.bpm > 0) {
+    best = track(c.bpm);
+  } else {
+    const int max_lag = static_cast<int>(std::ceil(lag_of(c.min_bpm / 3.0))) + 2;
+    const std::vector<double> ac = autocorrelation(o, max_lag);
+    // A lag refined to its local autocorrelation peak (+-4 %), then parabolically to a fraction.
+    auto peak_near = [&](double lag) {
+      const int lo = std::max(1, static_cast<int>(std::floor(lag * 0.96)));
+      const int hi = std::min(max_lag - 1, static_cast<int>(std::ceil(lag * 1.04)));
+      int b = std::clamp(static_cast<int>(std::lround(lag)), lo, hi);
+      for (int l = lo; l <= hi; ++l)
+        if (ac[l] > ac[b]) b = l;
+      const double y0 = ac[b - 1], y1 = ac[b], y2 = ac[b + 1];
+      const double den = y0 - 2 * y1 + y2;
+      const double d = den < 0 ? std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5) : 0.0;
+      return b + d;
+    };
+    const int lo = std::max(2, static_cast<int>(std::floor(lag_of(c.max_bpm))));
+    const int hi = std::min(max_lag - 2, static_cast<int>(std::ceil(lag_of(c.min_bpm))));
+    int top = lo;
+    for (int l = lo; l <= hi; ++l)
+      if (ac[l] > ac[top]) top = l;
+    const double top_lag = peak_near(top);
+    // Candidates: the strongest periodicity and its metrical relatives; the most salient one
+    // (beats on the strongest onsets) is a metrical level of the song, often a slow one.
+    std::vector<Candidate> cands;
+    for (double r : {1.0 / 3, 0.5, 2.0 / 3, 1.0, 1.5, 2.0, 3.0}) {  // r multiplies the tempo
+      const double want = top_lag / r;
+      if (want < 2 || want >= max_lag - 1) continue;
+      const double bpm = 60.0 * fps / peak_near(want);
+      if (bpm < c.min_bpm || bpm > c.max_bpm) continue;
+      bool seen = false;
+      for (const Candidate& k : cands) seen = seen || std::abs(k.bpm / bpm - 1) < 0.03;
+      if (!seen) cands.push_back(track(bpm));
+    }
+    if (cands.empty()) cands.push_back(track(60.0 * fps / top_lag));
+    int pick = 0;
+    for (int i = 1; i < static_cast<int>(cands.size()); ++i)
+      if (cands[i].salience > cands[pick].salience) pick = i;
+    best = std::move(cands[pick]);
+    if (std::getenv("M2D_BEAT_DEBUG")) {
+      std::fprintf(stderr, "top %.1f\n", 60 * fps / top_lag);
+      for (const Candidate& k : cands) std::fprintf(stderr, "cand %.1f sal %.3f\n", k.bpm, k.salience);
+    }
+    // Then faster while the level between the beats is as strong as the beats: x2 or x3.
+    for (bool faster = true; faster;) {
+      faster = false;
+      for (int m : {2, 3}) {
+        const double bpm = best.bpm * m;
+        if (bpm > c.max_bpm) continue;
+        Candidate k = track(60.0 * fps / peak_near(lag_of(bpm)));
+        const double ratio = class_ratio(k.strength, m);
+        if (std::getenv("M2D_BEAT_DEBUG")) std::fprintf(stderr, "  x%d %.1f ratio %.3f sal %.3f\n", m, k.bpm, ratio, k.salience);
+        if (ratio >= c.subdivision_ratio) {
+          best = std::move(k);
+          faster = true;
+          break;
+        }
+      }
+    }
+  }
+
+  // Sub-frame refinement: the envelope's peak within +-1 frame, parabolic.
+  for (int64_t f : best.beats.frames) {
+    int64_t p = f;
+    for (int64_t k = f - 1; k <= f + 1; ++k)
+      if (k >= 1 && k + 1 < n && o[k] > o[p]) p = k;
+    double t = static_cast<double>(p);
+    if (p >= 1 && p + 1 < n) {
+      const double y0 = o[p - 1], y1 = o[p], y2 = o[p + 1];
+      const double den = y0 - 2 * y1 + y2;
+      if (den < 0) t += std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5);
+    }
+    const double sec = std::max(0.0, t / fps + c.offset_seconds);
+    if (!out.times.empty() && sec <= out.times.back()) continue;
+    out.times.push_back(sec);
+    out.frames.push_back(static_cast<int64_t>(std::lround(sec * fps)));
+  }
+  std::vector<double> gaps;
+  for (size_t i = 1; i < out.times.size(); ++i) gaps.push_back(out.times[i] - out.times[i - 1]);
+  if (!gaps.empty()) {
+    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+    out.bpm = 60.0 / gaps[gaps.size() / 2];
+  } else {
+    out.bpm = best.bpm;
+  }
+  out.period = static_cast<int>(std::lround(lag_of(best.bpm)));
+  return out;
+}
+
+}  // namespace m2d

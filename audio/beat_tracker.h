@@ -1,0 +1,47 @@
+// m2d's own beat tracker (docs/beats.md), the default for choreography; the librosa-compatible
+// tracker (audio/beat.h) stays for models and fixtures that depend on its exact output.
+//
+// 1. Alignment: librosa's onset envelope is shifted n_fft / (2 hop) frames late on top of the
+//    centred STFT (audio/onset.h), so every librosa beat is ~46 ms late at the defaults. The
+//    tracker reads the envelope that many frames earlier, refines each beat to the envelope's
+//    peak (parabolic, sub-frame) and adds a small constant offset.
+// 2. Tempo octave from the music, not a 120 BPM prior: the strongest autocorrelation lag in
+//    [min_bpm, max_bpm] and its relatives x1/3, x1/2, x2/3, x3/2, x2, x3 are each tracked (Ellis
+//    2007 dynamic programming at that fixed tempo); a level whose beats alternate strong/weak in
+//    twos or threes is a subdivision of a slower level and is discarded; the fastest remaining
+//    level is the beat.
+// Pure function of its input; no state, deterministic, thread-safe.
+#pragma once
+
+#include <vector>
+
+#include "audio/beat.h"
+
+namespace m2d {
+
+struct MusicalBeatConfig {
+  int sample_rate = 22050;        // Hz of the signal the onset envelope came from, > 0
+  int hop_length = 512;           // samples per onset frame, > 0
+  int n_fft = 2048;               // of the spectrogram the envelope came from (the shift it undoes)
+  bool librosa_centered = true;   // the envelope carries librosa's n_fft/(2 hop) frame shift
+  double min_bpm = 55, max_bpm = 215;  // tempo search range, 0 < min_bpm < max_bpm
+  double tightness = 100;         // of the dynamic programme, > 0
+  double subdivision_ratio = 0.55;  // a level whose weaker beat class is below this share of the
+                                    // stronger one is a subdivision, in (0, 1]
+  double offset_seconds = 0.010;  // added to every beat time: the flux peak comes before the
+                                  // attack's perceived onset (measured on MIDI renders, docs/beats.md)
+  double bpm = 0;                 // > 0: use this tempo instead of choosing one
+};
+
+void validate(const MusicalBeatConfig& c);  // throws Error(bad_argument) naming the field
+
+// The envelope with librosa's extra n_fft/(2 hop) frame shift undone (when librosa_centered):
+// frame t then holds the flux between STFT frames t-1 and t. Zero-padded at the end.
+std::vector<float> align_librosa_onset(const std::vector<float>& onset, const MusicalBeatConfig& config);
+
+// onset: librosa's onset envelope [T] (audio/onset.h). Returns bpm (median of the beat
+// intervals), frames (nearest frame of each beat) and times (sub-frame, seconds); the
+// intermediates of BeatResult are left empty. An all-zero envelope gives no beats.
+BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& config = {});
+
+}  // namespace m2d
