@@ -59,6 +59,9 @@ double class_ratio(const std::vector<double>& strength, int m) {
   return hi > 0 ? lo / hi : 1.0;
 }
 
+// A faster level keeps at least this share of the slower one's salience.
+constexpr double kMinSalienceKept = 0.6;
+
 struct Candidate {
   double bpm = 0;
   BeatResult beats;
@@ -169,10 +172,13 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
       for (int m : {2, 3}) {
         const double bpm = best.bpm * m;
         if (bpm > c.max_bpm) continue;
-        Candidate k = track(60.0 * fps / peak_near(lag_of(bpm)));
+        double lag = peak_near(lag_of(bpm));
+        if (std::abs(lag / lag_of(bpm) - 1) > 0.02) lag = lag_of(bpm);  // another periodicity's peak: keep the multiple
+        Candidate k = track(60.0 * fps / lag);
         const double ratio = class_ratio(k.strength, m);
         if (std::getenv("M2D_BEAT_DEBUG")) std::fprintf(stderr, "  x%d %.1f ratio %.3f sal %.3f\n", m, k.bpm, ratio, k.salience);
-        if (ratio >= c.subdivision_ratio) {
+        // The faster beats must sit on onsets as well (a level between the onsets loses salience).
+        if (ratio >= c.subdivision_ratio && k.salience >= kMinSalienceKept * best.salience) {
           best = std::move(k);
           faster = true;
           break;

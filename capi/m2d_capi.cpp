@@ -97,6 +97,8 @@ m2d_context_options resolved(const m2d_context_options* options) {
   require(o.max_batch >= 1 && o.max_batch <= 1024, "m2d_context_options.max_batch must be within [1, 1024]");
   require(o.top_k >= 1, "m2d_context_options.top_k must be >= 1");
   require(o.lambda >= 0 && o.lambda == o.lambda, "m2d_context_options.lambda must be >= 0");
+  require(o.beats == M2D_BEATS_M2D || o.beats == M2D_BEATS_LIBROSA,
+          "m2d_context_options.beats must be M2D_BEATS_M2D (0) or M2D_BEATS_LIBROSA (1)");
   if (o.threads == 0) o.threads = default_threads();
   return o;
 }
@@ -110,6 +112,10 @@ m2d::ChoreographRequest request_for(const m2d_context& c) {
   r.decode.forbid_repeats = c.options.no_repeat != 0;
   r.decode.validate();
   return r;
+}
+
+m2d::BeatTracker tracker_for(const m2d_context& c) {
+  return c.options.beats == M2D_BEATS_LIBROSA ? m2d::BeatTracker::librosa : m2d::BeatTracker::m2d;
 }
 
 void finish(const m2d::Choreography& ch, m2d_result** out) {
@@ -150,6 +156,7 @@ void m2d_context_options_default(m2d_context_options* options) {
   options->top_k = 5;
   options->lambda = 1.f;
   options->no_repeat = 0;
+  options->beats = M2D_BEATS_M2D;
 }
 
 size_t m2d_context_workspace_bytes(const m2d_model* model, const m2d_context_options* options) {
@@ -184,7 +191,7 @@ m2d_status m2d_context_choreograph_file(m2d_context* context, const char* audio_
     *out = nullptr;
     const m2d::Pipeline& p = *context->model->pipeline;
     const m2d::ChoreographRequest req = request_for(*context);
-    const m2d::AnalysisResult a = m2d::analyze_file(audio_path, p.analysis_config(req.threads));
+    const m2d::AnalysisResult a = m2d::analyze_file(audio_path, p.analysis_config(req.threads, tracker_for(*context)));
     finish(p.choreograph(a, audio_path, req, context->workspace), out);
   });
 }
@@ -198,7 +205,7 @@ m2d_status m2d_context_choreograph_memory(m2d_context* context, const void* data
     const std::string song = name && *name ? name : "memory";
     const m2d::Pipeline& p = *context->model->pipeline;
     const m2d::ChoreographRequest req = request_for(*context);
-    const m2d::AnalysisResult a = m2d::analyze_memory(song, data, bytes, p.analysis_config(req.threads));
+    const m2d::AnalysisResult a = m2d::analyze_memory(song, data, bytes, p.analysis_config(req.threads, tracker_for(*context)));
     finish(p.choreograph(a, song, req, context->workspace), out);
   });
 }

@@ -62,6 +62,14 @@ std::string choreography_to_json(const Choreography& c) {
   ojson beats = ojson::array();
   for (double b : c.beats) beats.push_back(round_time(b));
   j["beats"] = beats;
+  if (!c.beat_tracker.empty()) {  // librosa's tracker: the choreography of earlier versions, byte for byte
+    j["beat_tracker"] = c.beat_tracker;
+    j["meter"] = c.meter;
+    j["meter_confidence"] = round_prob(static_cast<float>(c.meter_confidence));
+    ojson downs = ojson::array();
+    for (double b : c.downbeats) downs.push_back(round_time(b));
+    j["downbeats"] = downs;
+  }
   j["decoding"] = {{"method", c.decoding}, {"lambda", c.lambda}, {"forbid_repeats", c.forbid_repeats}};
   ojson phrases = ojson::array();
   for (const ChoreographyPhrase& p : c.phrases) {
@@ -71,6 +79,10 @@ std::string choreography_to_json(const Choreography& c) {
     ojson pb = ojson::array();
     for (double b : p.beats) pb.push_back(round_time(b));
     q["beats"] = pb;
+    if (!c.beat_tracker.empty()) {
+      q["bars"] = p.bars;
+      q["beat_positions"] = p.beat_positions;
+    }
     q["dance_index"] = p.dance_index;
     q["dance_id"] = p.dance_id;
     q["dance_name"] = p.dance_name;
@@ -105,6 +117,13 @@ Choreography choreography_from_json(const std::string& text, const std::string& 
   c.duration = num(j, "duration", name);
   c.tempo = num(j, "tempo", name);
   c.beats = times(j, "beats", name);
+  if (j.contains("beat_tracker") && j["beat_tracker"].is_string()) {
+    c.beat_tracker = j["beat_tracker"].get<std::string>();
+    c.meter = static_cast<int>(num(j, "meter", name));
+    if (c.meter < 1 && c.meter != 0) bad(name, "field 'meter' must be >= 0");
+    if (j.contains("meter_confidence") && j["meter_confidence"].is_number()) c.meter_confidence = j["meter_confidence"].get<double>();
+    if (j.contains("downbeats")) c.downbeats = times(j, "downbeats", name);
+  }
   if (j.contains("decoding") && j["decoding"].is_object()) {
     const ojson& d = j["decoding"];
     if (d.contains("method") && d["method"].is_string()) c.decoding = d["method"].get<std::string>();
@@ -123,6 +142,16 @@ Choreography choreography_from_json(const std::string& text, const std::string& 
     if (!c.phrases.empty() && p.start < c.phrases.back().end - 1e-6) bad(where, "starts before the previous phrase ends");
     p.beats = times(q, "beats", where);
     if (p.beats.empty()) bad(where, "a phrase needs at least one beat");
+    if (q.contains("beat_positions")) {
+      const ojson& bp = q["beat_positions"];
+      if (!bp.is_array() || bp.size() != p.beats.size()) bad(where, "field 'beat_positions' must hold one number per beat");
+      for (const ojson& v : bp) {
+        if (!v.is_number_integer() || v.get<int>() < 1 || (c.meter > 0 && v.get<int>() > c.meter))
+          bad(where, "field 'beat_positions' must hold bar positions 1..meter");
+        p.beat_positions.push_back(v.get<int>());
+      }
+      if (q.contains("bars")) p.bars = static_cast<int>(num(q, "bars", where));
+    }
     p.dance_index = static_cast<int>(num(q, "dance_index", where));
     p.dance_id = str(q, "dance_id", where);
     p.dance_name = str(q, "dance_name", where);

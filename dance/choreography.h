@@ -24,6 +24,8 @@ struct ChoreographyPhrase {
   int dance_beats = 0;            // the dance phrase's own length in beats
   float probability = 0;          // the model's probability of the chosen dance
   std::vector<ChoreographyAlternative> alternatives;  // top-k, descending
+  int bars = 0;                   // downbeats among the beats (m2d tracker; 0 and absent with librosa's)
+  std::vector<int> beat_positions;  // per beat its place in the bar, 1..meter (m2d tracker; else empty)
 };
 
 struct Choreography {
@@ -36,6 +38,10 @@ struct Choreography {
   double duration = 0;       // s
   double tempo = 0;          // beats per minute
   std::vector<double> beats; // every music beat of the song
+  std::string beat_tracker;  // "m2d" (with the three below) or "" (librosa's: the fields are not written)
+  int meter = 0;             // beats per bar (2, 3, 4; 6/8 counts 2)
+  double meter_confidence = 0;  // [0, 1]
+  std::vector<double> downbeats;  // s
   std::string decoding = "viterbi";
   float lambda = 1;
   bool forbid_repeats = false;

@@ -63,6 +63,13 @@ std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c) {
   std::vector<PhraseChoice> out = phrase_choices(c);
   double period = c.tempo > 0 ? 60.0 / c.tempo : 0.5;
   for (PhraseChoice& p : out) p.end = std::min(p.end, p.beats.back() + period);
+  for (size_t i = 0; i < out.size() && i < c.phrases.size(); ++i) {
+    const std::vector<int>& pos = c.phrases[i].beat_positions;
+    size_t first = 0;
+    while (first < pos.size() && pos[first] != 1) ++first;
+    if (first > 0 && first < pos.size() && out[i].beats.size() - first >= 2)
+      out[i].beats.erase(out[i].beats.begin(), out[i].beats.begin() + static_cast<std::ptrdiff_t>(first));
+  }
   return out;
 }
 
@@ -93,7 +100,13 @@ Pipeline::Pipeline(const PipelineOptions& o) : options_(o) {
 
 Pipeline::~Pipeline() = default;
 
-AnalysisConfig Pipeline::analysis_config(int threads) const { return frontend_analysis_config(config_.frontend, threads); }
+AnalysisConfig Pipeline::analysis_config(int threads) const { return analysis_config(threads, options_.beat_tracker); }
+
+AnalysisConfig Pipeline::analysis_config(int threads, BeatTracker tracker) const {
+  AnalysisConfig a = frontend_analysis_config(config_.frontend, threads);
+  a.beat_tracker = tracker;
+  return a;
+}
 
 size_t Pipeline::workspace_bytes(int max_batch) const { return model_->workspace_bytes(max_batch); }
 
@@ -150,6 +163,12 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
   c.duration = a.duration;
   c.tempo = a.beats.bpm;
   c.beats = a.beats.times;
+  if (a.beat_tracker == BeatTracker::m2d) {
+    c.beat_tracker = beat_tracker_name(a.beat_tracker);
+    c.meter = a.bars.meter;
+    c.meter_confidence = a.bars.confidence;
+    c.downbeats = a.bars.downbeats;
+  }
   c.decoding = decode_method_name(request.decode.method);
   c.lambda = request.decode.lambda;
   c.forbid_repeats = request.decode.forbid_repeats;
@@ -160,6 +179,10 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
     q.start = ph.start;
     q.end = ph.end;
     q.beats.assign(a.beats.times.begin() + ph.first_beat, a.beats.times.begin() + ph.end_beat);
+    if (!sp.beat_positions.empty()) {
+      q.beat_positions.assign(sp.beat_positions.begin() + ph.first_beat, sp.beat_positions.begin() + ph.end_beat);
+      q.bars = phrase_bars(sp.beat_positions, ph);
+    }
     const DancePhrase& d = library_.phrase(decoded[i].dance);
     q.dance_index = decoded[i].dance;
     q.dance_id = d.id;

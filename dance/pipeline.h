@@ -34,6 +34,7 @@ struct PipelineOptions {
   std::string html_path;        // HTML viewer; same naming rule
   bool embed_audio = true;      // the viewer carries the song (base64) or references it
   AssemblyOptions assembly;
+  BeatTracker beat_tracker = BeatTracker::m2d;  // librosa: the beats and phrases of earlier versions, byte for byte
 };
 
 // What one choreography call may vary per caller (a C API context, a server worker): the
@@ -62,7 +63,8 @@ class Pipeline {
   // from several threads at once, each with its own Workspace. Throws Error.
   Choreography choreograph(const AnalysisResult& a, const std::string& source, const ChoreographRequest& request,
                            Workspace& ws) const;
-  AnalysisConfig analysis_config(int threads) const;
+  AnalysisConfig analysis_config(int threads) const;  // with PipelineOptions::beat_tracker
+  AnalysisConfig analysis_config(int threads, BeatTracker tracker) const;
   // Bytes of workspace choreograph() needs for max_batch phrases at once.
   size_t workspace_bytes(int max_batch) const;
   int num_classes() const { return config_.arch.num_classes; }
@@ -92,6 +94,8 @@ AnalysisConfig frontend_analysis_config(const FrontendConfig& frontend, int thre
 
 // Phrase timing for assembly, end capped at one beat period after the last beat, so a long
 // silent tail doesn't slow the last beat down to a crawl.
+// A phrase that begins before its first downbeat (a pickup) starts its dance on that downbeat:
+// the pose before it is held.
 std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c);
 
 }  // namespace m2d

@@ -95,7 +95,10 @@ std::string render_timeline_svg(const Choreography& c, const DanceLibrary& lib, 
   s += "<text x=\"40\" y=\"20\" font-size=\"14\" font-weight=\"bold\">" + xml_escape(c.song) + "</text>\n";
   s += "<text x=\"40\" y=\"36\" fill=\"#555\">" + xml_escape("model " + c.model_id + ", " + fmt("%.1f", c.tempo) + " BPM, " +
                                                               std::to_string(c.beats.size()) + " beats, " +
-                                                              std::to_string(c.phrases.size()) + " phrases, " + c.decoding) +
+                                                              std::to_string(c.phrases.size()) + " phrases, " + c.decoding +
+                                                              (c.meter > 0 ? ", " + std::to_string(c.meter) + " beats per bar (" +
+                                                                                 c.beat_tracker + " beats)"
+                                                                           : std::string())) +
        "</text>\n";
   // Waveform as a filled min/max band.
   if (!in.envelope.empty()) {
@@ -117,6 +120,16 @@ std::string render_timeline_svg(const Choreography& c, const DanceLibrary& lib, 
   for (double b : c.beats)
     s += "<line x1=\"" + fmt("%.1f", x(b)) + "\" x2=\"" + fmt("%.1f", x(b)) + "\" y1=\"" + fmt("%.0f", beat_y) + "\" y2=\"" +
          fmt("%.0f", beat_y + 12) + "\"/>\n";
+  if (!c.downbeats.empty()) {  // bar lines through the waveform, downbeats as tall ticks numbered by bar
+    s += "</g>\n<g class=\"bars\" stroke=\"#2c3e50\" stroke-width=\"1.5\">\n";
+    for (size_t k = 0; k < c.downbeats.size(); ++k) {
+      const double bx = x(c.downbeats[k]);
+      s += "<line x1=\"" + fmt("%.1f", bx) + "\" x2=\"" + fmt("%.1f", bx) + "\" y1=\"" + fmt("%.0f", wave_y) + "\" y2=\"" +
+           fmt("%.0f", beat_y + 16) + "\" stroke-opacity=\"0.35\"/>\n";
+      s += "<line x1=\"" + fmt("%.1f", bx) + "\" x2=\"" + fmt("%.1f", bx) + "\" y1=\"" + fmt("%.0f", beat_y - 4) + "\" y2=\"" +
+           fmt("%.0f", beat_y + 16) + "\"/>\n";
+    }
+  }
   s += "</g>\n<g class=\"fragments\" stroke=\"#c0392b\" stroke-width=\"1.5\" stroke-dasharray=\"4 3\">\n";
   for (double f : in.fragments)
     s += "<line x1=\"" + fmt("%.1f", x(f)) + "\" x2=\"" + fmt("%.1f", x(f)) + "\" y1=\"" + fmt("%.0f", wave_y) + "\" y2=\"" +
@@ -146,7 +159,9 @@ std::string render_timeline_svg(const Choreography& c, const DanceLibrary& lib, 
   for (int t = 0; t <= dur; t += 5)
     s += "<text x=\"" + fmt("%.1f", x(t)) + "\" y=\"290\">" + std::to_string(t) + " s</text><line x1=\"" + fmt("%.1f", x(t)) +
          "\" x2=\"" + fmt("%.1f", x(t)) + "\" y1=\"275\" y2=\"280\" stroke=\"#333\"/>\n";
-  s += "</g>\n<text x=\"40\" y=\"310\" fill=\"#777\">waveform, beats (ticks), fragments (red dashes), phrases with the chosen dance, dance style</text>\n";
+  s += std::string("</g>\n<text x=\"40\" y=\"310\" fill=\"#777\">waveform, beats (ticks)") +
+       (c.downbeats.empty() ? "" : ", bar lines (tall ticks on the downbeats)") +
+       ", fragments (red dashes), phrases with the chosen dance, dance style</text>\n";
   s += "</svg>\n";
   return s;
 }

@@ -68,7 +68,11 @@ typedef struct m2d_context_options {
   int top_k;           /* alternatives per phrase in the choreography (default 5) */
   float lambda;        /* transition weight in Viterbi decoding (default 1) */
   int no_repeat;       /* 1 forbids the same dance phrase twice in a row (default 0) */
+  int beats;           /* beat tracker: M2D_BEATS_M2D (default: downbeats, meter, phrases in bars) or
+                          M2D_BEATS_LIBROSA (librosa 0.9.2's beats, the choreography of earlier versions) */
 } m2d_context_options;
+
+enum { M2D_BEATS_M2D = 0, M2D_BEATS_LIBROSA = 1 };
 
 /* Fills `options` with the defaults above. */
 M2D_API void m2d_context_options_default(m2d_context_options* options);

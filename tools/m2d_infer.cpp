@@ -155,6 +155,9 @@ int main(int argc, char** argv) {
   app.add_option("--lambda", audio.decode.lambda, "weight of log M in the Viterbi score")->capture_default_str();
   app.add_option("--top-k", audio.decode.top_k, "alternatives listed per phrase")->capture_default_str();
   app.add_flag("--no-repeat", audio.decode.forbid_repeats, "never the same dance phrase twice in a row");
+  std::string beats_text = "m2d";
+  app.add_option("--beats", beats_text, "beat tracker: m2d (downbeats, meter, phrases in bars) or librosa (earlier versions' beats and phrases)")
+      ->capture_default_str();
   app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh, <song>.joints.npy, <song>.2d.npy");
@@ -167,6 +170,7 @@ int main(int argc, char** argv) {
   }
   try {
     tensor.backend = m2d::parse_backend(backend_text);
+    audio.beat_tracker = m2d::parse_beat_tracker(beats_text);
     if (!manifest.empty()) {
       const std::vector<std::string> listed = m2d::read_manifest(manifest);
       audio_files.insert(audio_files.end(), listed.begin(), listed.end());

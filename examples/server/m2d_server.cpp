@@ -144,6 +144,8 @@ int main(int argc, char** argv) {
   app.add_option("--queue", queue, "requests allowed to wait for a worker; beyond that 503")->check(CLI::Range(0, 4096));
   app.add_option("--threads", threads, "OpenMP threads per worker")->check(CLI::Range(1, 256));
   app.add_option("--max-body-mb", max_body_mb, "largest upload accepted, MB (413 above)")->check(CLI::Range(0.001, 4096.0));
+  std::string beats = "m2d";
+  app.add_option("--beats", beats, "beat tracker: m2d or librosa")->check(CLI::IsMember({"m2d", "librosa"}));
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -151,6 +153,7 @@ int main(int argc, char** argv) {
     m2d_context_options options;
     m2d_context_options_default(&options);
     options.threads = threads;
+    options.beats = beats == "librosa" ? M2D_BEATS_LIBROSA : M2D_BEATS_M2D;
     ContextPool pool(model, workers, queue, options);
 
     httplib::Server server;

@@ -3,3 +3,5 @@ find_package(ZLIB REQUIRED)
 m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp npz.cpp DEPS ZLIB::ZLIB)
 # Every corpus clip against its librosa fixture: ~20 clips, tens of seconds.
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB LABELS slow TIMEOUT 900)
+# m2d's beat tracker, downbeats, meter and phrases in bars on synthetic songs made in the test.
+m2d_test(test_musical_time SOURCES test_musical_time.cpp)
