@@ -4,8 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
-#include <cstdio>
-#include <cstdlib>
 
 #include "common/error.h"
 
@@ -60,7 +58,11 @@ double class_ratio(const std::vector<double>& strength, int m) {
 }
 
 // A faster level keeps at least this share of the slower one's salience.
-constexpr double kMinSalienceKept = 0.6;
+constexpr double kMinSalienceKept = 0.7;
+// Floor of the relative autocorrelation in the candidate score (a negative one would flip it).
+constexpr double kMinPeriodicity = 1e-3;
+// Exponent of the relative autocorrelation in the candidate score (tuned on the development set).
+constexpr double kPeriodicityWeight = 0.5;
 
 struct Candidate {
   double bpm = 0;
@@ -158,33 +160,29 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
       if (!seen) cands.push_back(track(bpm));
     }
     if (cands.empty()) cands.push_back(track(60.0 * fps / top_lag));
+    // The most salient candidate, weighted by its periodicity (a level whose beats land on strong
+    // onsets but that does not repeat, e.g. 3 beats of a 4/4 song, loses).
+    const double ac_top = ac[top] > 0 ? ac[top] : 1.0;
+    auto score = [&](const Candidate& k) {
+      return k.salience * std::pow(std::max(kMinPeriodicity, ac[std::lround(lag_of(k.bpm))] / ac_top), kPeriodicityWeight);
+    };
     int pick = 0;
     for (int i = 1; i < static_cast<int>(cands.size()); ++i)
-      if (cands[i].salience > cands[pick].salience) pick = i;
-    best = std::move(cands[pick]);
-    if (std::getenv("M2D_BEAT_DEBUG")) {
-      std::fprintf(stderr, "top %.1f\n", 60 * fps / top_lag);
-      for (const Candidate& k : cands) std::fprintf(stderr, "cand %.1f sal %.3f\n", k.bpm, k.salience);
-    }
-    // Then faster while the level between the beats is as strong as the beats: x2 or x3.
+      if (score(cands[i]) > score(cands[pick])) pick = i;
+    // Then faster, to a candidate x2 or x3, while the beats between are as strong as the beats and
+    // sit on onsets as well (a level between the onsets loses salience).
     for (bool faster = true; faster;) {
       faster = false;
-      for (int m : {2, 3}) {
-        const double bpm = best.bpm * m;
-        if (bpm > c.max_bpm) continue;
-        double lag = peak_near(lag_of(bpm));
-        if (std::abs(lag / lag_of(bpm) - 1) > 0.02) lag = lag_of(bpm);  // another periodicity's peak: keep the multiple
-        Candidate k = track(60.0 * fps / lag);
-        const double ratio = class_ratio(k.strength, m);
-        if (std::getenv("M2D_BEAT_DEBUG")) std::fprintf(stderr, "  x%d %.1f ratio %.3f sal %.3f\n", m, k.bpm, ratio, k.salience);
-        // The faster beats must sit on onsets as well (a level between the onsets loses salience).
-        if (ratio >= c.subdivision_ratio && k.salience >= kMinSalienceKept * best.salience) {
-          best = std::move(k);
-          faster = true;
-          break;
-        }
-      }
+      for (int m : {2, 3})
+        for (int i = 0; i < static_cast<int>(cands.size()) && !faster; ++i)
+          if (std::abs(cands[i].bpm / (cands[pick].bpm * m) - 1) < 0.03 &&
+              class_ratio(cands[i].strength, m) >= c.subdivision_ratio &&
+              cands[i].salience >= kMinSalienceKept * cands[pick].salience) {
+            pick = i;
+            faster = true;
+          }
     }
+    best = std::move(cands[pick]);
   }
 
   // Sub-frame refinement: the envelope's peak within +-1 frame, parabolic.

@@ -47,6 +47,14 @@ def within(times, ref):
     return [bool(len(ref) and np.min(np.abs(ref - t)) <= WINDOW) for t in times]
 
 
+def true_meter(gt):
+    """Beats per bar: the dev set's "meter", else the corpus's first time signature (6/8 counts 2)."""
+    if "meter" in gt:
+        return gt["meter"]
+    num, den = (int(v) for v in gt["time_signatures"][0][1].split("/"))
+    return num // 3 if den == 8 and num in (6, 9, 12) else num
+
+
 def score(gt, a):
     ref, est = np.asarray(gt["beats"]), np.asarray(a["beats"])
     rt, et = mir_eval.beat.trim_beats(ref), mir_eval.beat.trim_beats(est)
@@ -60,7 +68,7 @@ def score(gt, a):
     beats = a["beats"]
     starts = [beats[p["first_beat"]] for p in a["phrases"][1:] if p["first_beat"] < len(beats)]
     hits = within(starts, gt["downbeats"])
-    return {"F": f, "CMLt": cmlt, "AMLt": amlt, "downbeat F": db_f, "meter": float(meter == gt["meter"]),
+    return {"F": f, "CMLt": cmlt, "AMLt": amlt, "downbeat F": db_f, "meter": float(meter == true_meter(gt)),
             "phrase@1": hits, "bpm": a["tempo"]}
 
 
@@ -96,7 +104,7 @@ def main():
                     if per_song:
                         print("  %-22s %-7s F %.3f CMLt %.3f AMLt %.3f dbF %.3f meter %s/%s bpm %.1f phrase@1 %d/%d" % (
                             os.path.basename(p), tracker, s["F"], s["CMLt"], s["AMLt"], s["downbeat F"],
-                            a.get("meter", "-"), gt["meter"], s["bpm"], sum(s["phrase@1"]), len(s["phrase@1"])), file=sys.stderr)
+                            a.get("meter", "-"), true_meter(gt), s["bpm"], sum(s["phrase@1"]), len(s["phrase@1"])), file=sys.stderr)
                 hits = [h for r in rows for h in r["phrase@1"]]
                 vals = [np.mean([r[c] for r in rows]) for c in cols[:-1]] + [np.mean(hits) if hits else 0.0]
                 name = arg if len(arg) < 40 else "..." + arg[-37:]

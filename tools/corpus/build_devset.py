@@ -13,7 +13,9 @@ Rendering: fluidsynth with fluid-soundfont-gm's FluidR3_GM.sf2 (MIT). Needs the 
 fluidsynth, fluid-soundfont-gm, python3-mido, python3-soundfile, abcmidi, planetblupi-music-midi.
 
 A beat is one 1/d note of an n/d signature, a dotted quarter in compound 6/8, 9/8, 12/8 (so 6/8
-has 2 beats per bar); bars start at each time-signature event.
+has 2 beats per bar); bars start at each time-signature event. Where a file plays every note a constant lead-in after
+its grid (planetblupi's music004-009: ~20 of 192 ticks), the grid is moved onto the notes
+(note_offset_ticks in the .gt.json).
 Usage: /usr/bin/python3 tools/corpus/build_devset.py [OUT_DIR] [--only NAME]"""
 import json
 import os
@@ -65,6 +67,25 @@ def beat_grid(mid, t_end_ticks):
             t += beat
             k += 1
     return ticks, pos, meters
+
+
+def note_offset(mid):
+    """Ticks by which the notes sit after the beat grid: the median note-on residual on the eighth
+    grid when at least half of the notes lie within 3 ticks of it (some files play every note a
+    constant lead-in after the bar line); else 0."""
+    g = mid.ticks_per_beat // 2
+    r = []
+    for track in mid.tracks:
+        t = 0
+        for msg in track:
+            t += msg.time
+            if msg.type == "note_on" and msg.velocity > 0:
+                x = t % g
+                r.append(x if x < g / 2 else x - g)
+    if not r:
+        return 0
+    med = float(np.median(r))
+    return int(round(med)) if np.mean(np.abs(np.asarray(r) - med) <= 3) >= 0.5 else 0
 
 
 def tick_to_seconds(mid):
@@ -143,9 +164,10 @@ def make_entry(name, mid, start, source, licence, notes, tmp):
         y = y / peak * 10 ** (-1 / 20)
     conv = tick_to_seconds(mid)
     ticks, pos, meters = beat_grid(mid, last_tick(mid) + 8 * mid.ticks_per_beat)
+    lead = note_offset(mid)
     beats, bpos, bmeter = [], [], []
     for tk, p, m in zip(ticks, pos, meters):
-        s = conv(tk) - start
+        s = conv(tk + lead) - start
         if -1e-6 <= s < SECONDS - 1e-6:
             beats.append(round(max(s, 0.0), 6))
             bpos.append(p)
@@ -153,7 +175,7 @@ def make_entry(name, mid, start, source, licence, notes, tmp):
     meter = max(set(bmeter), key=bmeter.count) if bmeter else 4
     gt = {"source": "midi", "beats": beats, "beat_positions": bpos,
           "downbeats": [t for t, p in zip(beats, bpos) if p == 1], "meter": meter, "excerpt_start_s": start,
-          "origin": source, "licence": licence, "notes": notes,
+          "origin": source, "licence": licence, "notes": notes, "note_offset_ticks": lead,
           "beat_definition": "one beat per 1/d note of the n/d signature (dotted quarter in 6/8, 9/8, 12/8); bars from each time-signature event"}
     return y, gt
 
