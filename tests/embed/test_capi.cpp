@@ -68,6 +68,33 @@ TEST_CASE("C API: bad input is a status and a message naming it") {
   m2d_model_close(m);
 }
 
+TEST_CASE("C API: the beat tracker option (m2d by default: bars; librosa: the earlier choreography)") {
+  m2d_error err{};
+  m2d_model* m = nullptr;
+  REQUIRE(m2d_model_open(model_path().c_str(), lib_dir().c_str(), &m, &err) == M2D_STATUS_OK);
+  m2d_context_options o;
+  m2d_context_options_default(&o);
+  CHECK(o.beats == M2D_BEATS_M2D);
+  o.threads = 1;
+  o.beats = 7;
+  m2d_context* c = nullptr;
+  CHECK(m2d_context_create(m, &o, &c, &err) == M2D_STATUS_BAD_ARGUMENT);
+  CHECK(std::string(err.message).find("beats") != std::string::npos);
+  for (int beats : {M2D_BEATS_M2D, M2D_BEATS_LIBROSA}) {
+    CAPTURE(beats);
+    o.beats = beats;
+    REQUIRE(m2d_context_create(m, &o, &c, &err) == M2D_STATUS_OK);
+    m2d_result* r = nullptr;
+    REQUIRE(m2d_context_choreograph_file(c, song().c_str(), &r, &err) == M2D_STATUS_OK);
+    const std::string json = m2d_result_json(r);
+    CHECK((json.find("\"beat_tracker\"") != std::string::npos) == (beats == M2D_BEATS_M2D));
+    CHECK((json.find("\"beat_positions\"") != std::string::npos) == (beats == M2D_BEATS_M2D));
+    m2d_result_free(r);
+    m2d_context_free(c);
+  }
+  m2d_model_close(m);
+}
+
 TEST_CASE("C API: file and memory give the same choreography; contexts on threads agree") {
   m2d::api::Model model(model_path(), lib_dir());
   m2d_context_options o;
