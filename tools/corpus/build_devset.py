@@ -34,15 +34,18 @@ SECONDS = 30.0
 TPB = 480
 
 
-def beat_grid(mid, t_end_ticks):
-    """(beat ticks, positions, beats per bar per beat) from the time signatures of a MidiFile."""
-    ts = []
+def timed(mid):
+    """Every message of every track with its absolute tick."""
     for track in mid.tracks:
         t = 0
         for msg in track:
             t += msg.time
-            if msg.type == "time_signature":
-                ts.append((t, msg.numerator, msg.denominator))
+            yield t, msg
+
+
+def beat_grid(mid, t_end_ticks):
+    """(beat ticks, positions, beats per bar per beat) from the time signatures of a MidiFile."""
+    ts = [(t, msg.numerator, msg.denominator) for t, msg in timed(mid) if msg.type == "time_signature"]
     if not ts or ts[0][0] > 0:
         ts.insert(0, (0, 4, 4))
     ts.sort()
@@ -74,14 +77,7 @@ def note_offset(mid):
     grid when at least half of the notes lie within 3 ticks of it (some files play every note a
     constant lead-in after the bar line); else 0."""
     g = mid.ticks_per_beat // 2
-    r = []
-    for track in mid.tracks:
-        t = 0
-        for msg in track:
-            t += msg.time
-            if msg.type == "note_on" and msg.velocity > 0:
-                x = t % g
-                r.append(x if x < g / 2 else x - g)
+    r = [t % g if t % g < g / 2 else t % g - g for t, msg in timed(mid) if msg.type == "note_on" and msg.velocity > 0]
     if not r:
         return 0
     med = float(np.median(r))
@@ -89,14 +85,7 @@ def note_offset(mid):
 
 
 def tick_to_seconds(mid):
-    tempos = []
-    for track in mid.tracks:
-        t = 0
-        for msg in track:
-            t += msg.time
-            if msg.type == "set_tempo":
-                tempos.append((t, msg.tempo))
-    tempos.sort()
+    tempos = sorted((t, msg.tempo) for t, msg in timed(mid) if msg.type == "set_tempo")
     if not tempos or tempos[0][0] > 0:
         tempos.insert(0, (0, 500000))
     tpb = mid.ticks_per_beat
@@ -113,13 +102,7 @@ def tick_to_seconds(mid):
 
 
 def last_tick(mid):
-    end = 0
-    for track in mid.tracks:
-        t = 0
-        for msg in track:
-            t += msg.time
-        end = max(end, t)
-    return end
+    return max((t for t, _ in timed(mid)), default=0)
 
 
 def render(mid_path, wav_path):
