@@ -12,6 +12,8 @@ namespace {
 
 constexpr int kMinBeats = 8;
 constexpr int kMeters[] = {2, 3, 4};
+constexpr int kFourFirst = 2 + 3;   // index of (meter 4, phase 0) in BarResult::scores
+constexpr double kHalfBarShare = 0.6;
 
 void check(bool ok, const std::string& what) {
   if (!ok) throw Error(Status::bad_argument, "meter: " + what);
@@ -161,6 +163,15 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
       r.scores.push_back(s);
       if (s > best) { second = best; best = s; best_m = m; best_p = p; }
       else if (s > second) second = s;
+    }
+  }
+  // 4 beats per bar whose bar line two beats later scores nearly as well is a 2-beat bar
+  // counted twice (2/4, 6/8 with a chord per bar): its harmonic spans straddle two bars alike.
+  if (best_m == 4) {
+    const double other = r.scores[kFourFirst + (best_p + 2) % 4] - c.prior_four;
+    if (other >= kHalfBarShare * (best - c.prior_four)) {
+      best_m = 2;
+      best_p %= 2;
     }
   }
   r.meter = best_m;
