@@ -38,7 +38,41 @@ Choreography sample() {
   return c;
 }
 
+// The sample with bars from the m2d tracker: 4/4 with a one-beat pickup.
+Choreography sample_in_bars() {
+  Choreography c = sample();
+  c.beat_tracker = "m2d";
+  c.meter = 4;
+  c.meter_confidence = 0.42;
+  for (size_t i = 1; i < c.beats.size(); i += 4) c.downbeats.push_back(c.beats[i]);
+  for (size_t p = 0; p < c.phrases.size(); ++p)
+    for (size_t k = 0; k < c.phrases[p].beats.size(); ++k) {
+      c.phrases[p].beat_positions.push_back(static_cast<int>((8 * p + k + 3) % 4) + 1);
+      c.phrases[p].bars += c.phrases[p].beat_positions.back() == 1;
+    }
+  return c;
+}
+
 }  // namespace
+
+TEST_CASE("choreography: bars round trip; without a beat tracker name none of their fields is written") {
+  const Choreography c = sample_in_bars();
+  const std::string text = choreography_to_json(c);
+  const Choreography d = choreography_from_json(text, "x.json");
+  CHECK(d.beat_tracker == "m2d");
+  CHECK(d.meter == 4);
+  CHECK(d.meter_confidence == doctest::Approx(0.42));
+  CHECK(d.downbeats.size() == 4);
+  REQUIRE(d.phrases.size() == 2);
+  CHECK(d.phrases[0].beat_positions == std::vector<int>{4, 1, 2, 3, 4, 1, 2, 3});
+  CHECK(d.phrases[0].bars == 2);
+  CHECK(choreography_to_json(d) == text);
+  const std::string plain = choreography_to_json(sample());
+  for (const char* key : {"beat_tracker", "meter", "downbeats", "beat_positions", "\"bars\""}) CHECK(plain.find(key) == std::string::npos);
+  std::string broken = text;
+  broken.replace(broken.find("[\n    4,"), 8, "[\n    9,");
+  CHECK_THROWS_WITH(choreography_from_json(broken, "x.json"), doctest::Contains("bar positions 1..meter"));
+}
 
 TEST_CASE("choreography: JSON round trip") {
   const Choreography c = sample();
@@ -66,6 +100,9 @@ TEST_CASE("choreography: malformed files are errors") {
 TEST_CASE("choreography: output is valid against docs/choreography.schema.json") {
   const std::string dir = m2d_test::temp_dir("schema");
   write_file_atomic(dir + "/good.json", choreography_to_json(sample()));
+  write_file_atomic(dir + "/bars.json", choreography_to_json(sample_in_bars()));
+  CHECK(std::system((std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR + "/tools/dance/validate_choreography.py " + dir +
+                     "/bars.json").c_str()) == 0);
   Choreography bad = sample();
   bad.phrases[1].probability = 1.5f;
   write_file_atomic(dir + "/bad.json", choreography_to_json(bad));
