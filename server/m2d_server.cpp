@@ -308,6 +308,7 @@ class Service {
       m2d_context_options options;
       m2d_context_options_default(&options);
       options.threads = o_.threads;
+      options.beats = o_.beats == "librosa" ? M2D_BEATS_LIBROSA : M2D_BEATS_M2D;
       pool_ = std::make_unique<InferencePool>(*model_, o_.workers, o_.queue, options);
       loaded_ = true;
       log_line(json{{"time", iso_time_now()}, {"event", "ready"}, {"model", model_id_.to_json()},

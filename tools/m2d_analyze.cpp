@@ -18,7 +18,7 @@
 namespace {
 
 struct Options {
-  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best";
+  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best", beats = "m2d";
   m2d::AnalysisConfig config;
   std::string phrase_tensors, cap_rule = "cap_beat";
   m2d::SongConfig song;
@@ -40,6 +40,8 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--fmax", o.config.mel.fmax, "highest mel frequency, Hz (0: sr/2)")->capture_default_str();
   app.add_option("--power", o.config.mel.power, "spectrogram exponent (2: power)")->capture_default_str();
   app.add_option("--top-db", o.config.db.top_db, "power_to_db floor below the max, dB")->capture_default_str();
+  app.add_option("--beats", o.beats, "beat tracker: m2d (with downbeats and meter) or librosa (librosa 0.9.2 parity)")
+      ->capture_default_str();
   app.add_option("--start-bpm", o.config.beat.tempo.start_bpm, "tempo prior centre, BPM")->capture_default_str();
   app.add_option("--tightness", o.config.beat.tightness, "beat tracker tightness")->capture_default_str();
   app.add_option("--bpm", o.config.beat.bpm, "use this tempo instead of estimating it (0: estimate)")->capture_default_str();
@@ -62,6 +64,7 @@ void add_options(CLI::App& app, Options& o) {
 
 void run(Options& o) {
   o.config.resampler = m2d::parse_resampler(o.resampler);
+  o.config.beat_tracker = m2d::parse_beat_tracker(o.beats);
   o.song.phrase.cap_rule = m2d::parse_cap_rule(o.cap_rule);
   const double t0 = m2d::wall_seconds();
   m2d::Profile profile_data;

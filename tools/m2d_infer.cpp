@@ -134,6 +134,9 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
   app.add_flag("--profile", profile, "print each stage's wall and CPU time on stderr (also M2D_PROFILE=1)");
+  std::string beats_text = "m2d";
+  app.add_option("--beats", beats_text, "beat tracker: m2d (downbeats, meter, phrases in bars) or librosa (earlier versions' beats and phrases)")
+      ->capture_default_str();
   app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
   app.add_flag("--motion", audio.write_motion, "also write <song>.bvh (rotations), <song>.glb (skinned glTF 2.0), <song>.joints.npy, <song>.2d.npy");
@@ -147,6 +150,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "m2d-infer: %s\n", m2d::precision_fallback_message(tensor.precision).c_str());
     if (tensor.precision != m2d::Precision::fp32 && tensor.backend != m2d::Backend::fast)
       throw m2d::Error(m2d::Status::bad_argument, "--precision " + precision_text + " runs on the fast backend only");
+    audio.beat_tracker = m2d::parse_beat_tracker(beats_text);
     if (!manifest.empty()) {
       const std::vector<std::string> listed = m2d::read_manifest(manifest);
       audio_files.insert(audio_files.end(), listed.begin(), listed.end());

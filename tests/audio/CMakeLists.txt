@@ -6,3 +6,5 @@ m2d_test(test_audio SOURCES test_synthetic.cpp test_errors.cpp test_formats.cpp 
 m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB CORPUS)
 # Truncated files: read as far as they go, with a warning (files made in the test).
 m2d_test(test_audio_truncated SOURCES test_truncated.cpp DEPS PkgConfig::SNDFILE)
+# m2d's beat tracker, downbeats, meter and phrases in bars on synthetic songs made in the test.
+m2d_test(test_musical_time SOURCES test_musical_time.cpp)
