@@ -67,7 +67,8 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
   Profile::Scope open_stage(profile, "model load");
   std::shared_ptr<const WeightFile> file = WeightFile::open(per_song.model_path);
   open_stage.stop();
-  const AnalysisConfig analysis = frontend_analysis_config(file->config().frontend, per_song.threads);
+  AnalysisConfig analysis = frontend_analysis_config(file->config().frontend, per_song.threads);
+  analysis.beat_tracker = per_song.beat_tracker;  // as Pipeline::analysis_config: the same beats as run_song
   std::promise<void> loaded_promise;
   std::shared_future<void> loaded = loaded_promise.get_future().share();
   std::unique_ptr<const Pipeline> pipeline;

@@ -123,6 +123,7 @@ void warn_all(const json& warnings) {
 struct AnalyzeOptions {
   m2d::AnalysisConfig config;
   m2d::SongConfig song;
+  AnalyzeOptions() { config.beat_tracker = m2d::BeatTracker::m2d; }  // m2d-analyze's default (--beats m2d)
 };
 
 template <class T>
@@ -172,6 +173,9 @@ const std::map<std::string, Setter>& analyze_setters() {
       o.song.phrase.cap_rule = m2d::parse_cap_rule(cast_option<std::string>("cap_rule", v));
     };
     s["trim"] = [](AnalyzeOptions& o, const py::handle& v) { o.config.beat.trim = cast_option<bool>("trim", v); };
+    s["beats"] = [](AnalyzeOptions& o, const py::handle& v) {
+      o.config.beat_tracker = m2d::parse_beat_tracker(cast_option<std::string>("beats", v));
+    };
     return s;
   }();
   return setters;
@@ -340,7 +344,7 @@ PYBIND11_MODULE(m2d, m) {
         "The front end, melody, structure and phrases of one audio file: the dict m2d-analyze --json writes "
         "(numeric arrays as numpy arrays). Options are m2d-analyze's flags with '_' for '-' (sr, n_fft, hop_length, "
         "n_mels, fmin, fmax, power, top_db, start_bpm, tightness, bpm, trim, threads, resampler, segment_types, "
-        "min_beats, max_beats, cap_beat, cap_rule, rest_min, long_tone_cents, melody_hop, norm_offset, norm_scale).");
+        "min_beats, max_beats, cap_beat, cap_rule, beats, rest_min, long_tone_cents, melody_hop, norm_offset, norm_scale).");
 
   py::class_<PyModel>(m, "Model", "A weight file, opened once; run() may be called many times.")
       .def(py::init<const std::string&, const std::string&>(), py::arg("path"), py::arg("backend") = "fast")
