@@ -302,8 +302,7 @@ class Service {
       const bool bf16 = o_.precision == "bf16";
       model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir, bf16 ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32);
       if (bf16 && model_->precision() != M2D_PRECISION_BF16)
-        std::fprintf(stderr, "m2d-server: precision bf16: this CPU has no AVX-512 BF16; running fp32
-");
+        std::fprintf(stderr, "m2d-server: precision bf16: this CPU has no AVX-512 BF16; running fp32\n");
       std::tie(model_id_, library_id_) = identities(*model_);
       m2d_context_options options;
       m2d_context_options_default(&options);

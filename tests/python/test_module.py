@@ -102,15 +102,26 @@ try:
     write_song(song)
     cases = [(clip, {}, []), (song, {}, []),
              (song, {"n_mels": 64, "hop_length": 256, "cap_rule": "strongest_onset", "trim": False},
-              ["--n-mels", "64", "--hop-length", "256", "--cap-rule", "strongest_onset", "--no-trim"])]
+              ["--n-mels", "64", "--hop-length", "256", "--cap-rule", "strongest_onset", "--no-trim"]),
+             (song, {"beats": "librosa"}, ["--beats", "librosa"])]
+    # The corpus clips the suite carries (tests/data/corpus), and the whole corpus when configured.
+    corpus_dirs = [os.path.join(src, "tests", "data", "corpus")] + [d for d in sys.argv[3:] if d]
+    seen = set()
+    for d in corpus_dirs:
+        for name in sorted(os.listdir(d)) if os.path.isdir(d) else []:
+            stem, ext = os.path.splitext(name)
+            if ext in (".wav", ".flac", ".ogg") and stem not in seen:
+                seen.add(stem)
+                cases.append((os.path.join(d, name), {}, []))
     for path, kwargs, flags in cases:
         out = os.path.join(tmp, "analysis.json")
         r = tool("m2d-analyze", path, "--json", out, *flags)
         check(r.returncode == 0, f"m2d-analyze {path}: {r.stderr}")
         want = json.load(open(out))
         got = m2d.analyze(path, **kwargs)
-        check(isinstance(got["beats"], np.ndarray) and got["beats"].dtype == np.float64, "beats is a float64 numpy array")
-        check(isinstance(got["beat_frames"], np.ndarray) and got["beat_frames"].dtype == np.int64, "beat_frames is int64")
+        if len(want["beats"]):  # an empty array has no element type to go by (silence): a list
+            check(isinstance(got["beats"], np.ndarray) and got["beats"].dtype == np.float64, "beats is a float64 numpy array")
+            check(isinstance(got["beat_frames"], np.ndarray) and got["beat_frames"].dtype == np.int64, "beat_frames is int64")
         for k in TIMINGS:
             want.pop(k, None)
             got.pop(k, None)
