@@ -29,6 +29,7 @@
 #include "dance/motion_metrics.h"
 #include "dance/skeleton_ops.h"
 #include "nets/weight_file.h"
+#include "tools/tool_main.h"
 
 namespace {
 
@@ -180,24 +181,10 @@ int main(int argc, char** argv) {
   chk->add_option("--model", model, "also check a model's K and dance ids against it");
   CLI::App* inf = app.add_subcommand("info", "describe a library as JSON");
   inf->add_option("library", dir, "library folder")->required();
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : m2d::exit_code(m2d::Status::bad_argument);
-  }
-  try {
+  m2d::tool::add_version_flag(app, "m2d-library", {m2d::kDanceLibrary, m2d::kWeightFile});
+  return m2d::tool::run_main("m2d-library", app, argc, argv, [&] {
     if (imp->parsed()) return run_import(ia);
     if (chk->parsed()) return run_check(dir, model);
     return run_info(dir);
-  } catch (const m2d::Error& e) {
-    std::fprintf(stderr, "m2d-library: %s\n", e.what());
-    return m2d::exit_code(e.status());
-  } catch (const std::bad_alloc&) {
-    std::fprintf(stderr, "m2d-library: out of memory\n");
-    return m2d::exit_code(m2d::Status::out_of_memory);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "m2d-library: internal error: %s\n", e.what());
-    return m2d::exit_code(m2d::Status::internal);
-  }
+  });
 }
