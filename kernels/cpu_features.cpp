@@ -1,6 +1,10 @@
 // Compiled without ISA flags: this file must run on any x86-64.
 #include "kernels/cpu_features.h"
 
+#if defined(__x86_64__) || defined(__i386__)
+#include <cpuid.h>
+#endif
+
 #include <cstdlib>
 #include <cstring>
 #include <mutex>
@@ -37,9 +41,10 @@ unsigned detect_ext(Isa isa) {
   __builtin_cpu_init();
   if (isa == Isa::avx512 && M2D_HAS_AVX512BF16 && __builtin_cpu_supports("avx512bf16")) bits |= 1u << 0;
   if (isa == Isa::avx512 && M2D_HAS_AVX512VNNI && __builtin_cpu_supports("avx512vnni")) bits |= 1u << 1;
-#if defined(__GNUC__) && (__GNUC__ >= 11 || defined(__clang__))
-  if (isa != Isa::scalar && __builtin_cpu_supports("avxvnni")) bits |= 1u << 2;
-#endif
+  // AVX-VNNI: CPUID leaf 7 sub-leaf 1, EAX bit 4, read directly (clang 14's
+  // __builtin_cpu_supports has no name for it); the OS's YMM state is implied by isa >= avx2.
+  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+  if (isa != Isa::scalar && __get_cpuid_count(7, 1, &eax, &ebx, &ecx, &edx) && (eax & (1u << 4))) bits |= 1u << 2;
 #else
   (void)isa;
 #endif
