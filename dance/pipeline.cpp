@@ -287,6 +287,11 @@ SongResult Pipeline::finish_song(const std::string& path, const AnalysisResult& 
         // skinned glTF 2.0 binary (docs/motion_outputs.md).
         add(base + ".bvh", skeleton_motion_to_bvh(skeletal.skeleton, skeletal.motion));
         add(base + ".glb", skeleton_motion_to_glb(skeletal.skeleton, skeletal.motion));
+        // Every rig joint's world position (forward kinematics, metres): what an importer of the
+        // BVH or the GLB must reproduce; the coco13 view stays in .joints.npy.
+        const std::vector<float> world = forward_kinematics(skeletal.skeleton, skeletal.motion);
+        add(base + ".rig_joints.npy",
+            npy_serialize_f32(world.data(), {skeletal.motion.frames, skeletal.skeleton.joints(), 3}));
       } else {
         if (motion.joints != kCoco13Joints)
           throw Error(Status::unsupported, base + ".bvh: the positions-only BVH knows the coco13 skeleton only, library has '" +

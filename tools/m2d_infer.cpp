@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--plot", audio.plot_path, "SVG timeline (several songs: {song} in the name, or -<song> is added)");
   app.add_option("--html", audio.html_path, "HTML viewer with the song and a dancing stick figure (naming as --plot)");
-  app.add_flag("--motion", audio.write_motion, "also write <song>.bvh (rotations), <song>.glb (skinned glTF 2.0), <song>.joints.npy, <song>.2d.npy");
+  app.add_flag("--motion", audio.write_motion, "also write <song>.bvh (rotations), <song>.glb (skinned glTF 2.0), <song>.rig_joints.npy, <song>.joints.npy, <song>.2d.npy");
   app.add_flag("--in-place", audio.assembly.in_place, "skeletal motion: remove the root's floor-plane travel (default: root motion kept)");
   app.add_flag("!--embed-audio", audio.embed_audio, "the viewer references the audio file instead of embedding it");
   m2d::tool::add_version_flag(app, "m2d-infer", {m2d::kWeightFile, m2d::kDanceLibrary, m2d::kChoreography, m2d::kNpy});

@@ -3,7 +3,7 @@
 
     real_clients.py CLIENT FIXTURE_EXE WORK_DIR   one client on a synthetic motion
     real_clients.py song BASE                     every client on m2d-infer's BASE.bvh, BASE.glb
-                                                  against BASE.joints.npy
+                                                  against BASE.rig_joints.npy
     real_clients.py take FIXTURE_EXE WORK_DIR TAKE.bvh.gz SCALE
                                                   every client on a real motion-capture take put
                                                   through m2d's writers (bvh_to_motion_json.py)
@@ -95,7 +95,7 @@ def validator(glb):
 def main():
     if sys.argv[1] == "song":
         base = sys.argv[2]
-        bvh, glb, fk = base + ".bvh", base + ".glb", base + ".joints.npy"
+        bvh, glb, fk = base + ".bvh", base + ".glb", base + ".rig_joints.npy"
         fps = bvh_fps(bvh)
         blender(bvh, fk, fps)
         blender(glb, fk, fps)
