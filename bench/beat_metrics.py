@@ -9,7 +9,7 @@ path has no meter tracker and assumes 4), and the share of phrase starts (after 
 which starts at 0 s by construction) within 70 ms of a true downbeat.
 
 Usage: /usr/bin/python3 bench/beat_metrics.py [--bin build/bin] [--per-song] [--jobs 2] DIR_OR_GLOB...
-  e.g. bench/beat_metrics.py devset '../shared/corpus/midi_*.flac'"""
+  e.g. bench/beat_metrics.py devset 'CORPUS_DIR/midi_*.flac'"""
 import glob
 import json
 import os

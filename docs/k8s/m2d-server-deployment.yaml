@@ -27,7 +27,7 @@ spec:
       terminationGracePeriodSeconds: 40     # > --drain-seconds
       containers:
         - name: m2d-server
-          image: registry.example.com/m2d:0.1.0
+          image: registry.example.com/m2d:0.2.0
           command: ["m2d-server"]
           args: ["--model", "/models/paper.m2dw", "--library", "/models/library",
                  "--host", "0.0.0.0", "--port", "8080", "--token-file", "/secrets/m2d/tokens",

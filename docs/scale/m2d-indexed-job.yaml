@@ -14,7 +14,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: m2d
-          image: registry.example.com/m2d:0.1.0
+          image: registry.example.com/m2d:0.2.0
           command: ["m2d-infer"]
           args: ["--model", "/models/paper.m2dw", "--library", "/models/library",
                  "--manifest", "/data/songs.txt", "--shard", "env/8", "--resume",

@@ -1,22 +1,23 @@
 #!/bin/sh
 # Rebuilds the demo dance library (models/demo_library/, format version 2: skeleton + rotations)
-# from the CMU takes in ../shared/dance/raw with m2d-library import. A maintainer command: the
+# from the raw CMU takes (RAW_DIR, listed in models/demo_library/LICENSE.md) with m2d-library import. A maintainer command: the
 # build and the tests never read the raw data.
 #
-#   tools/dance/build_demo_library.sh [BUILD_DIR] [RAW_DIR] [OUT_DIR]
+#   tools/dance/build_demo_library.sh BUILD_DIR RAW_DIR [OUT_DIR]
 #
 # The phrases, their ids, order and beat marks are those of the version 1 library: the beat
 # marks come from tools/dance/build_library.py's detector (its --beats-out), given to
 # m2d-library import per take with the same trimming (0.5 s each end), frame rate (30 fps),
-# salsa rate (60 fps, docs/notes/issue-7.md) and phrase cutter. Skeleton: the DAZ release's
+# salsa rate (60 fps, docs/decisions/006-dance-beat-detector.md) and phrase cutter. Skeleton: the DAZ release's
 # 43-joint skeleton of take 60_01 without eyes and fingers (23 joints with the two foot End
 # Sites), scaled to a 1.55 m rest height (foot tip to head joint); the Indian (3dsMax) and
 # modern (MotionBuilder) takes are retargeted onto it (tools/dance/maps/*.json).
 set -eu
 here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
-build=${1:-$root/build}
-raw=${2:-$root/../shared/dance/raw}
+[ $# -ge 2 ] || { echo "usage: build_demo_library.sh BUILD_DIR RAW_DIR [OUT_DIR]" >&2; exit 2; }
+build=$1
+raw=$2
 out=${3:-$root/models/demo_library}
 lib="$build/bin/m2d-library"
 [ -x "$lib" ] || { echo "build_demo_library: $lib not found (cmake --build $build --target m2d-library)" >&2; exit 2; }
