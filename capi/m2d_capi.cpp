@@ -148,8 +148,15 @@ m2d_status m2d_model_open_precision(const char* weights_path, const char* librar
                                     m2d_model** out, m2d_error* err) {
   return guarded(err, [&] {
     require(weights_path && library_dir && out, "m2d_model_open: weights_path, library_dir and out must not be NULL");
-    require(precision == M2D_PRECISION_FP32 || precision == M2D_PRECISION_BF16,
-            "m2d_model_open_precision: precision is not M2D_PRECISION_FP32 (0) or M2D_PRECISION_BF16 (1)");
+    // A C caller may pass any int: read it as one (loading an out-of-range value through the
+    // enum type is undefined behaviour in C++).
+    int value = 0;
+    static_assert(sizeof value == sizeof precision, "m2d_precision is an int-sized enum");
+    std::memcpy(&value, &precision, sizeof value);
+    require(value == M2D_PRECISION_FP32 || value == M2D_PRECISION_BF16,
+            ("m2d_model_open_precision: precision " + std::to_string(value) +
+             " is not M2D_PRECISION_FP32 (0) or M2D_PRECISION_BF16 (1)")
+                .c_str());
     *out = nullptr;
     m2d::PipelineOptions po;
     po.model_path = weights_path;

@@ -46,8 +46,8 @@ Songs make_songs(const std::string& name) {
   s.a = s.dir + "/song_a.wav";
   s.b = s.dir + "/song_b.wav";
   const std::string make = std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR + "/bench/make_song.py ";
-  for (const auto& [path, args] : {std::make_pair(s.a, sanitized ? " 10 128 1" : " 24 128 1"),
-                                   std::make_pair(s.b, sanitized ? " 8 97 2" : " 17 97 2")}) {
+  for (const auto& [path, args] : {std::make_pair(s.a, sanitized ? " 16 128 1" : " 24 128 1"),
+                                   std::make_pair(s.b, sanitized ? " 15 97 2" : " 17 97 2")}) {
     const Ran m = run(make + path + args);
     REQUIRE_MESSAGE(m.rc == 0, m.out);
   }
