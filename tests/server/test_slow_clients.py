@@ -123,7 +123,8 @@ finally:
 server = Server(bin_dir, src, "--max-connections", "4", "--header-timeout", "60")
 try:
     held = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(4)]
-    time.sleep(0.3)
+    # The server must have taken all four before the fifth comes (slower under the sanitizers).
+    time.sleep(2.0 if os.environ.get("M2D_SANITIZED") else 0.5)
     s = socket.create_connection(("127.0.0.1", server.port), timeout=5)
     t0 = time.perf_counter()
     st, h, body = read_response(s)
