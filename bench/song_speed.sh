@@ -12,7 +12,7 @@
 # out/bench/prev-<ref>/ and built there (Release, m2d-infer and m2d-server) once. Inputs are made
 # in out/bench/ when missing (git-ignored). This checkout's tools come from build/ (configured
 # and built here if needed). PREV_BIN=DIR uses an existing build's bin/ of the previous version
-# instead; SKIP_SERVER=1 skips the server figures. Results also go to out/bench/song_speed.txt.
+# instead (PREV_LIB=DIR then names its demo library); SKIP_SERVER=1 skips the server figures. Results also go to out/bench/song_speed.txt.
 set -euo pipefail
 PREV_REF=${1:-753e2e0}
 RUNS=${2:-5}
@@ -30,6 +30,7 @@ cmake --build "$ROOT/build" -j"$(nproc)" --target m2d-infer m2d-server >/dev/nul
 CUR="$ROOT/build/bin"
 PREV_SHA=$(git -C "$ROOT" rev-parse --short "$PREV_REF")
 PREV_DIR="$WORK/prev-$PREV_SHA"
+PREV_LIB=${PREV_LIB:-$PREV_DIR/src/models/demo_library}
 if [ -n "${PREV_BIN:-}" ]; then
   PREV="$PREV_BIN"
 elif [ ! -x "$PREV_DIR/build/bin/m2d-infer" ]; then
@@ -67,8 +68,15 @@ timed() {  # label, out dir, binary dir, args...
   local label=$1 out=$2 bin=$3
   shift 3
   rm -rf "$out"
-  /usr/bin/time -f "$label %e %U %S %M" -a -o "$TIMES" "$bin/m2d-infer" --model "$MODEL" --library "$LIB" \
-    --out-dir "$out" --threads "${T:-$THREADS}" "$@" 2>/dev/null >/dev/null || { log "$label failed"; exit 1; }
+  local extra=()
+  # This version with the previous one's beats and phrases (--beats librosa; CUR_ARGS overrides),
+  # so that both do the same work and their choreographies can be compared.
+  [ "$bin" = "$CUR" ] && read -r -a extra <<< "${CUR_ARGS---beats librosa}"
+  local lib=$LIB
+  # The previous version reads its own library format (0.1.0: version 1, the same 107 phrases).
+  [ "$bin" = "$PREV" ] && lib=$PREV_LIB
+  /usr/bin/time -f "$label %e %U %S %M" -a -o "$TIMES" "$bin/m2d-infer" --model "$MODEL" --library "$lib" \
+    --out-dir "$out" --threads "${T:-$THREADS}" "${extra[@]}" "$@" 2>/dev/null >/dev/null || { log "$label failed"; exit 1; }
 }
 log "warm-up"
 timed warm "$WORK/o-warm" "$PREV" "$SONG"
@@ -94,9 +102,18 @@ for f in "$SONG" "${BATCH[@]}"; do
   s=$(basename "$f" .wav)
   prev_json="$WORK/o-prev-batch/$s.json"; [ "$f" = "$SONG" ] && prev_json="$WORK/o-prev-song/$s.json"
   cur_json="$WORK/o-cur-batch/$s.json"; [ "$f" = "$SONG" ] && cur_json="$WORK/o-cur-song/$s.json"
-  for other in "$prev_json" "$WORK/o-cur-t1/$s.json"; do
-    cmp -s "$cur_json" "$other" || { SAME=no; log "differs: $cur_json $other"; }
-  done
+  # Against the previous version: the same document but for the fields whose format changed
+  # since (choreography version 2 names model and library by id, file and checksum).
+  "$PY" - "$cur_json" "$prev_json" <<'PY' || { SAME=no; log "differs: $cur_json $prev_json"; }
+import json, sys
+def norm(p):
+    d = json.load(open(p))
+    for k in ("format", "version", "source", "model", "model_id", "library", "warnings"):
+        d.pop(k, None)
+    return d
+sys.exit(0 if norm(sys.argv[1]) == norm(sys.argv[2]) else 1)
+PY
+  cmp -s "$cur_json" "$WORK/o-cur-t1/$s.json" || { SAME=no; log "differs: $cur_json (1 thread)"; }
   [ "$f" = "$SONG" ] || cmp -s "$cur_json" "$WORK/o-cur-batch1/$s.json" || { SAME=no; log "differs: $cur_json (songs at once)"; }
 done
 PROFILE=$("$CUR/m2d-infer" --model "$MODEL" --library "$LIB" --out-dir "$WORK/o-prof" --threads "$THREADS" --profile "$SONG" 2>&1 | sed -n '/profile of/,$p')
@@ -106,8 +123,8 @@ SERVER_LINES=""
 if [ "${SKIP_SERVER:-0}" != 1 ] && [ -x "$PREV/m2d-server" ] && [ -x "$CUR/m2d-server" ]; then
   log "m2d-server, concurrency 2 and 4 (60 s song)"
   for side in prev cur; do
-    bin=$PREV; [ $side = cur ] && bin=$CUR
-    SERVER_LINES+=$("$PY" "$ROOT/bench/server_load.py" "$bin/m2d-server" "$MODEL" "$LIB" "$SHORT" --label "$side" \
+    bin=$PREV lib=$PREV_LIB; [ $side = cur ] && bin=$CUR lib=$LIB
+    SERVER_LINES+=$("$PY" "$ROOT/bench/server_load.py" "$bin/m2d-server" "$MODEL" "$lib" "$SHORT" --label "$side" \
       --workers 2 --threads 1 --requests 12)$'\n'
   done
 fi
