@@ -6,6 +6,7 @@
 
 #include "common/atomic_file.h"
 #include "common/error.h"
+#include "common/half.h"
 
 namespace m2d {
 namespace {
@@ -70,44 +71,6 @@ std::string header_for(const char* descr, const std::vector<int64_t>& shape) {
   return out + dict;
 }
 
-float half_to_float(uint16_t h) {
-  const uint32_t sign = uint32_t(h & 0x8000) << 16;
-  const int exp = (h >> 10) & 0x1f;
-  uint32_t mant = h & 0x3ff, bits;
-  if (exp == 0x1f) {
-    bits = sign | 0x7f800000u | (mant << 13);
-  } else if (exp != 0) {
-    bits = sign | (uint32_t(exp + 112) << 23) | (mant << 13);
-  } else if (mant == 0) {
-    bits = sign;
-  } else {  // subnormal: normalise
-    int e = 113;
-    while (!(mant & 0x400)) mant <<= 1, --e;
-    bits = sign | (uint32_t(e) << 23) | ((mant & 0x3ff) << 13);
-  }
-  float v;
-  std::memcpy(&v, &bits, 4);
-  return v;
-}
-
-uint16_t float_to_half(float v) {
-  uint32_t x;
-  std::memcpy(&x, &v, 4);
-  const uint16_t sign = static_cast<uint16_t>((x >> 16) & 0x8000);
-  const uint32_t abs = x & 0x7fffffffu;
-  if (abs >= 0x7f800000u) return sign | 0x7c00 | (abs > 0x7f800000u ? 0x200 : 0);  // inf, nan
-  if (abs >= 0x477ff000u) return sign | 0x7c00;  // rounds beyond 65504
-  if (abs < 0x38800000u) {  // below the smallest normal half: a subnormal (or zero)
-    const float f = std::fabs(v) * 16777216.f;  // 2^24: one subnormal step is 2^-24
-    return sign | static_cast<uint16_t>(std::nearbyint(f));
-  }
-  const uint32_t mant = abs & 0x7fffff, exp = (abs >> 23) - 112;
-  uint32_t h = (exp << 10) | (mant >> 13);
-  const uint32_t rest = mant & 0x1fff;
-  if (rest > 0x1000 || (rest == 0x1000 && (h & 1))) ++h;  // round to nearest even
-  return sign | static_cast<uint16_t>(h);
-}
-
 }  // namespace
 
 int64_t NpyArray::size() const {
@@ -121,7 +84,7 @@ std::vector<float> NpyArray::to_float() const {
   const uint8_t* p = bytes.data();
   for (size_t i = 0; i < out.size(); ++i) {
     switch (dtype) {
-      case NpyDtype::f16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); out[i] = half_to_float(v); break; }
+      case NpyDtype::f16: { uint16_t v; std::memcpy(&v, p + 2 * i, 2); out[i] = f16_to_f32(v); break; }
       case NpyDtype::f32: { float v; std::memcpy(&v, p + 4 * i, 4); out[i] = v; break; }
       case NpyDtype::f64: { double v; std::memcpy(&v, p + 8 * i, 8); out[i] = static_cast<float>(v); break; }
       case NpyDtype::i32: { int32_t v; std::memcpy(&v, p + 4 * i, 4); out[i] = static_cast<float>(v); break; }
@@ -216,7 +179,7 @@ std::string npy_serialize_f16(const float* data, const std::vector<int64_t>& sha
   std::string out = header_for("<f2", shape);
   out.reserve(out.size() + static_cast<size_t>(n) * 2);
   for (int64_t i = 0; i < n; ++i) {
-    const uint16_t h = float_to_half(data[i]);
+    const uint16_t h = f32_to_f16(data[i]);
     out += static_cast<char>(h & 0xff);
     out += static_cast<char>(h >> 8);
   }

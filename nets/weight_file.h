@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "common/half.h"
 #include "nets/model_config.h"
 
 namespace m2d {
@@ -17,10 +18,8 @@ enum class DType : uint32_t { f32 = 0, f16 = 1, bf16 = 2 };
 const char* dtype_name(DType d);
 size_t dtype_bytes(DType d);  // 4, 2, 2
 
-// Scalar conversions used by the reader and the writer: round to nearest even, NaN stays NaN,
-// fp16 overflow becomes infinity, fp16 subnormals are kept.
-uint16_t f32_to_f16(float x);
-float f16_to_f32(uint16_t h);
+// Scalar conversions used by the reader and the writer: round to nearest even, NaN stays NaN;
+// fp16's (f32_to_f16, f16_to_f32) are common/half.h's.
 uint16_t f32_to_bf16(float x);
 float bf16_to_f32(uint16_t h);
 
