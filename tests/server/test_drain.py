@@ -39,7 +39,9 @@ refused = False
 while time.perf_counter() - t0 < 5:
     try:
         socket.create_connection(("127.0.0.1", server.port), timeout=1).close()
-    except ConnectionRefusedError:
+    except (ConnectionRefusedError, ConnectionResetError):
+        # A connect that reaches the accept queue in the instant the listener closes is
+        # reset by the kernel instead of refused: either way the server did not take it.
         refused = True
         break
     time.sleep(0.05)
