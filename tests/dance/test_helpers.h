@@ -15,6 +15,7 @@
 #include "common/atomic_file.h"
 #include "common/npy.h"
 #include "dance/library.h"
+#include "tests/temp_dir.h"
 
 namespace m2d_test {
 
@@ -40,13 +41,7 @@ inline Ran run(const std::string& cmd) {
 inline std::string bin(const char* tool) { return std::string(M2D_BIN_DIR) + "/" + tool; }
 #endif
 
-inline std::string temp_dir(const std::string& name) {
-  namespace fs = std::filesystem;
-  fs::path p = fs::temp_directory_path() / ("m2d_dance_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p.string();
-}
+inline std::string temp_dir(const std::string& name) { return scratch_dir("m2d_dance_", name); }
 
 // A 13-joint clip at `fps` whose wrists and ankles swing between two poses and stop on each of
 // `beat_times` (a half-cosine per beat interval): velocity 0 and acceleration peaks exactly on

@@ -15,16 +15,11 @@
 
 #include "common/atomic_file.h"
 #include "nets/weight_file.h"
+#include "tests/temp_dir.h"
 
 namespace m2d_test {
 
-inline std::string temp_dir(const std::string& name) {
-  namespace fs = std::filesystem;
-  fs::path dir = fs::temp_directory_path() / ("m2d_test_weights_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir.string();
-}
+inline std::string temp_dir(const std::string& name) { return scratch_dir("m2d_test_weights_", name); }
 
 // Values ~U(-1, 1); BN running_var ~U(0.5, 1.5) so the file is one a graph could fold.
 inline void add_random_tensors(m2d::WeightWriter& w, uint32_t seed, m2d::DType dtype = m2d::DType::f32) {
