@@ -2,12 +2,13 @@
 limit, health; then a bounded load test (REQUESTS uploads, CONCURRENCY at once) whose
 throughput and latency percentiles are printed (docs/benchmarks.md).
 Usage: server_load.py BIN_DIR SOURCE_DIR [REQUESTS CONCURRENCY]"""
-import concurrent.futures, json, os, subprocess, sys, tempfile, time, urllib.error, urllib.request
+import atexit, concurrent.futures, json, os, shutil, subprocess, sys, tempfile, time, urllib.error, urllib.request
 
 bin_dir, src = sys.argv[1:3]
 requests = int(sys.argv[3]) if len(sys.argv) > 3 else 8
 concurrency = int(sys.argv[4]) if len(sys.argv) > 4 else 2
 tmp = tempfile.mkdtemp(prefix="m2d_server_")
+atexit.register(shutil.rmtree, tmp, True)
 lib = os.path.join(src, "models", "demo_library")
 k = len(json.load(open(os.path.join(lib, "library.json")))["phrases"])
 model = os.path.join(tmp, "model.m2dw")

@@ -1,11 +1,12 @@
 """m2d-infer --manifest/--shard/--resume: shards partition the manifest, and a run killed by
 SIGKILL after its first outputs, then resumed, ends with every song written exactly once.
 Usage: shard_resume.py BIN_DIR SOURCE_DIR"""
-import json, os, signal, subprocess, sys, tempfile, time
+import atexit, json, os, shutil, signal, subprocess, sys, tempfile, time
 
 bin_dir, src = sys.argv[1:3]
 infer = os.path.join(bin_dir, "m2d-infer")
 tmp = tempfile.mkdtemp(prefix="m2d_shard_")
+atexit.register(shutil.rmtree, tmp, True)
 lib = os.path.join(src, "models", "demo_library")
 k = len(json.load(open(os.path.join(lib, "library.json")))["phrases"])
 model = os.path.join(tmp, "model.m2dw")

@@ -14,6 +14,7 @@
 #include "common/atomic_file.h"
 #include "m2d.h"
 #include "m2d.hpp"
+#include "tests/temp_dir.h"
 
 namespace {
 
@@ -22,8 +23,7 @@ std::string lib_dir() { return std::string(M2D_SOURCE_DIR) + "/models/demo_libra
 // A random small model with the demo library's K (tools/convert.py), made once per process.
 const std::string& model_path() {
   static const std::string path = [] {
-    const std::string dir = (std::filesystem::temp_directory_path() / ("m2d-embed-" + std::to_string(::getpid()))).string();
-    std::filesystem::create_directories(dir);
+    const std::string dir = m2d_test::scratch_dir("m2d-embed-", "capi");
     const std::string p = dir + "/model.m2dw";
     const std::string cmd = std::string(M2D_PYTHON) + " " + M2D_SOURCE_DIR +
                             "/tools/convert.py --random 3 --config small --k 107 --transition --model-id embed " + p +
