@@ -141,7 +141,16 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
   float* cpanel = scratch + kc_max * kGemmNr;  // [blocks][8][32]
   uint16_t* bh = reinterpret_cast<uint16_t*>(scratch + gemm_scratch_floats(g));  // [kc_max/2][32][2]
   const GemmConvArgs ga{a.src, nullptr, a.bias, a.residual, a.dst, a.act};  // the epilogue's view
-  GemmSegment segs[kGemmNr];
+  // Prefetches as the fp32 engine's (conv2d_avx512.cpp), which matter more here since the
+  // multiply takes half as long: the next B chunk (of this panel, or of the next item's panel)
+  // a slice per row block, where the fp32 engine measured a gain (strided layers, 1x1 layers on
+  // planes of >= 256 pixels), and the next row block's residual lines one block ahead of its
+  // epilogue. Without them the residual load was 70% of the epilogue's time and the epilogue
+  // 28% of graph/EP/bs8 (perf): the residual was written several layers earlier.
+  const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
+  GemmSegment seg_buf[2][kGemmNr];
+  GemmSegment* segs = seg_buf[0];
+  GemmSegment* next_segs = seg_buf[1];
   int nseg = 0;
   int64_t seg_panel = -1, packed_panel = -1;
   ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
@@ -152,6 +161,8 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
     if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
     const bool dense = gemm_panel_is_dense(g, p * kGemmNr);
     const bool narrow = g.cols() - p * kGemmNr <= kGemmNr / 2;
+    const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
+    const int64_t nblocks = rows.size();
     if (k_total == 0) {  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + rows.size() * kGemmMr * kGemmNr, 0.f);
       gemm_epilogue_f32_avx512(g, ga, segs, nseg, rows.begin, rows.end, cpanel);
@@ -165,9 +176,21 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
         round_b_pairs(bbuf, kc, bh);
       }
       packed_panel = kc == k_total ? p : -1;
+      // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
+      const GemmSegment* pseg = last_chunk ? next_segs : segs;
+      const int pn = last_chunk ? next.nseg : nseg;
+      const bool pdense = last_chunk ? next.dense : dense;
+      const int64_t nk0 = last_chunk ? 0 : k0 + kc;
+      const int64_t nk1 = last_chunk ? (next.new_panel ? std::min<int64_t>(kGemmKc, k_total) : 0)
+                                     : std::min<int64_t>(k0 + 2 * kGemmKc, k_total);
       for (int64_t b = rows.begin; b < rows.end;) {
         const uint16_t* ab = a.packed + (b * pairs_total + k0 / 2) * kGemmMr * 2;
-        float* cb = cpanel + (b - rows.begin) * kGemmMr * kGemmNr;
+        const int64_t i = b - rows.begin;
+        float* cb = cpanel + i * kGemmMr * kGemmNr;
+        if (last_chunk && a.residual) {
+          if (b == rows.begin) gemm_prefetch_residual(g, ga, segs, nseg, b, std::min<int64_t>(b + 2, rows.end));
+          else if (b + 1 < rows.end) gemm_prefetch_residual(g, ga, segs, nseg, b + 1, b + 2);
+        }
         int64_t step = 1;
         if (!narrow) micro_8x32(pairs, ab, bh, cb, k0 == 0);
         else if (b + 1 < rows.end) {
@@ -175,9 +198,13 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
           step = 2;
         } else micro_8x16(pairs, ab, bh, cb, k0 == 0);
         if (last_chunk) gemm_epilogue_f32_avx512(g, ga, segs, nseg, b, b + step, cb);
+        if (prefetch && nk1 > nk0 && i % 4 == 0)  // slices of 4 blocks (i is even when step is 2)
+          gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
+                          nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
         b += step;
       }
     }
+    if (next.new_panel) std::swap(segs, next_segs), nseg = next.nseg, seg_panel = next.panel;
   }
 }
 
