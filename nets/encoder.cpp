@@ -31,23 +31,31 @@ Encoder::Encoder(const ArchConfig& arch, const TensorSource& read) {
   pool_.shape = Maxpool2dShape{0, b, stem_.shape.out_h(), stem_.shape.out_w(), 3, 2, 1};
   int h = pool_.shape.out_h(), w = pool_.shape.out_w(), c_in = b;
   io = std::max(io, int64_t(c_in) * h * w);
+  // A bf16 model runs the 1x1 layers of the first bottleneck block in fp32: conv1 and the
+  // projection read the stem's pooled output, conv3 adds to the projection. Rounding them made
+  // a third of the logits' error, and bf16 then changed the top-1 of 1 phrase in 229 of the
+  // corpus songs and one song's choreography; with them in fp32, none. The block's 3x3 layer
+  // stays bf16 (its fp32 Winograd costs 2x; docs/precision.md, "Which layers run bf16").
+  TensorSource read_fp32 = read;
+  read_fp32.storage.precision = Precision::fp32;
   for (int s = 0; s < 4; ++s) {
     const int planes = b << s, c_out = planes * arch.expansion;
     for (int i = 0; i < arch.blocks[size_t(s)]; ++i) {
       const int stride = (s > 0 && i == 0) ? 2 : 1;
       const std::string p = "encoder.stages." + std::to_string(s) + "." + std::to_string(i) + ".";
+      const TensorSource& src = (s == 0 && i == 0) ? read_fp32 : read;
       Bottleneck blk;
-      blk.conv1 = load_conv2d(read, p + "conv1", Conv2dShape{0, c_in, h, w, planes, 1, 1, 1, 0}, false, p + "bn1",
+      blk.conv1 = load_conv2d(src, p + "conv1", Conv2dShape{0, c_in, h, w, planes, 1, 1, 1, 0}, false, p + "bn1",
                               Activation::relu);
       blk.conv2 = load_conv2d(read, p + "conv2", Conv2dShape{0, planes, h, w, planes, 3, 3, stride, 1}, false,
                               p + "bn2", Activation::relu);
       const int oh = blk.conv2.shape.out_h(), ow = blk.conv2.shape.out_w();
-      blk.conv3 = load_conv2d(read, p + "conv3", Conv2dShape{0, planes, oh, ow, c_out, 1, 1, 1, 0}, false,
+      blk.conv3 = load_conv2d(src, p + "conv3", Conv2dShape{0, planes, oh, ow, c_out, 1, 1, 1, 0}, false,
                               p + "bn3", Activation::relu);
       // docs/tensor_names.md: block 0 of every stage projects its shortcut.
       blk.has_downsample = (i == 0);
       if (blk.has_downsample)
-        blk.downsample = load_conv2d(read, p + "downsample.0", Conv2dShape{0, c_in, h, w, c_out, 1, 1, stride, 0},
+        blk.downsample = load_conv2d(src, p + "downsample.0", Conv2dShape{0, c_in, h, w, c_out, 1, 1, stride, 0},
                                      false, p + "downsample.1", Activation::none);
       else if (c_in != c_out || stride != 1)
         throw Error(Status::internal, p + ": identity shortcut across a shape change");
