@@ -623,6 +623,10 @@ void gemm_epilogue_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, cons
   epilogue(g, a, segs, nseg, block0, block1, cpanel);
 }
 
+bool gemm_halves_contiguous_avx512(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]) {
+  return halves_contiguous(g, segs, nseg, at);
+}
+
 void gemm_conv_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const ThreadSplit& t, float* scratch) {
   const GemmWork work = gemm_work(g, t.count);
   if (work.items() <= 0) return;

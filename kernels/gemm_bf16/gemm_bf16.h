@@ -112,5 +112,8 @@ void gemm_pack_b_f32_avx512(const GemmConvGeom& g, const float* src, const GemmS
                             bool dense_1x1, int64_t k0, int64_t k1, float* bbuf);
 void gemm_epilogue_f32_avx512(const GemmConvGeom& g, const GemmConvArgs& a, const GemmSegment* segs, int nseg,
                               int64_t block0, int64_t block1, const float* cpanel);
+// Whether each 16-lane half of a full panel lands on 16 consecutive dst elements (then the tile
+// can be stored from registers); at[h] = dst index of lane 16 h, channel 0.
+bool gemm_halves_contiguous_avx512(const GemmConvGeom& g, const GemmSegment* segs, int nseg, int64_t at[2]);
 
 }  // namespace m2d

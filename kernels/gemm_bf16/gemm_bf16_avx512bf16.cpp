@@ -43,9 +43,11 @@ void round_b_pairs(const float* bbuf, int64_t kc, uint16_t* bh) {
   }
 }
 
-// c [8][32] (+)= a [pairs][8][2] x b [pairs][32][2]; init: from zero.
-__attribute__((always_inline)) inline void micro_8x32(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c,
-                                                      bool init) {
+// acc [8][32] (+)= a [pairs][8][2] x b [pairs][32][2]; init: from zero, else from c; then
+// store(r, lanes 0-15, lanes 16-31) for each row.
+template <class Store>
+__attribute__((always_inline)) inline void micro_8x32_rows(int64_t pairs, const uint16_t* a, const uint16_t* b,
+                                                           const float* c, bool init, Store store) {
   __m512 acc[8][2];
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r)
@@ -65,8 +67,38 @@ __attribute__((always_inline)) inline void micro_8x32(int64_t pairs, const uint1
     b += 64;
   }
 #pragma GCC unroll 8
-  for (int r = 0; r < 8; ++r)
-    for (int h = 0; h < 2; ++h) _mm512_store_ps(c + 32 * r + 16 * h, acc[r][h]);
+  for (int r = 0; r < 8; ++r) store(r, acc[r][0], acc[r][1]);
+}
+
+// c [8][32] (+)= a [pairs][8][2] x b [pairs][32][2]; init: from zero.
+__attribute__((always_inline)) inline void micro_8x32(int64_t pairs, const uint16_t* a, const uint16_t* b, float* c,
+                                                      bool init) {
+  micro_8x32_rows(pairs, a, b, c, init, [c](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
+    _mm512_store_ps(c + 32 * r, lo);
+    _mm512_store_ps(c + 32 * r + 16, hi);
+  });
+}
+
+// The whole K of 8 real rows whose 16-lane halves each land on consecutive dst elements
+// (gemm_halves_contiguous_avx512): the tile goes from registers to dst with the epilogue's adds
+// in its order (+ bias, + residual, then ReLU), so the bits are those of the panel-buffer path.
+// at0/at1: dst index of row oc0's lanes 0 and 16; rows are dst_ch apart. ReLU or none only.
+__attribute__((always_inline)) inline void micro_8x32_direct(int64_t pairs, const uint16_t* a, const uint16_t* b,
+                                                             const GemmConvGeom& g, const GemmConvArgs& ar, int oc0,
+                                                             int64_t at0, int64_t at1) {
+  const bool relu = ar.act == Activation::relu;
+  micro_8x32_rows(pairs, a, b, nullptr, true, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
+    const int64_t o = int64_t(r) * g.dst_ch;
+    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);
+    __m512 v0 = _mm512_add_ps(lo, bias), v1 = _mm512_add_ps(hi, bias);
+    if (ar.residual) {
+      v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));
+      v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));
+    }
+    if (relu) v0 = _mm512_max_ps(v0, _mm512_setzero_ps()), v1 = _mm512_max_ps(v1, _mm512_setzero_ps());
+    _mm512_storeu_ps(ar.dst + at0 + o, v0);
+    _mm512_storeu_ps(ar.dst + at1 + o, v1);
+  });
 }
 
 // Two row blocks (a0, a1) x columns 0-15: c0, c1 [8][32], lanes 0-15 of each row (+)=.
@@ -163,6 +195,10 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
     const bool narrow = g.cols() - p * kGemmNr <= kGemmNr / 2;
     const GemmNext next = gemm_next(g, work, items.likely_next(item), p, next_segs);
     const int64_t nblocks = rows.size();
+    int64_t half_at[2] = {0, 0};
+    const bool direct = !narrow && k_total > 0 && k_total <= kGemmKc &&
+                        (a.act == Activation::relu || a.act == Activation::none) &&
+                        gemm_halves_contiguous_avx512(g, segs, nseg, half_at);
     if (k_total == 0) {  // a transposed-conv phase no tap reaches: bias only
       std::fill(cpanel, cpanel + rows.size() * kGemmMr * kGemmNr, 0.f);
       gemm_epilogue_f32_avx512(g, ga, segs, nseg, rows.begin, rows.end, cpanel);
@@ -187,11 +223,28 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
         const uint16_t* ab = a.packed + (b * pairs_total + k0 / 2) * kGemmMr * 2;
         const int64_t i = b - rows.begin;
         float* cb = cpanel + i * kGemmMr * kGemmNr;
-        if (last_chunk && a.residual) {
+        if (last_chunk && a.residual && direct) {  // the next block's 16 lines
+          if (b + 1 < rows.end) {
+            const int64_t next_ch = (b + 1) * kGemmMr * g.dst_ch;
+            for (int r = 0; r < kGemmMr; ++r) {
+              _mm_prefetch(reinterpret_cast<const char*>(a.residual + half_at[0] + next_ch + r * g.dst_ch), _MM_HINT_T0);
+              _mm_prefetch(reinterpret_cast<const char*>(a.residual + half_at[1] + next_ch + r * g.dst_ch), _MM_HINT_T0);
+            }
+          }
+        } else if (last_chunk && a.residual) {
           if (b == rows.begin) gemm_prefetch_residual(g, ga, segs, nseg, b, std::min<int64_t>(b + 2, rows.end));
           else if (b + 1 < rows.end) gemm_prefetch_residual(g, ga, segs, nseg, b + 1, b + 2);
         }
         int64_t step = 1;
+        if (direct && (b + 1) * kGemmMr <= g.c_out) {
+          const int64_t ch = b * kGemmMr * g.dst_ch;
+          micro_8x32_direct(pairs, ab, bh, g, ga, int(b) * kGemmMr, half_at[0] + ch, half_at[1] + ch);
+          b += step;
+          if (prefetch && nk1 > nk0 && i % 4 == 0)
+            gemm_prefetch_b(g, a.src, pseg, pn, pdense, nk0 + (nk1 - nk0) * i / nblocks,
+                            nk0 + (nk1 - nk0) * std::min<int64_t>(i + 4, nblocks) / nblocks);
+          continue;
+        }
         if (!narrow) micro_8x32(pairs, ab, bh, cb, k0 == 0);
         else if (b + 1 < rows.end) {
           micro_16x16(pairs, ab, ab + pairs_total * kGemmMr * 2, bh, cb, cb + kGemmMr * kGemmNr, k0 == 0);
