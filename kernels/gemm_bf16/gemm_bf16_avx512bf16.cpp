@@ -53,7 +53,7 @@ __attribute__((always_inline)) inline void micro_8x32_rows(int64_t pairs, const 
   for (int r = 0; r < 8; ++r)
     for (int h = 0; h < 2; ++h) acc[r][h] = init ? _mm512_setzero_ps() : _mm512_load_ps(c + 32 * r + 16 * h);
   for (int64_t p = 0; p < pairs; ++p) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_NTA);
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_T0);
     const __m512bh b0 = as_bh(_mm512_load_si512(b)), b1 = as_bh(_mm512_load_si512(b + 32));
 #pragma GCC unroll 8
     for (int r = 0; r < 8; ++r) {
@@ -140,7 +140,7 @@ __attribute__((always_inline)) inline void micro_8x16(int64_t pairs, const uint1
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r) x[r] = init ? _mm512_setzero_ps() : _mm512_load_ps(c + 32 * r);
   for (int64_t p = 0; p < pairs; ++p) {
-    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_NTA);
+    _mm_prefetch(reinterpret_cast<const char*>(a + kPrefetchPairs * 16), _MM_HINT_T0);
     const __m512bh bv = as_bh(_mm512_load_si512(b));
 #pragma GCC unroll 8
     for (int r = 0; r < 8; ++r) {
