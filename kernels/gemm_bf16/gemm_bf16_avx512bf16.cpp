@@ -43,6 +43,24 @@ void round_b_pairs(const float* bbuf, int64_t kc, uint16_t* bh) {
   }
 }
 
+// A dense 1x1 panel (gemm_panel_is_dense: B's row k is the 32 floats at base + k * plane)
+// rounded straight from src into bh, rows [k0, k1) (k0 even), without the fp32 copy in bbuf:
+// the same conversion and interleave as round_b_pairs, so the same bits.
+void round_b_pairs_dense(const float* base, int64_t plane, int64_t k0, int64_t k1, uint16_t* bh) {
+  const __m512i interleave = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9, 24, 8, 23, 7,
+                                              22, 6, 21, 5, 20, 4, 19, 3, 18, 2, 17, 1, 16, 0);
+  for (int64_t k = k0; k < k1; k += 2, bh += 2 * kGemmNr) {
+    const float* even = base + k * plane;
+    const bool odd = k + 1 < k1;
+    for (int h = 0; h < 2; ++h) {
+      const __m512 e = _mm512_loadu_ps(even + 16 * h);
+      const __m512 o = odd ? _mm512_loadu_ps(even + plane + 16 * h) : _mm512_setzero_ps();
+      const __m512i both = (__m512i)_mm512_cvtne2ps_pbh(o, e);
+      _mm512_store_si512(bh + 32 * h, _mm512_permutexvar_epi16(interleave, both));
+    }
+  }
+}
+
 // acc [8][32] (+)= a [pairs][8][2] x b [pairs][32][2]; init: from zero, else from c; then
 // store(r, lanes 0-15, lanes 16-31) for each row.
 template <class Store>
@@ -208,8 +226,14 @@ void gemm_conv_bf16_avx512bf16(const GemmConvGeom& g, const GemmBf16Args& a, con
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0), pairs = gemm_bf16_pairs(kc);
       const bool last_chunk = k0 + kc >= k_total;
       if (!(k0 == 0 && kc == k_total && packed_panel == p)) {  // else: whole K, packed by an earlier item
-        gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
-        round_b_pairs(bbuf, kc, bh);
+        if (dense) {
+          const int64_t plane = int64_t(g.h) * g.w;
+          const float* base = a.src + int64_t(segs[0].img) * g.c_in * plane + int64_t(segs[0].oy) * g.w + segs[0].ox0;
+          round_b_pairs_dense(base, plane, k0, k0 + kc, bh);
+        } else {
+          gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
+          round_b_pairs(bbuf, kc, bh);
+        }
       }
       packed_panel = kc == k_total ? p : -1;
       // What to prefetch: rows [nk0, nk1) of panel (pseg, pn, pdense).
