@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "nets/exec.h"
@@ -23,6 +24,9 @@ class Encoder {
   // ws: n * workspace_floats() floats, 64-byte aligned. Threads: none.
   void run(int n, const float* x, float* ft, float* u, float* ws, const ExecContext* ctx = nullptr) const;
   size_t scratch_floats() const;  // per thread, fast backend (nets/fast_plan.cpp)
+  // The names of the layers that run bf16 (bf16 panels packed: a model loaded for bf16 on a CPU
+  // that runs it), in graph order; the others run fp32 (docs/precision.md, "Which layers").
+  std::vector<std::string> bf16_layer_names() const;
   size_t widen_floats(size_t budget) const;  // 16-bit weight scratch per run (0: none; Conv2dLayer)
 
  private:

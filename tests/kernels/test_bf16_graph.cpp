@@ -5,7 +5,9 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <algorithm>
 #include <cstring>
+#include <string>
 #include <vector>
 
 #include "nets/model.h"
@@ -26,6 +28,32 @@ double cosine(const float* a, const float* b, size_t n) {
 }  // namespace
 
 TEST_SUITE("kernels") {
+TEST_CASE("bf16 graph: the first block's 1x1 layers stay fp32, the other layers of E after the stem run bf16") {
+  const ModelConfig cfg = small_model_config(16);
+  const auto tensors = random_model_tensors(cfg, 12);
+  const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
+  LoadOptions bf16_load;
+  bf16_load.storage.precision = Precision::bf16;
+  const Model m(cfg.arch, read, bf16_load);
+  const std::vector<std::string> names = m.encoder().bf16_layer_names();
+  if (!precision_runs(Precision::bf16)) {
+    CHECK(names.empty());
+    return;
+  }
+  const auto has = [&](const std::string& n) { return std::find(names.begin(), names.end(), n) != names.end(); };
+  CHECK_FALSE(has("encoder.stages.0.0.conv1"));
+  CHECK_FALSE(has("encoder.stages.0.0.conv3"));
+  CHECK_FALSE(has("encoder.stages.0.0.downsample.0"));
+  CHECK(has("encoder.stages.0.0.conv2"));
+  CHECK(has("encoder.stages.1.0.conv1"));
+  CHECK(has("encoder.stages.1.0.downsample.0"));
+  CHECK(has("encoder.conv6"));
+  int convs = 2;  // the stem and conv_6
+  for (int blocks : cfg.arch.blocks) convs += 3 * blocks + 1;
+  const int stem = has("encoder.conv1") ? 0 : 1;  // fp32 where its single-channel engine runs
+  CHECK(int(names.size()) == convs - 3 - stem);
+}
+
 TEST_CASE("bf16 graph: close to fp32, independent of batch and threads") {
   const ModelConfig cfg = small_model_config(16);
   const auto tensors = random_model_tensors(cfg, 11);
