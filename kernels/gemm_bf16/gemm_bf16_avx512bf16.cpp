@@ -16,6 +16,7 @@
 
 #include <algorithm>
 
+#include "kernels/activation_avx512.h"
 #include "kernels/gemm_bf16/gemm_bf16.h"
 #include "kernels/work_claims.h"
 
@@ -107,15 +108,8 @@ __attribute__((always_inline)) inline void micro_8x32_direct(int64_t pairs, cons
   const bool relu = ar.act == Activation::relu;
   micro_8x32_rows(pairs, a, b, nullptr, true, [&](int r, __m512 lo, __m512 hi) __attribute__((always_inline)) {
     const int64_t o = int64_t(r) * g.dst_ch;
-    const __m512 bias = _mm512_set1_ps(ar.bias ? ar.bias[oc0 + r] : 0.f);
-    __m512 v0 = _mm512_add_ps(lo, bias), v1 = _mm512_add_ps(hi, bias);
-    if (ar.residual) {
-      v0 = _mm512_add_ps(v0, _mm512_loadu_ps(ar.residual + at0 + o));
-      v1 = _mm512_add_ps(v1, _mm512_loadu_ps(ar.residual + at1 + o));
-    }
-    if (relu) v0 = _mm512_max_ps(v0, _mm512_setzero_ps()), v1 = _mm512_max_ps(v1, _mm512_setzero_ps());
-    _mm512_storeu_ps(ar.dst + at0 + o, v0);
-    _mm512_storeu_ps(ar.dst + at1 + o, v1);
+    avx512_epilogue::store_row_direct(lo, hi, ar.bias ? ar.bias[oc0 + r] : 0.f, ar.residual, ar.dst, at0 + o, at1 + o,
+                                      relu);
   });
 }
 

@@ -1,7 +1,8 @@
 // The whole graph loaded for bf16 (LoadOptions::storage.precision, docs/precision.md) against
 // the same model in fp32, on the small configuration with random weights: the embedding u and
 // the logits stay within bf16's error, a phrase's result does not depend on the batch or the
-// thread count (bit for bit), and a CPU without AVX-512 BF16 runs fp32 instead.
+// thread count (bit for bit), the layers chosen for bf16 are those of docs/precision.md, and a
+// CPU without AVX-512 BF16 runs fp32 instead.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -28,33 +29,7 @@ double cosine(const float* a, const float* b, size_t n) {
 }  // namespace
 
 TEST_SUITE("kernels") {
-TEST_CASE("bf16 graph: the first block's 1x1 layers stay fp32, the other layers of E after the stem run bf16") {
-  const ModelConfig cfg = small_model_config(16);
-  const auto tensors = random_model_tensors(cfg, 12);
-  const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
-  LoadOptions bf16_load;
-  bf16_load.storage.precision = Precision::bf16;
-  const Model m(cfg.arch, read, bf16_load);
-  const std::vector<std::string> names = m.encoder().bf16_layer_names();
-  if (!precision_runs(Precision::bf16)) {
-    CHECK(names.empty());
-    return;
-  }
-  const auto has = [&](const std::string& n) { return std::find(names.begin(), names.end(), n) != names.end(); };
-  CHECK_FALSE(has("encoder.stages.0.0.conv1"));
-  CHECK_FALSE(has("encoder.stages.0.0.conv3"));
-  CHECK_FALSE(has("encoder.stages.0.0.downsample.0"));
-  CHECK(has("encoder.stages.0.0.conv2"));
-  CHECK(has("encoder.stages.1.0.conv1"));
-  CHECK(has("encoder.stages.1.0.downsample.0"));
-  CHECK(has("encoder.conv6"));
-  int convs = 2;  // the stem and conv_6
-  for (int blocks : cfg.arch.blocks) convs += 3 * blocks + 1;
-  const int stem = has("encoder.conv1") ? 0 : 1;  // fp32 where its single-channel engine runs
-  CHECK(int(names.size()) == convs - 3 - stem);
-}
-
-TEST_CASE("bf16 graph: close to fp32, independent of batch and threads") {
+TEST_CASE("bf16 graph: close to fp32, independent of batch and threads; which layers run bf16") {
   const ModelConfig cfg = small_model_config(16);
   const auto tensors = random_model_tensors(cfg, 11);
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>&) { return tensors.at(name); };
@@ -63,6 +38,24 @@ TEST_CASE("bf16 graph: close to fp32, independent of batch and threads") {
   const Model fp32(cfg.arch, read), bf16(cfg.arch, read, bf16_load);
   CHECK(bf16.precision() == (precision_runs(Precision::bf16) ? Precision::bf16 : Precision::fp32));
   if (!precision_runs(Precision::bf16)) MESSAGE("this CPU runs the bf16 model in fp32: " << precision_fallback_message(Precision::bf16));
+  // Which layers run bf16 (docs/precision.md): all of E's after the stem but the first block's 1x1 ones.
+  const std::vector<std::string> names = bf16.encoder().bf16_layer_names();
+  const auto has = [&](const std::string& n) { return std::find(names.begin(), names.end(), n) != names.end(); };
+  if (precision_runs(Precision::bf16)) {
+    CHECK_FALSE(has("encoder.stages.0.0.conv1"));
+    CHECK_FALSE(has("encoder.stages.0.0.conv3"));
+    CHECK_FALSE(has("encoder.stages.0.0.downsample.0"));
+    CHECK(has("encoder.stages.0.0.conv2"));
+    CHECK(has("encoder.stages.1.0.conv1"));
+    CHECK(has("encoder.stages.1.0.downsample.0"));
+    CHECK(has("encoder.conv6"));
+    int convs = 2;  // the stem and conv_6
+    for (int blocks : cfg.arch.blocks) convs += 3 * blocks + 1;
+    const int stem = has("encoder.conv1") ? 0 : 1;  // fp32 where its single-channel engine runs
+    CHECK(int(names.size()) == convs - 3 - stem);
+  } else {
+    CHECK(names.empty());
+  }
   const int64_t in = int64_t(cfg.arch.input_frames) * cfg.arch.input_bands;
   const auto x = random_floats(size_t(3 * in), 123u);
   const int e = fp32.embed_dim(), k = fp32.num_classes();
