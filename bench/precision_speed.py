@@ -6,8 +6,8 @@
 
 Runs `m2d-bench --precision fp32` and `--precision P` one after the other, --runs times, on the
 graph entries graph/EP/bs1 and graph/EP/bs8 (the random paper-configuration model), with the
-thread's CPU clock at one thread (--cpu-clock: a loaded host slows both sides of a pair alike)
-or the wall clock at more. Prints, per case, the median of the runs' medians (ms per phrase) for
+thread's CPU clock at one thread (--cpu-clock: other processes then slow both sides of a pair
+alike) or the wall clock at more. Prints, per case, the median of the runs' medians (ms per phrase) for
 each side, their ratio, and the range of the pairs' ratios. --baseline-bin adds a third side,
 another build's m2d-bench in precision P, in the same rotation (before / after a change).
 """
