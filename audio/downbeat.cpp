@@ -40,7 +40,22 @@ void standardise(std::vector<double>& v) {
   for (double& x : v) x = s > 0 ? (x - m) / s : 0.0;
 }
 
+double db(const Matrix& mel, int64_t m, int64_t t) { return 10.0 * std::log10(std::max(1e-10f, mel.at(m, t))); }
+
 }  // namespace
+
+std::vector<float> low_band_onset(const Matrix& mel, int sample_rate, double low_hz) {
+  check(sample_rate > 0 && low_hz > 0, "low band: sample_rate and low_hz must be > 0");
+  const int64_t T = mel.cols;
+  const int low_hi = std::max(1, band_at(low_hz, static_cast<int>(mel.rows), sample_rate));
+  std::vector<float> flux(static_cast<size_t>(T), 0.f);
+  for (int64_t t = 1; t < T; ++t) {
+    double s = 0;
+    for (int m = 0; m < low_hi; ++m) s += std::max(0.0, db(mel, m, t) - db(mel, m, t - 1));
+    flux[t] = static_cast<float>(s);
+  }
+  return flux;
+}
 
 void validate(const MeterConfig& c) {
   check(c.sample_rate > 0, "sample_rate = " + std::to_string(c.sample_rate) + " is not > 0");
@@ -64,14 +79,7 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
   const int low_hi = std::max(1, band_at(c.low_hz, n_mels, c.sample_rate));
   const int mid_hi = std::max(low_hi + 1, std::min(n_mels, band_at(c.mid_hz, n_mels, c.sample_rate)));
 
-  // log power of the bands in use, [band][frame]
-  auto db = [&](int64_t m, int64_t t) { return 10.0 * std::log10(std::max(1e-10f, mel.at(m, t))); };
-  std::vector<double> low_flux(static_cast<size_t>(T), 0.0);
-  for (int64_t t = 1; t < T; ++t) {
-    double s = 0;
-    for (int m = 0; m < low_hi; ++m) s += std::max(0.0, db(m, t) - db(m, t - 1));
-    low_flux[t] = s;
-  }
+  const std::vector<float> low_flux = low_band_onset(mel, c.sample_rate, c.low_hz);
   std::vector<int64_t> f(nb + 1);
   for (int i = 0; i < nb; ++i) f[i] = std::clamp<int64_t>(beat_frames[i], 0, T - 1);
   f[nb] = std::min<int64_t>(T, nb > 1 ? f[nb - 1] + (f[nb - 1] - f[nb - 2]) : T);
@@ -81,7 +89,7 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
   for (int i = 0; i < nb; ++i) {
     const int64_t a = f[i], b = std::max(f[i] + 1, std::min(T, f[i + 1]));
     for (int64_t t = a; t < b; ++t)
-      for (int m = 0; m < nh; ++m) spans[i][m] += db(low_hi + m, t);
+      for (int m = 0; m < nh; ++m) spans[i][m] += db(mel, low_hi + m, t);
     for (double& v : spans[i]) v /= static_cast<double>(b - a);
     double mean = 0;
     for (double v : spans[i]) mean += v;
@@ -95,7 +103,7 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
   std::vector<double> low(nb, 0.0), acc(nb, 0.0);
   for (int i = 0; i < nb; ++i)
     for (int64_t t = std::max<int64_t>(0, f[i] - 1); t <= std::min<int64_t>(T - 1, f[i] + 1); ++t) {
-      low[i] = std::max(low[i], low_flux[t]);
+      low[i] = std::max(low[i], static_cast<double>(low_flux[t]));
       if (t < static_cast<int64_t>(onset.size())) acc[i] = std::max(acc[i], static_cast<double>(onset[t]));
     }
   standardise(low);

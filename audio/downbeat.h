@@ -34,6 +34,11 @@ struct BarResult {
   std::vector<double> scores;        // per hypothesis (meter 2 phases 0-1, 3 phases 0-2, 4 phases 0-3)
 };
 
+// Low-band onset (bass notes, kick drum) of a [n_mels, T] mel power spectrogram (Slaney, fmin 0,
+// fmax sr/2): per frame t the summed rise in dB, from frame t-1, of the bands centred below
+// low_hz; frame 0 is 0. Aligned as align_librosa_onset's envelope (audio/beat_tracker.h).
+std::vector<float> low_band_onset(const Matrix& mel_power, int sample_rate, double low_hz);
+
 // mel_power: [n_mels, T] mel power spectrogram (Slaney, fmin 0, fmax sr/2) of the song;
 // onset: its onset envelope [T] aligned to the frames (the m2d tracker's); beat_frames/times: the
 // beats. Fewer than 8 beats give meter 0 and no downbeats.
