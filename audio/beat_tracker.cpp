@@ -60,10 +60,12 @@ double class_ratio(const std::vector<double>& strength, int m) {
 
 // A faster level keeps at least this share of the slower one's salience.
 constexpr double kMinSalienceKept = 0.7;
-// Floor of the relative autocorrelation in the candidate score (a negative one would flip it).
+// Floor of the comb in the candidate score (a negative one would flip it).
 constexpr double kMinPeriodicity = 1e-3;
-// Exponent of the relative autocorrelation in the candidate score (tuned on the development set).
-constexpr double kPeriodicityWeight = 0.5;
+// Multiples of a candidate's lag in its comb.
+constexpr int kCombTeeth = 4;
+// Tie-break tempo prior: log-normal, centred here, this many octaves wide (a factor 2 costs 20 %).
+constexpr double kPriorBpm = 115, kPriorOctaves = 1.5;
 // Beats moved onto the low band keep at least this share of the envelope's strength at them.
 constexpr double kMinOnsetKept = 0.6;
 
@@ -175,7 +177,7 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const std::vector<fl
   if (c.bpm > 0) {
     best = track(c.bpm);
   } else {
-    const int max_lag = static_cast<int>(std::ceil(lag_of(c.min_bpm / 3.0))) + 2;
+    const int max_lag = static_cast<int>(std::ceil(lag_of(c.min_bpm / 4.0))) + 2;
     const std::vector<double> ac = autocorrelation(o, max_lag);
     // A lag refined to its local autocorrelation peak (+-4 %), then parabolically to a fraction.
     auto peak_near = [&](double lag) {
@@ -208,11 +210,24 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const std::vector<fl
       if (!seen) cands.push_back(track(bpm));
     }
     if (cands.empty()) cands.push_back(track(60.0 * fps / top_lag));
-    // The most salient candidate, weighted by its periodicity (a level whose beats land on strong
-    // onsets but that does not repeat, e.g. 3 beats of a 4/4 song, loses).
     const double ac_top = ac[top] > 0 ? ac[top] : 1.0;
+    // Comb: the mean autocorrelation at 1, 2, 3 and 4 times a candidate's lag. A beat repeats at
+    // the half bar and the bar; a 4:3 or 3:2 level (the dotted eighth of a 3-3-2 rhythm) repeats
+    // at its own lag but not at its multiples.
+    auto comb = [&](const Candidate& k) {
+      double sum = 0;
+      for (int m = 1; m <= kCombTeeth; ++m) {
+        const long l = std::lround(m * lag_of(k.bpm));
+        if (l < static_cast<long>(ac.size())) sum += std::max(0.0, ac[l] / ac_top);
+      }
+      return std::max(kMinPeriodicity, sum / kCombTeeth);
+    };
+    // The most salient candidate, weighted by its comb (a level whose beats land on strong onsets
+    // but that does not repeat, e.g. 3 beats of a 4/4 song, loses) and, as a tie-break, by a wide
+    // log-normal tempo prior.
     auto score = [&](const Candidate& k) {
-      return k.salience * std::pow(std::max(kMinPeriodicity, ac[std::lround(lag_of(k.bpm))] / ac_top), kPeriodicityWeight);
+      const double octaves = std::log2(k.bpm / kPriorBpm) / kPriorOctaves;
+      return k.salience * comb(k) * std::exp(-0.5 * octaves * octaves);
     };
     int pick = 0;
     for (int i = 1; i < static_cast<int>(cands.size()); ++i)

@@ -6,11 +6,13 @@
 //    tracker reads the envelope that many frames earlier, refines each beat to the envelope's
 //    peak (parabolic, sub-frame) and adds a small constant offset.
 // 2. Tempo octave from the music, not a 120 BPM prior: the strongest autocorrelation lag in
-//    [min_bpm, max_bpm] and its metrical relatives x1/3, x1/2, x2/3, x3/2, x2, x3 are each tracked
-//    (Ellis 2007 dynamic programming at that fixed tempo) and scored by salience (the envelope
-//    at their beats) times the square root of their periodicity; from the best, the tracker
+//    [min_bpm, max_bpm] and its metrical relatives x1/3, x1/2, x2/3, x3/4, x4/3, x3/2, x2, x3 are
+//    each tracked (Ellis 2007 dynamic programming at that fixed tempo) and scored by salience (the
+//    envelope at their beats) times a comb (the autocorrelation at 1..4 times their lag) times a
+//    wide log-normal tempo prior around 115 BPM (a tie-break); from the best, the tracker
 //    moves to a candidate x2 or x3 faster while the beats in between are as strong as the beats
 //    (classes by index mod 2 or 3 within subdivision_ratio) and still on onsets.
+// 3. Phase: with the low-band onset, beats locked to an off-beat move onto the kick and bass.
 // Pure function of its input; no state, deterministic, thread-safe.
 #pragma once
 

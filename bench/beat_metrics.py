@@ -8,7 +8,7 @@ its default 5 s trim), downbeat F-measure (+-70 ms), meter accuracy (beats per b
 path has no meter tracker and assumes 4), and the share of phrase starts (after the first phrase,
 which starts at 0 s by construction) within 70 ms of a true downbeat.
 
-Usage: /usr/bin/python3 bench/beat_metrics.py [--bin build/bin] [--per-song] [--jobs 2] DIR_OR_GLOB...
+Usage: /usr/bin/python3 bench/beat_metrics.py [--bin build/bin] [--per-song] [--jobs 2] [--trackers m2d,librosa] DIR_OR_GLOB...
   e.g. bench/beat_metrics.py devset 'CORPUS_DIR/midi_*.flac'"""
 import glob
 import json
@@ -79,6 +79,9 @@ def main():
         i = argv.index("--bin"); binary = os.path.join(argv[i + 1], "m2d-analyze"); del argv[i:i + 2]
     if "--jobs" in argv:
         i = argv.index("--jobs"); jobs = int(argv[i + 1]); del argv[i:i + 2]
+    trackers = ("m2d", "librosa")
+    if "--trackers" in argv:
+        i = argv.index("--trackers"); trackers = tuple(argv[i + 1].split(",")); del argv[i:i + 2]
     if "--per-song" in argv:
         argv.remove("--per-song"); per_song = True
     if not argv:
@@ -92,7 +95,7 @@ def main():
             if not paths:
                 print("no songs with .gt.json in %s" % arg, file=sys.stderr)
                 continue
-            for tracker in ("m2d", "librosa"):
+            for tracker in trackers:
                 with ThreadPoolExecutor(jobs) as ex:
                     results = list(ex.map(lambda p: analyze(binary, p, tracker, tmp), paths))
                 rows = []

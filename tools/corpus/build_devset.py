@@ -308,6 +308,74 @@ def generated_specs():
     return specs
 
 
+# ---- MMA arrangements ----------------------------------------------------------------------------
+# Songs arranged by MMA (Musical MIDI Accompaniment, Debian mma, GPL-2+, Bob van der Poel) from its
+# standard groove library: drums, bass, comping and fills written by hand for each style, with its
+# syncopations (bossa nova, samba, ska, salsa, funk, swing shuffle, waltzes, 6/8). The chord charts
+# are written here. Each: (name, groove, MMA tempo, beats per bar, MMA quarters per beat, chords per
+# bar, excerpt start in beats). MMA counts a 6/8 groove either in dotted quarters ("Time 2": one
+# MMA quarter per beat) or in eighths ("Time 6": three per beat, its tempo in eighths).
+CHARTS = {
+    "pop": ["C", "Am", "F", "G", "C", "Am", "Dm7", "G7"],
+    "jazz": ["Dm7", "G7", "Cmaj7", "Cmaj7", "Fm7", "Bb7", "Ebmaj7", "Ebmaj7", "Am7", "D7", "Gmaj7", "E7"],
+    "minor": ["Am", "Am", "Dm", "E7", "Am", "F", "Dm", "E7"],
+    "blues": ["C7", "F7", "C7", "C7", "F7", "F7", "C7", "C7", "G7", "F7", "C7", "G7"],
+    "latin": ["Dm7", "G7", "Cmaj7", "A7", "Dm7", "G7", "Em7", "A7"],
+}
+MMA_SONGS = [
+    ("mma_bossanova", "BossaNova", 132, 4, 1, "latin", 0),
+    ("mma_samba", "Samba", 100, 4, 1, "latin", 6),
+    ("mma_ska", "Ska", 150, 4, 1, "pop", 0),
+    ("mma_salsa", "Salsa", 180, 4, 1, "minor", 9),
+    ("mma_bvfunk", "BVFunk", 104, 4, 1, "minor", 0),
+    ("mma_swing", "Swing", 160, 4, 1, "jazz", 2),
+    ("mma_boogie", "BoggieWoggie", 120, 4, 1, "blues", 0),
+    ("mma_tango", "Tango", 116, 4, 1, "minor", 5),
+    ("mma_waltz", "Waltz", 150, 3, 1, "pop", 0),
+    ("mma_jazzwaltz", "JazzWaltz", 170, 3, 1, "jazz", 4),
+    ("mma_countrywaltz", "CountryWaltz", 120, 3, 1, "pop", 0),
+    ("mma_latinwaltz", "LatinWaltz", 140, 3, 1, "latin", 7),
+    ("mma_68march", "68March", 110, 2, 1, "pop", 0),
+    ("mma_blues68", "Blues68", 200, 2, 3, "blues", 0),
+    ("mma_68swing", "68Swing", 220, 2, 3, "jazz", 4),
+]
+
+
+def mma_song(groove, tempo, chart, bars, tmp, name):
+    """A MidiFile arranged by MMA: `bars` bars of the chart, repeated."""
+    src = os.path.join(tmp, name + ".mma")
+    with open(src, "w") as f:
+        f.write("Tempo %d\nGroove %s\n" % (tempo, groove))
+        for b in range(bars):
+            f.write("%d %s\n" % (b + 1, CHARTS[chart][b % len(CHARTS[chart])]))
+    mp = os.path.join(tmp, name + "_src.mid")
+    subprocess.run(["mma", src, "-f", mp], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return mido.MidiFile(mp)
+
+
+def mma_grid(mid, per_bar, quarters_per_beat):
+    """The arrangement with time signatures that say its bars: per_bar beats of one MMA quarter
+    (n/4), or, counted in eighths (three MMA quarters a beat), as 6/8 with the eighths made
+    eighths (ticks per quarter and tempo doubled: the same music)."""
+    out = mido.MidiFile(ticks_per_beat=mid.ticks_per_beat * (2 if quarters_per_beat == 3 else 1), type=mid.type)
+    for i, track in enumerate(mid.tracks):
+        nt = mido.MidiTrack()
+        if i == 0:
+            num, den = (per_bar * 3, 8) if quarters_per_beat == 3 else (per_bar, 4)
+            nt.append(mido.MetaMessage("time_signature", numerator=num, denominator=den, time=0))
+        carry = 0
+        for msg in track:
+            if msg.type == "time_signature":
+                carry += msg.time
+                continue
+            if msg.type == "set_tempo" and quarters_per_beat == 3:
+                msg = msg.copy(tempo=msg.tempo * 2)
+            nt.append(msg.copy(time=msg.time + carry))
+            carry = 0
+        out.tracks.append(nt)
+    return out
+
+
 def main():
     args = [a for i, a in enumerate(sys.argv[1:]) if not a.startswith("--") and (i == 0 or sys.argv[i] != "--only")]
     only = sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else None
@@ -339,6 +407,18 @@ def main():
                 return mido.MidiFile(mp)
             jobs.append(("abc_" + abc, load, 0.0, "Debian abcmidi examples: %s tune X:%d via abc2midi" % (path, x),
                          "GPL-2.0-or-later (abcmidi authors)", "abc tune", False))
+        for name, groove, tempo, per_bar, qpb, chart, start_beats in MMA_SONGS:
+            beat_s = 60.0 / tempo * qpb
+            bars = int((SECONDS + start_beats * beat_s) / (beat_s * per_bar)) + 3
+
+            def load(groove=groove, tempo=tempo, chart=chart, bars=bars, name=name, per_bar=per_bar, qpb=qpb):
+                return mma_grid(mma_song(groove, tempo, chart, bars, tmp, name), per_bar, qpb)
+            meter = "%d/4" % per_bar if qpb == 1 and groove != "68March" else "6/8"
+            jobs.append((name, load, round(start_beats * beat_s, 3),
+                         "Debian mma: groove %s (/usr/share/mma/lib/stdlib), %s chart written here, MMA tempo %d" % (groove, chart, tempo),
+                         "GPL-2.0-or-later (MMA, Bob van der Poel); chart CC0-1.0",
+                         "MMA arrangement in %s at %.0f BPM%s" % (meter, 60.0 / beat_s,
+                                                                   ", excerpt from %.3f s" % (start_beats * beat_s) if start_beats else ""), False))
         for name, load, start, source, licence, notes, align in jobs:
             if only and name != only:
                 continue
