@@ -212,7 +212,7 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
     mc.hop_length = c.mel.hop_length;
     mc.n_fft = c.mel.n_fft;
     mc.librosa_centered = c.onset.center;
-    r.beats = track_beats_m2d(r.onset, low_band_onset(r.mel, c.sample_rate, c.meter.low_hz), mc);
+    r.beats = track_beats_m2d(r.onset, mc);
     MeterConfig tc = c.meter;
     tc.sample_rate = c.sample_rate;
     tc.hop_length = c.mel.hop_length;

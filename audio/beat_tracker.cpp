@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
-#include <utility>
 
 #include "common/error.h"
 
@@ -66,8 +65,6 @@ constexpr double kMinPeriodicity = 1e-3;
 constexpr int kCombTeeth = 4;
 // Tie-break tempo prior: log-normal, centred here, this many octaves wide (a factor 2 costs 20 %).
 constexpr double kPriorBpm = 115, kPriorOctaves = 1.5;
-// Beats moved onto the low band keep at least this share of the envelope's strength at them.
-constexpr double kMinOnsetKept = 0.6;
 
 struct Candidate {
   double bpm = 0;
@@ -75,43 +72,6 @@ struct Candidate {
   std::vector<double> strength;  // the envelope at each beat
   double salience = 0;           // mean strength at the beats / mean of the envelope
 };
-
-// Fractions of a beat the beats may move by (off-beat locking: 1/2; the swung eighth: 1/3, 2/3;
-// a sixteenth-note syncopation: 1/4, 3/4).
-constexpr double kShifts[] = {0.25, 1.0 / 3, 0.5, 2.0 / 3, 0.75};
-
-// Mean over the beats of the envelopes (max within +-1 frame) at the point `shift` of the way to
-// the next beat; the last beat has no next one and is left out.
-std::pair<double, double> at_shift(const std::vector<int64_t>& f, const std::vector<double>& o,
-                                   const std::vector<double>& low, double shift) {
-  double so = 0, sl = 0;
-  for (size_t i = 0; i + 1 < f.size(); ++i) {
-    const int64_t p = f[i] + std::lround(shift * static_cast<double>(f[i + 1] - f[i]));
-    so += strength_at(o, p);
-    sl += strength_at(low, p);
-  }
-  const double n = static_cast<double>(std::max<size_t>(1, f.size() - 1));
-  return {so / n, sl / n};
-}
-
-// Beats moved by the fraction of a beat where the low band (kick, bass) lands clearly more than on
-// them, provided the full envelope is strong there too (not a gap between notes); else unchanged.
-std::vector<int64_t> move_to_low_band(const std::vector<int64_t>& f, const std::vector<double>& o,
-                                      const std::vector<double>& low, double margin) {
-  if (f.size() < 8) return f;
-  const auto [o0, l0] = at_shift(f, o, low, 0.0);
-  double best_l = l0 * (1 + margin), best_s = 0;
-  for (double s : kShifts) {
-    const auto [os, ls] = at_shift(f, o, low, s);
-    if (ls > best_l && os >= kMinOnsetKept * o0) { best_l = ls; best_s = s; }
-  }
-  if (best_s == 0) return f;
-  std::vector<int64_t> out;
-  for (size_t i = 0; i + 1 < f.size(); ++i) out.push_back(f[i] + std::lround(best_s * static_cast<double>(f[i + 1] - f[i])));
-  const int64_t last = f.back() + std::lround(best_s * static_cast<double>(f.back() - f[f.size() - 2]));
-  if (last < static_cast<int64_t>(o.size())) out.push_back(last);
-  return out;
-}
 
 }  // namespace
 
@@ -124,7 +84,6 @@ void validate(const MusicalBeatConfig& c) {
   check(c.tightness > 0, "tightness = " + std::to_string(c.tightness) + " is not > 0");
   check(c.subdivision_ratio > 0 && c.subdivision_ratio <= 1,
         "subdivision_ratio = " + std::to_string(c.subdivision_ratio) + " is not within (0, 1]");
-  check(c.phase_margin >= 0, "phase_margin = " + std::to_string(c.phase_margin) + " is not >= 0");
   check(c.bpm >= 0, "bpm = " + std::to_string(c.bpm) + " is not >= 0");
 }
 
@@ -136,14 +95,7 @@ std::vector<float> align_librosa_onset(const std::vector<float>& onset, const Mu
 }
 
 BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& c) {
-  return track_beats_m2d(onset, {}, c);
-}
-
-BeatResult track_beats_m2d(const std::vector<float>& onset, const std::vector<float>& low_onset, const MusicalBeatConfig& c) {
   validate(c);
-  check(low_onset.empty() || low_onset.size() == onset.size(),
-        "low-band onset has " + std::to_string(low_onset.size()) + " frames, the onset envelope " +
-            std::to_string(onset.size()));
   BeatResult out;
   const int n = static_cast<int>(onset.size());
   const std::vector<float> aligned = align_librosa_onset(onset, c);
@@ -248,11 +200,8 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const std::vector<fl
     best = std::move(cands[pick]);
   }
 
-  std::vector<int64_t> frames = best.beats.frames;
-  if (!low_onset.empty()) frames = move_to_low_band(frames, o, std::vector<double>(low_onset.begin(), low_onset.end()), c.phase_margin);
-
   // Sub-frame refinement: the envelope's peak within +-1 frame, parabolic.
-  for (int64_t f : frames) {
+  for (int64_t f : best.beats.frames) {
     int64_t p = f;
     for (int64_t k = f - 1; k <= f + 1; ++k)
       if (k >= 1 && k + 1 < n && o[k] > o[p]) p = k;

@@ -12,7 +12,6 @@
 //    wide log-normal tempo prior around 115 BPM (a tie-break); from the best, the tracker
 //    moves to a candidate x2 or x3 faster while the beats in between are as strong as the beats
 //    (classes by index mod 2 or 3 within subdivision_ratio) and still on onsets.
-// 3. Phase: with the low-band onset, beats locked to an off-beat move onto the kick and bass.
 // Pure function of its input; no state, deterministic, thread-safe.
 #pragma once
 
@@ -33,7 +32,6 @@ struct MusicalBeatConfig {
                                     // stronger one is a subdivision, in (0, 1]
   double offset_seconds = 0.010;  // added to every beat time: the flux peak comes before the
                                   // attack's perceived onset (measured on MIDI renders, docs/beats.md)
-  double phase_margin = 0.5;      // the low band must be this share stronger off the beats to move them, >= 0
   double bpm = 0;                 // > 0: use this tempo instead of choosing one
 };
 
@@ -48,11 +46,5 @@ std::vector<float> align_librosa_onset(const std::vector<float>& onset, const Mu
 // intermediates of BeatResult are left empty. An all-zero envelope gives no beats.
 BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& config = {});
 
-// The same with the song's low-band onset (audio/downbeat.h low_band_onset: bass and kick, [T],
-// aligned as align_librosa_onset's envelope): the tracked beats then move by a fraction of a beat
-// (1/4, 1/3, 1/2, 2/3, 3/4) when the low band lands clearly more there than on them: kick and bass
-// play on the beat, hi-hats, off-beat chords and the swung eighth off it. Empty: no such check.
-BeatResult track_beats_m2d(const std::vector<float>& onset, const std::vector<float>& low_onset,
-                           const MusicalBeatConfig& config = {});
 
 }  // namespace m2d

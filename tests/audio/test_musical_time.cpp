@@ -178,46 +178,6 @@ TEST_CASE("musical time: the librosa path is untouched (beats, fixed 4-beat grid
   CHECK(!pj["phrases"][0].contains("bars"));
 }
 
-TEST_CASE("musical time: beats locked to the off-beat move onto the kick and bass") {
-  // An envelope whose strongest onsets (hi-hat, off-beat chords) lie half a beat after the beats,
-  // and a low band (kick, bass) on the beats only: the tracker follows the envelope to the
-  // off-beat, the low band moves it back. 120 BPM at ~43 frames/s: a beat every 21.5 frames.
-  m2d::MusicalBeatConfig c;
-  c.librosa_centered = false;
-  c.bpm = 120;
-  const double fps = 22050.0 / 512, period = fps / 2;
-  const int n = static_cast<int>(30 * fps);
-  std::vector<float> onset(n, 0.f), low(n, 0.f);
-  for (int k = 0;; ++k) {
-    const int on = static_cast<int>(std::lround(10 + k * period)), off = static_cast<int>(std::lround(10 + (k + 0.5) * period));
-    if (off >= n) break;
-    onset[on] = 0.7f;
-    onset[off] = 1.f;
-    low[on] = 1.f;
-  }
-  const m2d::BeatResult plain = m2d::track_beats_m2d(onset, c);
-  const m2d::BeatResult moved = m2d::track_beats_m2d(onset, low, c);
-  REQUIRE(plain.times.size() > 40);
-  REQUIRE(moved.times.size() > 40);
-  auto phase = [&](double t) {  // of a time within the beat, 0 on the beat, in [-0.5, 0.5)
-    const double x = (t * fps - 10) / period;
-    return x - std::floor(x + 0.5);
-  };
-  int off_beat = 0, on_beat = 0;
-  for (double t : plain.times) off_beat += std::abs(std::abs(phase(t - c.offset_seconds)) - 0.5) < 0.1;
-  for (double t : moved.times) on_beat += std::abs(phase(t - c.offset_seconds)) < 0.1;
-  CHECK(off_beat >= static_cast<int>(plain.times.size()) - 2);
-  CHECK(on_beat >= static_cast<int>(moved.times.size()) - 2);
-  // A low band that lands on the beats as much as between them leaves them where they are.
-  for (int k = 0;; ++k) {
-    const int off = static_cast<int>(std::lround(10 + (k + 0.5) * period));
-    if (off >= n) break;
-    low[off] = 1.f;
-  }
-  CHECK(m2d::track_beats_m2d(onset, low, c).times == plain.times);
-  CHECK_THROWS_AS(m2d::track_beats_m2d(onset, std::vector<float>(10, 0.f), c), m2d::Error);
-}
-
 TEST_CASE("musical time: bad settings are named") {
   m2d::MusicalBeatConfig b;
   b.min_bpm = 200;
