@@ -8,9 +8,12 @@ Sources (all Debian packages or generated here; none of the blind-evaluation pac
   * generated songs (this script, CC0): drums / bass / chords / melody in 2/4, 3/4, 4/4, 6/8,
     60-200 BPM, swing, tempo curves, pickup bars, excerpts that start mid-bar, sparse songs;
   * planetblupi-music-midi (GPL-3+, Daniel Roux, EPSITEC SA & Denis Dumoulin): 30 s excerpts;
-  * abcmidi's examples (GPL-2+, James Allwright et al.), through abc2midi.
+  * abcmidi's examples (GPL-2+, James Allwright et al.), through abc2midi;
+  * arrangements by mma (GPL-2+, Bob van der Poel) from its groove library over chord charts
+    written here: bossa nova, samba, ska, salsa, funk, swing, boogie, tango, four waltzes, 6/8.
 Rendering: fluidsynth with fluid-soundfont-gm's FluidR3_GM.sf2 (MIT). Needs the Debian packages
-fluidsynth, fluid-soundfont-gm, python3-mido, python3-soundfile, abcmidi, planetblupi-music-midi.
+fluidsynth, fluid-soundfont-gm, python3-mido, python3-soundfile, abcmidi, planetblupi-music-midi,
+mma.
 
 A beat is one 1/d note of an n/d signature, a dotted quarter in compound 6/8, 9/8, 12/8 (so 6/8
 has 2 beats per bar); bars start at each time-signature event. Planet Blupi's music004-009 play every note a constant
