@@ -178,6 +178,29 @@ TEST_CASE("musical time: the librosa path is untouched (beats, fixed 4-beat grid
   CHECK(!pj["phrases"][0].contains("bars"));
 }
 
+TEST_CASE("musical time: a 3-3-2 rhythm over a steady beat is tracked at the beat, not at its dotted quarter") {
+  // 104 BPM, 16 sixteenths a bar: strong accents on sixteenths 0, 6 and 12 (the 3-3-2 of a
+  // syncopated lead, two dotted quarters and a quarter) over weaker onsets on every beat and a
+  // faint hi-hat on the eighths: the 2/3-tempo level lands on two of the three accents but does
+  // not repeat at its own multiples, the beat does.
+  m2d::MusicalBeatConfig c;
+  c.librosa_centered = false;
+  const double fps = 22050.0 / 512, sixteenth = fps * 60 / 104 / 4;
+  const int n = static_cast<int>(30 * fps);
+  std::vector<float> onset(n, 0.f);
+  for (int k = 0;; ++k) {
+    const int f = static_cast<int>(std::lround(8 + k * sixteenth));
+    if (f >= n) break;
+    const int pos = k % 16;
+    float v = pos % 2 == 0 ? 0.15f : 0.f;
+    if (pos % 4 == 0) v = 0.5f;
+    if (pos == 0 || pos == 6 || pos == 12) v = 1.f;
+    onset[f] = std::max(onset[f], v);
+  }
+  const m2d::BeatResult r = m2d::track_beats_m2d(onset, c);
+  CHECK(r.bpm == doctest::Approx(104).epsilon(0.03));
+}
+
 TEST_CASE("musical time: bad settings are named") {
   m2d::MusicalBeatConfig b;
   b.min_bpm = 200;
