@@ -85,9 +85,12 @@ std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, co
   return segs;
 }
 
-// Which segment plays at t, and the crossfade partner with its weight (0 when none): the
-// crossfade is centred on each hand-over, the partner's pose coming from its own extrapolated
-// warp, i.e. from the padding its clip carries beyond its beats.
+// Which segment plays at t, and the crossfade partner with its weight (0 when none). By default
+// the crossfade ends at the hand-over: the incoming clip's first beat, time-warped onto the
+// hand-over's music beat, plays unblended (a crossfade across it adds the velocity of the pose
+// change right where the dance should stop, and the detector loses that beat); the incoming
+// clip's pose before its first beat comes from its own extrapolated warp, i.e. from the
+// padding its clip carries before its beats.
 struct Playing {
   size_t cur = 0;
   const Segment* other = nullptr;
@@ -95,17 +98,29 @@ struct Playing {
   double w_other = 0;
 };
 
-Playing playing_at(const std::vector<Segment>& segs, double t, double h, size_t& si) {
+// The crossfade window at a hand-over: [t - before, t + after] around it.
+struct Window {
+  double before = 0, after = 0;
+};
+
+Window blend_window(const AssemblyOptions& opt) {
+  Window w;
+  w.after = opt.blend_after * opt.blend_seconds;
+  w.before = opt.blend_seconds - w.after;
+  return w;
+}
+
+Playing playing_at(const std::vector<Segment>& segs, const Window& w, double t, size_t& si) {
   while (si + 1 < segs.size() && t >= segs[si].end()) ++si;
   Playing p;
   p.cur = si;
   const Segment& cur = segs[si];
-  if (h > 0 && si > 0 && t - cur.start() < h) {
+  if (si > 0 && t - cur.start() < w.after) {
     p.other_index = si - 1;
-    p.w_other = 1 - smoothstep((t - cur.start() + h) / (2 * h));
-  } else if (h > 0 && si + 1 < segs.size() && cur.end() - t < h) {
+    p.w_other = 1 - smoothstep((t - cur.start() + w.before) / (w.before + w.after));
+  } else if (si + 1 < segs.size() && cur.end() - t < w.before) {
     p.other_index = si + 1;
-    p.w_other = smoothstep((t - cur.end() + h) / (2 * h));
+    p.w_other = smoothstep((t - cur.end() + w.before) / (w.before + w.after));
   }
   if (p.w_other > 0) p.other = &segs[p.other_index];
   return p;
@@ -162,6 +177,8 @@ void AssemblyOptions::validate() const {
   if (!(fps > 0 && fps <= 240)) throw Error(Status::bad_argument, "motion: fps = " + std::to_string(fps) + " is not in (0, 240]");
   if (!(blend_seconds >= 0 && blend_seconds <= 2))
     throw Error(Status::bad_argument, "motion: blend = " + std::to_string(blend_seconds) + " s is not in [0, 2]");
+  if (!(blend_after >= 0 && blend_after <= 1))
+    throw Error(Status::bad_argument, "motion: blend_after = " + std::to_string(blend_after) + " is not in [0, 1]");
 }
 
 std::vector<PhraseChoice> phrase_choices(const Choreography& c) {
@@ -209,12 +226,12 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   // un-aligned roots would swing the figure round during the blend).
   SkeletonMotion front = m, front_other = m;
   std::vector<float> w_other(static_cast<size_t>(m.frames), 0.f);
-  const double h = 0.5 * opt.blend_seconds;
+  const Window win = blend_window(opt);
   size_t si = 0;
   Pose a, b, fa, fb;
   for (int f = 0; f < m.frames; ++f) {
     const double t = f / static_cast<double>(opt.fps);
-    const Playing pl = playing_at(segs, t, h, si);
+    const Playing pl = playing_at(segs, win, t, si);
     sample_segment(lib.phrase(segs[pl.cur].dance), segs[pl.cur], t, J, fa);
     a = fa;
     apply_align(align[pl.cur], a);
@@ -267,12 +284,12 @@ Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration
   m.joints = lib.phrase(0).data.joints;
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
   m.positions.assign(static_cast<size_t>(m.frames) * m.joints * 3, 0.f);
-  const double h = 0.5 * opt.blend_seconds;
+  const Window win = blend_window(opt);
   std::vector<float> b(m.joints * 3);
   size_t si = 0;
   for (int f = 0; f < m.frames; ++f) {
     const double t = f / static_cast<double>(opt.fps);
-    const Playing pl = playing_at(segs, t, h, si);
+    const Playing pl = playing_at(segs, win, t, si);
     float* dst = m.positions.data() + static_cast<size_t>(f) * m.joints * 3;
     sample_clip(lib.phrase(segs[pl.cur].dance), segs[pl.cur].clip_time(t), dst);
     if (pl.other) {

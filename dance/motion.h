@@ -18,7 +18,11 @@ namespace m2d {
 
 struct AssemblyOptions {
   float fps = 30;               // output frame rate, (0, 240]
-  float blend_seconds = 0.2f;   // crossfade length at every clip joint, >= 0
+  float blend_seconds = 0.15f;  // crossfade length at every clip joint, [0, 2]
+  // Share of the crossfade after the hand-over, [0, 1]. 0: it ends there, so the incoming
+  // clip's first beat (on the hand-over's music beat) plays unblended; 0.5: centred on it.
+  // docs/decisions/012-crossfade-before-the-beat.md has the measurements.
+  float blend_after = 0;
   // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
   // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.
   bool time_warp = true;

@@ -47,6 +47,7 @@ struct EvalOptions {
   float fps = 30;             // of --motion
   float eval_fps = 60;        // assembly rate in choreography mode (NOTES: detect at 60 fps)
   bool in_place = false;
+  m2d::AssemblyOptions assembly;  // crossfade of choreography mode (m2d-infer's defaults)
   double tolerance = 0.1, sigma = 0.05;
   int random_trials = 10;
   unsigned seed = 1;
@@ -184,9 +185,9 @@ ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::Phrase
   ojson list = ojson::array();
   const Continuity c = continuity(sk, coco, sa.motion);
   j["at_boundaries"] = boundary_json(c, sa.boundaries, fps, &list);
-  // Away from boundaries: frames farther than the half blend plus two frames from every one.
+  // Away from boundaries: frames farther than the crossfade plus two frames from every one.
   Continuity away;
-  const double guard = 0.5 * ao.blend_seconds + 2.0 / fps;
+  const double guard = std::max(ao.blend_after, 1 - ao.blend_after) * ao.blend_seconds + 2.0 / fps;
   for (size_t i = 0; i < c.root.size(); ++i) {
     const double t = (i + 1) / static_cast<double>(fps);
     bool far = true;
@@ -235,7 +236,7 @@ int run_choreography_mode(const EvalOptions& o) {
   const m2d::Choreography c = m2d::read_choreography(o.choreography_path);
   const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? find_library(c, o) : o.library_dir);
   if (c.phrases.empty()) throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": no phrases to evaluate");
-  m2d::AssemblyOptions ao;
+  m2d::AssemblyOptions ao = o.assembly;
   ao.fps = o.eval_fps;
   ao.in_place = o.in_place;
   std::vector<m2d::PhraseChoice> chosen = m2d::phrase_choices_capped(c);
@@ -299,6 +300,9 @@ int main(int argc, char** argv) {
   app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names, found beside it or bundled)");
   o.argv0 = argv[0];
   app.add_option("--eval-fps", o.eval_fps, "assembly frame rate in choreography mode")->capture_default_str();
+  app.add_option("--blend", o.assembly.blend_seconds, "crossfade length at clip boundaries, s")->capture_default_str();
+  app.add_option("--blend-after", o.assembly.blend_after, "share of the crossfade after the boundary (0: ends there, 0.5: centred)")
+      ->capture_default_str();
   app.add_flag("--in-place", o.in_place, "assemble with the root's floor-plane travel removed (m2d-infer --in-place)");
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();

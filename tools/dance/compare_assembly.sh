@@ -18,7 +18,20 @@ for song in "$@"; do
   name=$(basename "$song" | sed 's/\.[^.]*$//')
   "$here/build/bin/m2d-infer" --out-dir "$out" "$song" >/dev/null 2>&1
   "$here/build/bin/m2d-eval" --choreography "$out/$name.json" > "$out/$name.new.json"
-  "$base/build/bin/m2d-eval" --choreography "$out/$name.json" --library "$base/models/demo_library" > "$out/$name.base.json"
+  # A baseline that reads only version 1 choreographies (m2d 0.1) gets the same phrases, beats
+  # and dances in that version's fields.
+  /usr/bin/python3 - "$out/$name.json" "$out/$name.v1.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))
+if c.get("version") == 2:
+    c["version"] = 1
+    c["model_id"] = c["model"]["id"]
+    c["model"] = c["model"]["file"]
+    c["library"] = c["library"]["file"]
+json.dump(c, open(sys.argv[2], "w"))
+PY
+  "$base/build/bin/m2d-eval" --choreography "$out/$name.json" --library "$base/models/demo_library" > "$out/$name.base.json" 2>/dev/null ||
+    "$base/build/bin/m2d-eval" --choreography "$out/$name.v1.json" --library "$base/models/demo_library" > "$out/$name.base.json"
 done
 /usr/bin/python3 - "$out" "$@" <<'PY'
 import json, pathlib, sys
