@@ -27,6 +27,12 @@ struct Segment {
     const double slope = (clip[i] - clip[i - 1]) / (music[i] - music[i - 1]);
     return clip[i - 1] + (t - music[i - 1]) * slope;
   }
+  // Music time the clip can play before the first knot / after the last one: its padding.
+  double lead_in() const { return clip.front() * (music[1] - music[0]) / (clip[1] - clip[0]); }
+  double lead_out(double clip_seconds) const {
+    const size_t n = music.size();
+    return std::max(0.0, clip_seconds - clip.back()) * (music[n - 1] - music[n - 2]) / (clip[n - 1] - clip[n - 2]);
+  }
 };
 
 void sample_clip(const DancePhrase& p, double clip_time, float* dst) {
@@ -98,27 +104,37 @@ struct Playing {
   double w_other = 0;
 };
 
-// The crossfade window at a hand-over: [t - before, t + after] around it.
+// The crossfade window at a hand-over: [t - before, t + after] around it; windows[i] belongs to
+// the hand-over from segment i to i + 1. Before the hand-over the incoming clip plays its padding
+// (before its first beat), after it the outgoing one plays its own: where the incoming clip has
+// less padding than the window needs, the rest of the window moves after the hand-over, as far
+// as the outgoing clip's padding reaches, so no clip is held still while it fades.
 struct Window {
   double before = 0, after = 0;
+  double middle(double t) const { return t + 0.5 * (after - before); }
 };
 
-Window blend_window(const AssemblyOptions& opt) {
-  Window w;
-  w.after = opt.blend_after * opt.blend_seconds;
-  w.before = opt.blend_seconds - w.after;
-  return w;
+std::vector<Window> blend_windows(const std::vector<Segment>& segs, const DanceLibrary& lib, const AssemblyOptions& opt) {
+  std::vector<Window> out(segs.size());
+  const double after = opt.blend_after * opt.blend_seconds, before = opt.blend_seconds - after;
+  for (size_t i = 0; i + 1 < segs.size(); ++i) {
+    out[i].before = std::min(before, segs[i + 1].lead_in());
+    out[i].after = std::min(after + before - out[i].before, segs[i].lead_out(lib.phrase(segs[i].dance).duration()));
+  }
+  return out;
 }
 
-Playing playing_at(const std::vector<Segment>& segs, const Window& w, double t, size_t& si) {
+Playing playing_at(const std::vector<Segment>& segs, const std::vector<Window>& win, double t, size_t& si) {
   while (si + 1 < segs.size() && t >= segs[si].end()) ++si;
   Playing p;
   p.cur = si;
   const Segment& cur = segs[si];
-  if (si > 0 && t - cur.start() < w.after) {
+  if (si > 0 && t - cur.start() < win[si - 1].after) {
+    const Window& w = win[si - 1];
     p.other_index = si - 1;
     p.w_other = 1 - smoothstep((t - cur.start() + w.before) / (w.before + w.after));
-  } else if (si + 1 < segs.size() && cur.end() - t < w.before) {
+  } else if (si + 1 < segs.size() && cur.end() - t < win[si].before) {
+    const Window& w = win[si];
     p.other_index = si + 1;
     p.w_other = smoothstep((t - cur.end() + w.before) / (w.before + w.after));
   }
@@ -196,11 +212,14 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   const int J = sk.joints();
 
   // Root alignment, segment by segment: at each hand-over the incoming clip is turned and moved
-  // so that its root's floor position and its facing equal the outgoing clip's there.
+  // so that its root's floor position and its facing equal the outgoing clip's in the middle of
+  // the crossfade, where the blend weight changes fastest (aligned at one end of it instead, the
+  // two roots drift apart towards the middle, and the weight's change moves the root by that).
+  const std::vector<Window> win = blend_windows(segs, lib, opt);
   std::vector<RootAlign> align(segs.size());
   Pose out_pose, in_pose;
   for (size_t i = 1; i < segs.size() && opt.align_roots; ++i) {
-    const double tb = segs[i].start();
+    const double tb = win[i - 1].middle(segs[i - 1].end());
     sample_segment(lib.phrase(segs[i - 1].dance), segs[i - 1], tb, J, out_pose);
     apply_align(align[i - 1], out_pose);
     sample_segment(lib.phrase(segs[i].dance), segs[i], tb, J, in_pose);
@@ -215,7 +234,10 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
 
   SkeletalAssembly out;
   out.skeleton = sk;
-  for (size_t i = 1; i < segs.size(); ++i) out.boundaries.push_back(segs[i].start());
+  for (size_t i = 1; i < segs.size(); ++i) {
+    out.boundaries.push_back(segs[i].start());
+    out.crossfade_middles.push_back(win[i - 1].middle(segs[i - 1].end()));
+  }
   SkeletonMotion& m = out.motion;
   m.fps = opt.fps;
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
@@ -226,7 +248,6 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   // un-aligned roots would swing the figure round during the blend).
   SkeletonMotion front = m, front_other = m;
   std::vector<float> w_other(static_cast<size_t>(m.frames), 0.f);
-  const Window win = blend_window(opt);
   size_t si = 0;
   Pose a, b, fa, fb;
   for (int f = 0; f < m.frames; ++f) {
@@ -284,7 +305,7 @@ Motion assemble_motion(const std::vector<PhraseChoice>& phrases, double duration
   m.joints = lib.phrase(0).data.joints;
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
   m.positions.assign(static_cast<size_t>(m.frames) * m.joints * 3, 0.f);
-  const Window win = blend_window(opt);
+  const std::vector<Window> win = blend_windows(segs, lib, opt);
   std::vector<float> b(m.joints * 3);
   size_t si = 0;
   for (int f = 0; f < m.frames; ++f) {

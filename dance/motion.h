@@ -1,10 +1,11 @@
 // Motion assembly: the chosen dance clips time-warped onto their music phrases' beats and
 // joined with a short crossfade. With a version 2 library (rotations) the result is skeletal
-// motion (assemble_skeleton_motion): per joint slerp crossfades, each incoming clip's root
-// aligned to the outgoing one (yaw about y and floor-plane translation) at the boundary. The
-// coco13 joint positions (NPY, a positions-only BVH, the orthographic 2D projection the
-// dance-beat detector and the viewer use) come from forward kinematics of that motion, or,
-// with a version 1 library, from the stored positions blended linearly.
+// motion (assemble_skeleton_motion): per joint slerp crossfades ending at each boundary, each
+// incoming clip's root aligned to the outgoing one (yaw about y and floor-plane translation) in
+// the middle of the crossfade. The coco13 joint positions (NPY, a positions-only BVH, the
+// orthographic 2D projection the dance-beat detector and the viewer use) come from forward
+// kinematics of that motion, or, with a version 1 library, from the stored positions blended
+// linearly.
 #pragma once
 
 #include <string>
@@ -18,7 +19,7 @@ namespace m2d {
 
 struct AssemblyOptions {
   float fps = 30;               // output frame rate, (0, 240]
-  float blend_seconds = 0.15f;  // crossfade length at every clip joint, [0, 2]
+  float blend_seconds = 0.25f;  // crossfade length at every clip joint, [0, 2]
   // Share of the crossfade after the hand-over, [0, 1]. 0: it ends there, so the incoming
   // clip's first beat (on the hand-over's music beat) plays unblended; 0.5: centred on it.
   // docs/decisions/012-crossfade-before-the-beat.md has the measurements.
@@ -67,6 +68,9 @@ struct SkeletalAssembly {
   // pictures use; what assemble_motion returns for a version 2 library.
   Motion positions;
   std::vector<double> boundaries;  // s: where one clip hands over to the next, ascending
+  // s, per boundary: the middle of its crossfade (before the boundary by default; the window is
+  // cut to the clips' padding), where the blend weight changes fastest.
+  std::vector<double> crossfade_middles;
 };
 
 // Same timing rules as assemble_motion. Throws Error(unsupported) for a version 1 library and

@@ -152,6 +152,12 @@ double near(const std::vector<double>& v, int first, double t, float fps) {
   return best;
 }
 
+// A boundary's value: the largest in the frames next to the hand-over and next to the middle of
+// its crossfade, where the blend weight changes fastest (the crossfade ends at the hand-over).
+double at_boundary(const std::vector<double>& v, double t, double middle, float fps) {
+  return std::max(near(v, 1, t, fps), near(v, 1, middle, fps));
+}
+
 struct Continuity {
   std::vector<double> root, velocity, turn;  // per frame; root/turn from frame 1, velocity from frame 1
 };
@@ -162,12 +168,14 @@ Continuity continuity(const m2d::Skeleton& sk, const std::vector<int>& coco, con
           m2d::turn_rates(fk, m.frames, sk.joints(), coco[7], coco[8], m.fps)};
 }
 
-ojson boundary_json(const Continuity& c, const std::vector<double>& boundaries, float fps, ojson* list) {
+ojson boundary_json(const Continuity& c, const m2d::SkeletalAssembly& sa, ojson* list) {
+  const float fps = sa.motion.fps;
   std::vector<double> root, vel, turn;
-  for (double t : boundaries) {
-    root.push_back(near(c.root, 1, t, fps));
-    vel.push_back(near(c.velocity, 1, t, fps));
-    turn.push_back(near(c.turn, 1, t, fps));
+  for (size_t b = 0; b < sa.boundaries.size(); ++b) {
+    const double t = sa.boundaries[b], middle = sa.crossfade_middles[b];
+    root.push_back(at_boundary(c.root, t, middle, fps));
+    vel.push_back(at_boundary(c.velocity, t, middle, fps));
+    turn.push_back(at_boundary(c.turn, t, middle, fps));
     if (list) list->push_back({{"time", t}, {"root_jump", root.back()}, {"velocity_jump", vel.back()}, {"turn_rate", turn.back()}});
   }
   return {{"root_jump", spread_json(m2d::spread(root))}, {"velocity_jump", spread_json(m2d::spread(vel))},
@@ -184,7 +192,7 @@ ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::Phrase
   j["boundaries"] = static_cast<int>(sa.boundaries.size());
   ojson list = ojson::array();
   const Continuity c = continuity(sk, coco, sa.motion);
-  j["at_boundaries"] = boundary_json(c, sa.boundaries, fps, &list);
+  j["at_boundaries"] = boundary_json(c, sa, &list);
   // Away from boundaries: frames farther than the crossfade plus two frames from every one.
   Continuity away;
   const double guard = std::max(ao.blend_after, 1 - ao.blend_after) * ao.blend_seconds + 2.0 / fps;
@@ -224,7 +232,7 @@ ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::Phrase
   m2d::AssemblyOptions raw = ao;
   raw.align_roots = false;
   const m2d::SkeletalAssembly unaligned = m2d::assemble_skeleton_motion(chosen, duration, lib, raw);
-  j["unaligned_at_boundaries"] = boundary_json(continuity(sk, coco, unaligned.motion), unaligned.boundaries, fps, nullptr);
+  j["unaligned_at_boundaries"] = boundary_json(continuity(sk, coco, unaligned.motion), unaligned, nullptr);
   j["foot_skate"] = {{"assembly", skate_json(m2d::foot_skate(sk, coco, m2d::forward_kinematics(sk, sa.motion),
                                                              sa.motion.frames, fps))},
                      {"clips", skate_json(m2d::combine(clip_skate))}};

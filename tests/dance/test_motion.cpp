@@ -1,5 +1,7 @@
 #include <doctest/doctest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <iterator>
 #include <sstream>
 
@@ -79,6 +81,52 @@ TEST_CASE("motion: the blend has no jumps, holds the ends, and rejects bad choic
   CHECK_THROWS_WITH(assemble_motion(bad, fx.duration, fx.lib, o), doctest::Contains("names dance 7"));
   o.fps = 0;
   CHECK_THROWS_AS(assemble_motion(fx.phrases, fx.duration, fx.lib, o), Error);
+}
+
+TEST_CASE("motion: the crossfade ends at the hand-over, so the incoming clip's first beat plays unblended") {
+  Fixture fx;
+  AssemblyOptions o;
+  o.fps = 60;
+  const Motion m = assemble_motion(fx.phrases, fx.duration, fx.lib, o);
+  AssemblyOptions cut = o;
+  cut.blend_seconds = 0;
+  const Motion hard = assemble_motion(fx.phrases, fx.duration, fx.lib, cut);
+  const std::vector<double> hand_overs = assembly_boundaries(fx.phrases, fx.lib, o);
+  REQUIRE(hand_overs.size() == 5);  // a4 a2 | b8 b2 | a4 a4: repeats and cuts hand over too
+  auto same_frame = [&](const Motion& x, int f) {
+    for (int k = 0; k < 39; ++k)
+      if (x.positions[f * 39 + k] != hard.positions[f * 39 + k]) return false;
+    return true;
+  };
+  // Blended frames: only in the blend_seconds before a hand-over; elsewhere, the boundary frame
+  // included, the motion is exactly the hard cut's (one clip alone).
+  int blended = 0;
+  for (int f = 0; f < m.frames; ++f) {
+    const double t = f / 60.0;
+    bool in_fade = false;
+    for (double b : hand_overs) in_fade = in_fade || (t > b - o.blend_seconds + 1e-9 && t < b - 1e-9);
+    CAPTURE(t);
+    if (!in_fade) CHECK(same_frame(m, f));
+    blended += in_fade && !same_frame(m, f);
+  }
+  CHECK(blended > 0);
+  // The dance stops on every hand-over's music beat.
+  const std::vector<float> s = project_2d(m);
+  const auto beats = detect_dance_beats(s.data(), m.frames, 13, m.fps, DanceBeatConfig{});
+  for (double b : hand_overs) {
+    CAPTURE(b);
+    CHECK(std::any_of(beats.begin(), beats.end(), [&](double t) { return std::fabs(t - b) <= 0.1; }));
+  }
+  // blend_after = 0.5 centres it (the earlier placement): the frames after a hand-over blend too.
+  AssemblyOptions centred = o;
+  centred.blend_after = 0.5f;
+  const Motion mc = assemble_motion(fx.phrases, fx.duration, fx.lib, centred);
+  int after = 0;
+  for (double b : hand_overs)
+    for (int f = static_cast<int>(std::ceil(b * 60)); f < b * 60 + 0.5 * o.blend_seconds * 60 - 1; ++f) after += !same_frame(mc, f);
+  CHECK(after > 0);
+  centred.blend_after = 1.5f;
+  CHECK_THROWS_WITH(assemble_motion(fx.phrases, fx.duration, fx.lib, centred), doctest::Contains("blend_after"));
 }
 
 TEST_CASE("motion: NPY and BVH outputs") {

@@ -59,11 +59,14 @@ std::string make_library(const std::string& name) {
 using m2d_test::Ran;
 using m2d_test::run;
 
+// The largest value of v over each boundary's crossfade (the blend_seconds before it) and the
+// frames next to it.
 double max_near(const std::vector<double>& v, const std::vector<double>& times, float fps) {
+  const double blend = AssemblyOptions{}.blend_seconds;
   double m = 0;
   for (double t : times) {
     const int f = static_cast<int>(std::lround(t * fps));
-    for (int i = f - 3; i <= f + 2; ++i)
+    for (int i = f - 3 - static_cast<int>(std::lround(blend * fps)); i <= f + 2; ++i)
       if (i >= 0 && i < static_cast<int>(v.size())) m = std::max(m, v[i]);
   }
   return m;
