@@ -47,6 +47,7 @@ struct EvalOptions {
   float fps = 30;             // of --motion
   float eval_fps = 60;        // assembly rate in choreography mode (NOTES: detect at 60 fps)
   bool in_place = false;
+  m2d::AssemblyOptions assembly;  // crossfade of choreography mode (m2d-infer's defaults)
   double tolerance = 0.1, sigma = 0.05;
   int random_trials = 10;
   unsigned seed = 1;
@@ -151,6 +152,12 @@ double near(const std::vector<double>& v, int first, double t, float fps) {
   return best;
 }
 
+// A boundary's value: the largest in the frames next to the hand-over and next to the middle of
+// its crossfade, where the blend weight changes fastest (the crossfade ends at the hand-over).
+double at_boundary(const std::vector<double>& v, double t, double middle, float fps) {
+  return std::max(near(v, 1, t, fps), near(v, 1, middle, fps));
+}
+
 struct Continuity {
   std::vector<double> root, velocity, turn;  // per frame; root/turn from frame 1, velocity from frame 1
 };
@@ -161,12 +168,14 @@ Continuity continuity(const m2d::Skeleton& sk, const std::vector<int>& coco, con
           m2d::turn_rates(fk, m.frames, sk.joints(), coco[7], coco[8], m.fps)};
 }
 
-ojson boundary_json(const Continuity& c, const std::vector<double>& boundaries, float fps, ojson* list) {
+ojson boundary_json(const Continuity& c, const m2d::SkeletalAssembly& sa, ojson* list) {
+  const float fps = sa.motion.fps;
   std::vector<double> root, vel, turn;
-  for (double t : boundaries) {
-    root.push_back(near(c.root, 1, t, fps));
-    vel.push_back(near(c.velocity, 1, t, fps));
-    turn.push_back(near(c.turn, 1, t, fps));
+  for (size_t b = 0; b < sa.boundaries.size(); ++b) {
+    const double t = sa.boundaries[b], middle = sa.crossfade_middles[b];
+    root.push_back(at_boundary(c.root, t, middle, fps));
+    vel.push_back(at_boundary(c.velocity, t, middle, fps));
+    turn.push_back(at_boundary(c.turn, t, middle, fps));
     if (list) list->push_back({{"time", t}, {"root_jump", root.back()}, {"velocity_jump", vel.back()}, {"turn_rate", turn.back()}});
   }
   return {{"root_jump", spread_json(m2d::spread(root))}, {"velocity_jump", spread_json(m2d::spread(vel))},
@@ -183,10 +192,10 @@ ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::Phrase
   j["boundaries"] = static_cast<int>(sa.boundaries.size());
   ojson list = ojson::array();
   const Continuity c = continuity(sk, coco, sa.motion);
-  j["at_boundaries"] = boundary_json(c, sa.boundaries, fps, &list);
-  // Away from boundaries: frames farther than the half blend plus two frames from every one.
+  j["at_boundaries"] = boundary_json(c, sa, &list);
+  // Away from boundaries: frames farther than the crossfade plus two frames from every one.
   Continuity away;
-  const double guard = 0.5 * ao.blend_seconds + 2.0 / fps;
+  const double guard = std::max(ao.blend_after, 1 - ao.blend_after) * ao.blend_seconds + 2.0 / fps;
   for (size_t i = 0; i < c.root.size(); ++i) {
     const double t = (i + 1) / static_cast<double>(fps);
     bool far = true;
@@ -223,7 +232,7 @@ ojson motion_quality(const m2d::DanceLibrary& lib, const std::vector<m2d::Phrase
   m2d::AssemblyOptions raw = ao;
   raw.align_roots = false;
   const m2d::SkeletalAssembly unaligned = m2d::assemble_skeleton_motion(chosen, duration, lib, raw);
-  j["unaligned_at_boundaries"] = boundary_json(continuity(sk, coco, unaligned.motion), unaligned.boundaries, fps, nullptr);
+  j["unaligned_at_boundaries"] = boundary_json(continuity(sk, coco, unaligned.motion), unaligned, nullptr);
   j["foot_skate"] = {{"assembly", skate_json(m2d::foot_skate(sk, coco, m2d::forward_kinematics(sk, sa.motion),
                                                              sa.motion.frames, fps))},
                      {"clips", skate_json(m2d::combine(clip_skate))}};
@@ -235,7 +244,7 @@ int run_choreography_mode(const EvalOptions& o) {
   const m2d::Choreography c = m2d::read_choreography(o.choreography_path);
   const m2d::DanceLibrary lib = m2d::DanceLibrary::load(o.library_dir.empty() ? find_library(c, o) : o.library_dir);
   if (c.phrases.empty()) throw m2d::Error(m2d::Status::bad_file, o.choreography_path + ": no phrases to evaluate");
-  m2d::AssemblyOptions ao;
+  m2d::AssemblyOptions ao = o.assembly;
   ao.fps = o.eval_fps;
   ao.in_place = o.in_place;
   std::vector<m2d::PhraseChoice> chosen = m2d::phrase_choices_capped(c);
@@ -299,6 +308,9 @@ int main(int argc, char** argv) {
   app.add_option("--library", o.library_dir, "dance library (default: the one the choreography names, found beside it or bundled)");
   o.argv0 = argv[0];
   app.add_option("--eval-fps", o.eval_fps, "assembly frame rate in choreography mode")->capture_default_str();
+  app.add_option("--blend", o.assembly.blend_seconds, "crossfade length at clip boundaries, s")->capture_default_str();
+  app.add_option("--blend-after", o.assembly.blend_after, "share of the crossfade after the boundary (0: ends there, 0.5: centred)")
+      ->capture_default_str();
   app.add_flag("--in-place", o.in_place, "assemble with the root's floor-plane travel removed (m2d-infer --in-place)");
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
