@@ -5,6 +5,9 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "audio/fft.h"
 #include "common/error.h"
@@ -101,7 +104,7 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
 #pragma omp parallel num_threads(threads)
   {
     FftBuffer frame(n_fft), spec(2 * static_cast<size_t>(n_spec));
-    std::vector<float> mag(n_spec), sal(nb), fund(nb);
+    std::vector<float> pw(n_spec), mag(n_spec), sal(nb), fund(nb);
     std::vector<double> pk_f, pk_a;
     std::vector<int> order;
     // Dynamic chunks: the structure may run beside the melody (phrase/song.cpp), so one thread
@@ -110,26 +113,40 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
 #pragma omp for schedule(dynamic, 64)
     for (int t = 0; t < n_frames; ++t) {
       const int64_t start = static_cast<int64_t>(t) * hop - half;
-      for (int i = 0; i < n_fft; ++i) {
-        const int64_t s = start + i;
-        frame.data()[i] = (s >= 0 && s < n) ? y[s] * impl_->window[i] : 0.f;
-      }
-      impl_->fft.forward(frame.data(), spec.data());
+      // Samples outside the signal are zeros; the ones inside, one product each (the loop
+      // vectorises: every lane is its own sample, so the bits are those of one at a time).
+      const int i0 = static_cast<int>(std::clamp<int64_t>(-start, 0, n_fft));
+      const int i1 = static_cast<int>(std::clamp<int64_t>(n - start, i0, n_fft));
+      float* fr = frame.data();
+      const float* win = impl_->window.data();
+      std::fill(fr, fr + i0, 0.f);
+      for (int i = i0; i < i1; ++i) fr[i] = y[start + i] * win[i];
+      std::fill(fr + i1, fr + n_fft, 0.f);
+      impl_->fft.forward(fr, spec.data());
+      // Power per bin (vectorised, each lane its own bin), then the energy summed bin by bin in
+      // the serial order, then the magnitudes.
+      const float* sp = spec.data();
+      for (int k = 0; k < n_spec; ++k) pw[k] = sp[2 * k] * sp[2 * k] + sp[2 * k + 1] * sp[2 * k + 1];
       double e = 0, peak_max = 0;
-      for (int k = 0; k < n_spec; ++k) {
-        const float re = spec.data()[2 * k], im = spec.data()[2 * k + 1];
-        const float p = re * re + im * im;
-        e += p;
-        mag[k] = std::sqrt(p);
-      }
+      for (int k = 0; k < n_spec; ++k) e += pw[k];
+      int k0 = 0;
+#if defined(__SSE2__)
+      for (; k0 + 4 <= n_spec; k0 += 4) _mm_storeu_ps(&mag[k0], _mm_sqrt_ps(_mm_loadu_ps(&pw[k0])));  // IEEE sqrt, as std::sqrt
+#endif
+      for (int k = k0; k < n_spec; ++k) mag[k] = std::sqrt(pw[k]);
       energy[t] = e;
       pk_f.clear();
       pk_a.clear();
       const int k_max = std::min(n_spec - 2, static_cast<int>(c.peak_max_hz / hz_per_bin));
+      int d_at = -1;  // the bin whose log magnitude `d_prev` holds (a peak two bins back shares it)
+      double d_prev = 0;
       for (int k = 1; k <= k_max; ++k) {
         if (!(mag[k] > mag[k - 1] && mag[k] >= mag[k + 1])) continue;
         // Parabolic interpolation of log magnitude: a Hann main lobe is close to a parabola there.
-        const double a = std::log(mag[k - 1] + 1e-12), b = std::log(mag[k] + 1e-12), d = std::log(mag[k + 1] + 1e-12);
+        const double a = d_at == k - 1 ? d_prev : std::log(mag[k - 1] + 1e-12);
+        const double b = std::log(mag[k] + 1e-12), d = std::log(mag[k + 1] + 1e-12);
+        d_at = k + 1;
+        d_prev = d;
         const double den = a - 2 * b + d;
         const double off = den != 0 ? 0.5 * (a - d) / den : 0;
         pk_f.push_back((k + off) * hz_per_bin);
@@ -157,12 +174,17 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
           if (cb < -spread) break;  // f/h only falls further with h
           const int lo = std::max(0, static_cast<int>(std::ceil(cb - spread + 1e-9)));
           const int hi = std::min(nb - 1, static_cast<int>(std::floor(cb + spread - 1e-9)));
-          for (int g = lo; g <= hi; ++g) {
-            // cos^2 of the distance in semitones times pi/2, from a table (kWeightSteps per grid step)
-            const int idx = static_cast<int>(std::abs(g - cb) * kWeightSteps + 0.5);
-            const float add = static_cast<float>(w) * impl_->weight[idx];
-            sal[g] += add;
-            if (h == 1) fund[g] += add;
+          // cos^2 of the distance in semitones times pi/2, from a table (kWeightSteps per grid step)
+          const float wf = static_cast<float>(w);
+          const float* table = impl_->weight.data();
+          if (h == 1) {
+            for (int g = lo; g <= hi; ++g) {
+              const float add = wf * table[static_cast<int>(std::abs(g - cb) * kWeightSteps + 0.5)];
+              sal[g] += add;
+              fund[g] += add;
+            }
+          } else {
+            for (int g = lo; g <= hi; ++g) sal[g] += wf * table[static_cast<int>(std::abs(g - cb) * kWeightSteps + 0.5)];
           }
         }
       }
