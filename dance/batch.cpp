@@ -64,8 +64,10 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
   // The model loads (reads, packs, the library's BVH files) while the first songs are analysed:
   // the analysis needs only the file's front-end settings. A load failure is thrown once every
   // worker has stopped, before any progress line, as when nothing could run.
+  // The checksum (reading all of the file) is verified on the loader thread too, before
+  // packing: the songs' analysis starts as soon as the metadata is parsed.
   Profile::Scope open_stage(profile, "model load");
-  std::shared_ptr<const WeightFile> file = WeightFile::open(per_song.model_path);
+  std::shared_ptr<const WeightFile> file = WeightFile::open_unverified(per_song.model_path);
   open_stage.stop();
   AnalysisConfig analysis = frontend_analysis_config(file->config().frontend, per_song.threads);
   analysis.beat_tracker = per_song.beat_tracker;  // as Pipeline::analysis_config: the same beats as run_song
@@ -75,6 +77,7 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
   std::thread loader([&] {
     try {
       Profile::Scope load_stage(profile, "model load");
+      file->verify();
       pipeline = std::make_unique<const Pipeline>(per_song, file);
       loaded_promise.set_value();
     } catch (...) {

@@ -79,6 +79,12 @@ bool half_weight(const TensorSource& src, const std::string& weight, HalfType& t
 
 void drop(std::vector<float>& v) { std::vector<float>().swap(v); }
 
+// The weights after packing when the storage keeps no reference copy: back to the source, or freed.
+void spend(const TensorSource& src, std::vector<float>& v) {
+  if (src.recycle) src.recycle(std::move(v));
+  drop(v);
+}
+
 // Precision::bf16 keeps fp32 where the fp32 engine measured faster than the bf16 one
 // (docs/precision.md): the stem on its single-channel engine fused with the max-pool.
 bool keeps_fp32(const Conv2dLayer& l) {
@@ -88,13 +94,14 @@ bool keeps_fp32(const LinearLayer&) { return false; }
 
 // After packing: the reference's copy goes unless the storage keeps it.
 template <class Layer>
-void finish(Layer& l, const WeightStorage& storage) {
+void finish(Layer& l, const TensorSource& src) {
+  const WeightStorage& storage = src.storage;
   if (storage.fast && storage.precision == Precision::bf16 && precision_runs(Precision::bf16) && !keeps_fp32(l)) {
     l.pack_bf16();
   } else if (storage.fast && l.half.empty()) {
     l.pack_fast();
   }
-  if (!storage.reference) drop(l.weights);
+  if (!storage.reference) spend(src, l.weights);
 }
 
 }  // namespace
@@ -152,7 +159,7 @@ Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const 
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
   if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;
-  finish(l, src.storage);
+  finish(l, src);
   return l;
 }
 
@@ -172,7 +179,7 @@ ConvTranspose2dLayer load_conv_transpose2d(const TensorSource& src, const std::s
                    read_batchnorm(read, bn_prefix, shape.c_out));
   l.fn = conv_transpose2d_f32_nchw_ref;
   if (src.storage.fast) l.pack_fast();
-  if (!src.storage.reference) drop(l.weights);
+  if (!src.storage.reference) spend(src, l.weights);
   return l;
 }
 
@@ -188,7 +195,7 @@ ConvTranspose1dLayer load_conv_transpose1d(const TensorSource& src, const std::s
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv_transpose1d_f32_ncw_ref;
   if (src.storage.fast) l.pack_fast();
-  if (!src.storage.reference) drop(l.weights);
+  if (!src.storage.reference) spend(src, l.weights);
   return l;
 }
 
@@ -203,7 +210,7 @@ Conv1dLayer load_conv1d(const TensorSource& src, const std::string& name, const 
   l.bias = read(name + ".bias", {shape.c_out});
   l.fn = conv1d_f32_ncw_ref;
   if (src.storage.fast) l.pack_fast();
-  if (!src.storage.reference) drop(l.weights);
+  if (!src.storage.reference) spend(src, l.weights);
   return l;
 }
 
@@ -223,7 +230,7 @@ LinearLayer load_linear(const TensorSource& src, const std::string& name, const 
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);
   if (!scale.empty()) scale_weights(l.weights, 1, shape.out, shape.in, scale);
   l.fn = linear_f32_ref;
-  finish(l, src.storage);
+  finish(l, src);
   return l;
 }
 

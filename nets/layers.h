@@ -46,6 +46,10 @@ struct TensorSource {
   TensorReader read;
   std::function<bool(const std::string& name, HalfType& type)> stored_half;
   WeightStorage storage;
+  // When set, a loader hands back the fp32 weights it no longer needs (packed, the reference
+  // copy not kept) so that `read` can fill the same memory for the next layer instead of
+  // faulting in fresh pages for every layer.
+  std::function<void(std::vector<float>&& spent)> recycle;
 };
 
 BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& prefix, int channels);

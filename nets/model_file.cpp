@@ -1,6 +1,8 @@
 // Model from a weight file. Kept apart from model.cpp so that code building a Model from another
 // tensor source (tests, converters) does not link the file reader.
+#include <algorithm>
 #include <cstdlib>
+#include <memory>
 #if defined(__linux__)
 #include <malloc.h>  // malloc_trim (glibc)
 #endif
@@ -19,15 +21,36 @@ std::string shape_text(const std::vector<int64_t>& shape) {
   return s + "]";
 }
 
+// The fp32 copy of one layer's weights at a time, while the layers pack theirs: the loaders
+// give the spent copy back (TensorSource::recycle) and the next large tensor is read into the
+// same memory. Without it every layer's copy is a fresh mapping (above the 1 MiB mmap
+// threshold) whose pages the kernel faults in and clears, then unmaps, once per layer.
+struct SpentWeights {
+  std::vector<float> buffer;
+  size_t largest = 0;  // floats of the file's largest f32 tensor: the buffer's one size
+};
+
+// Tensors below this many floats are read into their own vector (biases, BatchNorm statistics).
+constexpr size_t kRecycledMinFloats = size_t(1) << 18;
+
 // Reads a tensor as fp32, then gives the file's pages back: the model keeps its own copy.
-TensorReader file_reader(const WeightFile& file) {
-  return [&file](const std::string& name, const std::vector<int64_t>& shape) {
+TensorReader file_reader(const WeightFile& file, std::shared_ptr<SpentWeights> spent) {
+  return [&file, spent](const std::string& name, const std::vector<int64_t>& shape) {
     const TensorInfo* info = file.find(name);
     if (!info) throw Error(Status::bad_file, file.path() + ": tensor '" + name + "' is missing");
     if (info->shape != shape)
       throw Error(Status::bad_file, file.path() + ": tensor '" + name + "': shape " + shape_text(info->shape) +
                                         ", expected " + shape_text(shape) + " from m2d.arch.*");
-    std::vector<float> values = file.read_f32(name);
+    const size_t n = size_t(info->numel());
+    std::vector<float> values;
+    if (spent && info->dtype == DType::f32 && n >= kRecycledMinFloats) {
+      values = std::move(spent->buffer);
+      if (values.capacity() < spent->largest) values.reserve(spent->largest);
+      const float* f = file.f32_view(name);
+      values.assign(f, f + n);  // into the kept capacity: one copy, no zero fill, no fresh pages
+    } else {
+      values = file.read_f32(name);
+    }
     file.release(name);
     return values;
   };
@@ -35,7 +58,17 @@ TensorReader file_reader(const WeightFile& file) {
 
 TensorSource file_source(const WeightFile& file, const LoadOptions& options) {
   TensorSource src;
-  src.read = file_reader(file);
+  std::shared_ptr<SpentWeights> spent;
+  if (!options.storage.reference) {
+    // Only when no layer keeps its fp32 copy: a kept copy would hold the largest tensor's capacity.
+    spent = std::make_shared<SpentWeights>();
+    for (const TensorInfo& t : file.tensors())
+      if (t.dtype == DType::f32) spent->largest = std::max(spent->largest, size_t(t.numel()));
+    src.recycle = [spent](std::vector<float>&& v) {
+      if (v.capacity() >= spent->largest && spent->buffer.capacity() < spent->largest) spent->buffer = std::move(v);
+    };
+  }
+  src.read = file_reader(file, spent);
   src.stored_half = [&file](const std::string& name, HalfType& type) {
     const TensorInfo* info = file.find(name);
     if (!info || info->dtype == DType::f32) return false;

@@ -331,7 +331,7 @@ struct WeightFile::Impl {
     return h;
   }
 
-  static void parse(WeightFile& w) {
+  static void parse(WeightFile& w, bool verify_now) {
     const std::string& path = w.path_;
     const uint8_t* m = w.map_;
     const uint64_t size = w.file_bytes_;
@@ -398,14 +398,38 @@ struct WeightFile::Impl {
                                         quoted(std::string(reinterpret_cast<const char*>(trailer + 8), 8)) +
                                         ", expected 'M2DW_END' (truncated and padded, or overwritten)");
     }
-    const uint64_t stored = load<uint64_t>(trailer);
+    w.checksum_ = load<uint64_t>(trailer);
+    if (verify_now) {
+      verify_checksum(w);
+    } else {
+      // Verified later (WeightFile::verify); a file the rest of the parse refuses is still
+      // reported as damaged when its checksum says so, as when verified first.
+      try {
+        parse_body(w, header_bytes, metadata_count, tensor_count, data_offset, data_bytes);
+      } catch (const Error&) {
+        verify_checksum(w);
+        throw;
+      }
+      return;
+    }
+    parse_body(w, header_bytes, metadata_count, tensor_count, data_offset, data_bytes);
+  }
+
+  static void verify_checksum(const WeightFile& w) {
+    const uint64_t size = w.file_bytes_;
     const uint64_t computed = checksum_and_release(w, size_t(size - m2dw::kTrailerBytes));
-    if (stored != computed) {
-      throw Error(Status::bad_file, path + ": checksum mismatch: the trailer says " + hex(stored) + ", the bytes [0, " +
+    if (w.checksum_ != computed) {
+      throw Error(Status::bad_file, w.path_ + ": checksum mismatch: the trailer says " + hex(w.checksum_) + ", the bytes [0, " +
                                         hex(size - m2dw::kTrailerBytes) + ") hash to " + hex(computed) +
                                         " (XXH64); the file is damaged, copy or export it again");
     }
-    w.checksum_ = stored;
+  }
+
+  static void parse_body(WeightFile& w, uint32_t header_bytes, uint64_t metadata_count, uint64_t tensor_count,
+                         uint64_t data_offset, uint64_t data_bytes) {
+    const std::string& path = w.path_;
+    const uint8_t* m = w.map_;
+    const uint64_t size = w.file_bytes_;
 
     // ---- metadata ----
     Cursor c(path, m, header_bytes, data_offset);
@@ -592,10 +616,22 @@ std::shared_ptr<const WeightFile> WeightFile::open(const std::string& path, Load
   w->path_ = path;
   w->map_ = map_file(path, mode, w->file_bytes_);
   w->mapped_ = mode == LoadMode::map;
-  Impl::parse(*w);
+  Impl::parse(*w, true);
   w->release_all();
   return w;
 }
+
+std::shared_ptr<const WeightFile> WeightFile::open_unverified(const std::string& path) {
+  std::shared_ptr<WeightFile> w(new WeightFile());
+  w->path_ = path;
+  w->map_ = map_file(path, LoadMode::map, w->file_bytes_);
+  w->mapped_ = true;
+  Impl::parse(*w, false);
+  w->release_all();
+  return w;
+}
+
+void WeightFile::verify() const { Impl::verify_checksum(*this); }
 
 void WeightFile::release_range(uint64_t offset, uint64_t bytes) const {
   // Only a file mapping: MADV_DONTNEED on the anonymous copy would zero it.

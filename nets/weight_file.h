@@ -71,6 +71,11 @@ class WeightFile {
   // expected tensor present with its shape, offsets inside the data section), checksum.
   // Throws Error(io_error | bad_file | unsupported) whose message starts with the path.
   static std::shared_ptr<const WeightFile> open(const std::string& path);
+  // The same checks but the checksum's (unless another check fails: then a damaged file is still
+  // reported as a checksum mismatch), which verify() makes later, e.g. on a thread of its own
+  // while the metadata is already in use; a file whose verify() throws must not be used further.
+  static std::shared_ptr<const WeightFile> open_unverified(const std::string& path);
+  void verify() const;  // throws open()'s checksum-mismatch Error
   ~WeightFile();
   WeightFile(const WeightFile&) = delete;
   WeightFile& operator=(const WeightFile&) = delete;

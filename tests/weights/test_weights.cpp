@@ -288,6 +288,30 @@ TEST_CASE("the reader refuses a misshapen or missing tensor by name, entry and o
     b[b.size() - 100] ^= 0x10;
     write_bytes(dir + "/flip.m2dw", b);
     CHECK_THROWS_WITH_AS(WeightFile::open(dir + "/flip.m2dw"), doctest::Contains("flip.m2dw: checksum mismatch"), Error);
+    // The checksum verified later: the file opens, verify() reports the same mismatch.
+    auto late = WeightFile::open_unverified(dir + "/flip.m2dw");
+    CHECK_THROWS_WITH_AS(late->verify(), doctest::Contains("flip.m2dw: checksum mismatch"), Error);
+  }
+  {
+    // A damaged directory entry, not re-sealed: the damage is reported as such (the checksum)
+    // whether the checksum is verified first or later.
+    std::string b = bytes;
+    const size_t at = directory_entry(b, "predictor.output.bias");
+    REQUIRE(at != std::string::npos);
+    b[at + 8 + 10] = 'X';
+    write_bytes(dir + "/unsealed.m2dw", b);
+    CHECK_THROWS_WITH_AS(WeightFile::open(dir + "/unsealed.m2dw"), doctest::Contains("unsealed.m2dw: checksum mismatch"), Error);
+    CHECK_THROWS_WITH_AS(WeightFile::open_unverified(dir + "/unsealed.m2dw"),
+                         doctest::Contains("unsealed.m2dw: checksum mismatch"), Error);
+  }
+  {
+    // A good file: the same checksum and tensors either way, and verify() passes.
+    auto now = WeightFile::open(good);
+    auto late = WeightFile::open_unverified(good);
+    CHECK_NOTHROW(late->verify());
+    CHECK(late->checksum() == now->checksum());
+    REQUIRE(late->tensors().size() == now->tensors().size());
+    CHECK(late->read_f32("predictor.output.bias") == now->read_f32("predictor.output.bias"));
   }
   {
     // a transition value changed and the file re-sealed: the row-sum rule catches it
