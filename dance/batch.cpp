@@ -153,6 +153,7 @@ BatchSummary run_batch(const PipelineOptions& options, const std::vector<std::st
     }
   }
   join_all();
+  if (batch.keep_loaded) *batch.keep_loaded = std::shared_ptr<const Pipeline>(std::move(pipeline));
   progress(log, tty, total, total, std::to_string(s.ok) + " written, " + std::to_string(s.failed) + " failed", elapsed());
   if (tty) std::fprintf(log, "\n");
   return s;

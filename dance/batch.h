@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdio>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,10 @@ struct BatchOptions {
   // (docs/performance.md). 1: one song after another with all the threads.
   int songs_at_once = 0;
   Profile* profile = nullptr;  // may be null; every song's stages and "model load"
+  // When set, the loaded model and dance library are handed over here when run_batch returns
+  // normally instead of being freed: a command-line tool that exits next lets the OS reclaim
+  // them (freeing the packed weights page by page costs tens of milliseconds).
+  std::shared_ptr<const void>* keep_loaded = nullptr;
 };
 
 // Each failure is printed as "m2d-infer: <message>" on `log`; the progress bar

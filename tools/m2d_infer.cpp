@@ -188,6 +188,8 @@ int main(int argc, char** argv) {
       audio.decode.method = m2d::parse_decode_method(decode_method);
       m2d::Profile stages;
       if (profile) batch.profile = &stages;
+      std::shared_ptr<const void> loaded;
+      batch.keep_loaded = &loaded;
       const double t0 = m2d::wall_seconds();
       const int rc = m2d::run_batch(audio, audio_files, stderr, batch).exit_code();
       if (profile)
@@ -195,7 +197,7 @@ int main(int argc, char** argv) {
                      audio_files.size() == 1 ? "" : "s",
                      m2d::batch_songs_at_once(batch.songs_at_once, audio.threads, audio_files.size()), audio.threads,
                      stages.table(m2d::wall_seconds() - t0).c_str());
-      return rc;
+      return m2d::tool::exit_leaving(rc, loaded);
     }
     if (tensor.input_path.empty())
       throw m2d::Error(m2d::Status::bad_argument, "nothing to do: give audio files, or --input-tensor X.npy --output-dir DIR");

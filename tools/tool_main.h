@@ -11,8 +11,10 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <initializer_list>
+#include <memory>
 #include <new>
 #include <string>
 
@@ -48,6 +50,28 @@ int run_main(const char* tool, CLI::App& app, int argc, char** argv, Body&& body
     std::fprintf(stderr, "%s: internal error: %s\n", tool, e.what());
     return exit_code(Status::internal);
   }
+}
+
+// Builds under AddressSanitizer/LeakSanitizer check for leaks at exit: there, everything is freed.
+#if defined(__SANITIZE_ADDRESS__)
+#define M2D_LEAK_CHECKED 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(leak_sanitizer)
+#define M2D_LEAK_CHECKED 1
+#endif
+#endif
+
+// Ends the process with `rc` now, outputs flushed, leaving `kept` (the loaded model) to the OS
+// instead of freeing it; only for a tool's last step. Leak-checked builds free it and return rc.
+inline int exit_leaving(int rc, std::shared_ptr<const void>& kept) {
+#if defined(M2D_LEAK_CHECKED)
+  kept.reset();
+  return rc;
+#else
+  (void)kept;
+  std::fflush(nullptr);
+  std::_Exit(rc);
+#endif
 }
 
 // Where the bundled demo.m2dw and demo_library/ are when --model/--library are absent
