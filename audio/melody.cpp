@@ -10,6 +10,7 @@
 #endif
 
 #include "audio/fft.h"
+#include "audio/melody_kernels.h"
 #include "common/error.h"
 
 namespace m2d {
@@ -82,6 +83,20 @@ MelodyExtractor::MelodyExtractor(const MelodyConfig& c) : config_(c) {
 
 MelodyExtractor::~MelodyExtractor() = default;
 
+void melody_power_magnitude(const float* spec, int n, float* pw, float* mag) {
+  int k = 0;
+#if defined(__SSE2__)
+  for (; k + 4 <= n; k += 4) {
+    const __m128 a = _mm_loadu_ps(spec + 2 * k), b = _mm_loadu_ps(spec + 2 * k + 4);  // re0 im0 re1 im1 | re2 ...
+    const __m128 re = _mm_shuffle_ps(a, b, _MM_SHUFFLE(2, 0, 2, 0)), im = _mm_shuffle_ps(a, b, _MM_SHUFFLE(3, 1, 3, 1));
+    const __m128 p = _mm_add_ps(_mm_mul_ps(re, re), _mm_mul_ps(im, im));  // no FMA: the reference rounds twice
+    _mm_storeu_ps(pw + k, p);
+    _mm_storeu_ps(mag + k, _mm_sqrt_ps(p));
+  }
+#endif
+  melody_power_magnitude_ref(spec + 2 * k, n - k, pw + k, mag + k);
+}
+
 Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
   require(threads >= 1, "threads = " + std::to_string(threads) + " must be >= 1");
   require(n >= 0 && (n == 0 || y), "no samples given");
@@ -123,17 +138,11 @@ Melody MelodyExtractor::compute(const float* y, int64_t n, int threads) const {
       for (int i = i0; i < i1; ++i) fr[i] = y[start + i] * win[i];
       std::fill(fr + i1, fr + n_fft, 0.f);
       impl_->fft.forward(fr, spec.data());
-      // Power per bin (vectorised, each lane its own bin), then the energy summed bin by bin in
-      // the serial order, then the magnitudes.
-      const float* sp = spec.data();
-      for (int k = 0; k < n_spec; ++k) pw[k] = sp[2 * k] * sp[2 * k] + sp[2 * k + 1] * sp[2 * k + 1];
+      // Power and magnitude per bin (four bins at a time), then the energy summed bin by bin in
+      // the serial order.
+      melody_power_magnitude(spec.data(), n_spec, pw.data(), mag.data());
       double e = 0, peak_max = 0;
       for (int k = 0; k < n_spec; ++k) e += pw[k];
-      int k0 = 0;
-#if defined(__SSE2__)
-      for (; k0 + 4 <= n_spec; k0 += 4) _mm_storeu_ps(&mag[k0], _mm_sqrt_ps(_mm_loadu_ps(&pw[k0])));  // IEEE sqrt, as std::sqrt
-#endif
-      for (int k = k0; k < n_spec; ++k) mag[k] = std::sqrt(pw[k]);
       energy[t] = e;
       pk_f.clear();
       pk_a.clear();

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "audio/melody_kernels.h"
 #include "common/error.h"
 #include "kernels/conv_transpose2d/deconv_narrow.h"
 #include "kernels/gate/gate.h"
@@ -83,6 +84,25 @@ void run_small_benches(BenchReport& report, const std::regex& filter, const std:
       });
       // Useful multiply-adds, as the phase entries count them (cropped border taps excluded).
       report.add({name, t.median, t.best, 2 * deconv_phase_macs(d), 0, 1, "", threads, isa});
+    }
+  }
+
+  // ---- the melody extractor's spectrum step: one frame's 1025 bins (n_fft 2048), single-threaded ----
+  {
+    const int n = 1025;
+    const std::string name = "melody/power_magnitude/n1025x1000/melody_power_magnitude_sse2";
+    const std::string ref = "melody/power_magnitude/n1025x1000/melody_power_magnitude_ref";
+    if (std::regex_search(name, filter) || std::regex_search(ref, filter)) {
+      BenchBuffer spec = bench_buffer(2 * size_t(n), 0.3f), pw = bench_buffer(size_t(n)), mag = bench_buffer(size_t(n));
+      constexpr int kFrames = 1000;  // timed as 1000 frames
+      const Timing t = time_ms(repeat, [&] {
+        for (int f = 0; f < kFrames; ++f) melody_power_magnitude(spec.get(), n, pw.get(), mag.get());
+      }, cpu_clock);
+      report.add({name, t.median, t.best, 0, 0, 1, "", 1, isa});
+      const Timing r = time_ms(repeat, [&] {
+        for (int f = 0; f < kFrames; ++f) melody_power_magnitude_ref(spec.get(), n, pw.get(), mag.get());
+      }, cpu_clock);
+      report.add({ref, r.median, r.best, 0, 0, 1, "", 1, isa});
     }
   }
 

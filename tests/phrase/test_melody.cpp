@@ -1,10 +1,14 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "audio/melody.h"
+#include "audio/melody_kernels.h"
 #include "common/error.h"
 
 namespace {
@@ -97,4 +101,23 @@ TEST_CASE("melody: bad options name the field") {
   c.harmonic_weight = 1.5f;
   CHECK_THROWS_WITH_AS(m2d::MelodyExtractor{c}, doctest::Contains("harmonic_weight"), m2d::Error);
 }
+}
+
+TEST_CASE("melody: the spectrum step is bit for bit its one-bin-at-a-time reference") {
+  std::mt19937 rng(26);
+  std::uniform_real_distribution<float> u(-1.f, 1.f);
+  std::uniform_int_distribution<int> e(-140, 60);
+  const float specials[] = {0.f, -0.f, 1e-42f, -3e-39f, std::numeric_limits<float>::min(), 1.8e19f, -3e38f,
+                            std::numeric_limits<float>::infinity(), 1.f, -1.f};
+  for (int n : {1, 3, 4, 5, 8, 13, 1025}) {
+    std::vector<float> spec(2 * size_t(n));
+    for (size_t i = 0; i < spec.size(); ++i)
+      spec[i] = i % 7 == 3 ? specials[(i / 7) % (sizeof(specials) / sizeof(specials[0]))] : std::ldexp(u(rng), e(rng));
+    std::vector<float> pw(n, -7.f), mag(n, -7.f), pw_ref(n, -9.f), mag_ref(n, -9.f);
+    m2d::melody_power_magnitude(spec.data(), n, pw.data(), mag.data());
+    m2d::melody_power_magnitude_ref(spec.data(), n, pw_ref.data(), mag_ref.data());
+    CAPTURE(n);
+    CHECK(std::memcmp(pw.data(), pw_ref.data(), sizeof(float) * size_t(n)) == 0);
+    CHECK(std::memcmp(mag.data(), mag_ref.data(), sizeof(float) * size_t(n)) == 0);
+  }
 }
