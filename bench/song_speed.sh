@@ -12,7 +12,8 @@
 # out/bench/prev-<ref>/ and built there (Release, m2d-infer and m2d-server) once. Inputs are made
 # in out/bench/ when missing (git-ignored). This checkout's tools come from build/ (configured
 # and built here if needed). PREV_BIN=DIR uses an existing build's bin/ of the previous version
-# instead (PREV_LIB=DIR then names its demo library); SKIP_SERVER=1 skips the server figures. Results also go to out/bench/song_speed.txt.
+# instead (PREV_LIB=DIR then names its demo library, PREV_ARGS its extra options); SKIP_SERVER=1
+# skips the server figures. Results also go to out/bench/song_speed.txt.
 set -euo pipefail
 PREV_REF=${1:-753e2e0}
 RUNS=${2:-5}
@@ -72,6 +73,8 @@ timed() {  # label, out dir, binary dir, args...
   # This version with the previous one's beats and phrases (--beats librosa; CUR_ARGS overrides),
   # so that both do the same work and their choreographies can be compared.
   [ "$bin" = "$CUR" ] && read -r -a extra <<< "${CUR_ARGS---beats librosa}"
+  # PREV_ARGS: options for the previous version (e.g. --beats librosa when it is a later one).
+  [ "$bin" = "$PREV" ] && read -r -a extra <<< "${PREV_ARGS-}"
   local lib=$LIB
   # The previous version reads its own library format (0.1.0: version 1, the same 107 phrases).
   [ "$bin" = "$PREV" ] && lib=$PREV_LIB
