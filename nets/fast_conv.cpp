@@ -37,13 +37,13 @@ void Conv2dLayer::pack_fast() {
   // The choice depends on the shape, never on the batch: a phrase's bits stay batch-independent.
   winograd = !stored_16bit && best_isa() == Isa::avx512 ? winograd_tile_for(shape) : WinogradTile::none;
   if (winograd != WinogradTile::none) {
-    packed.assign(winograd_packed_floats(winograd, shape.c_out, shape.c_in), 0.f);
+    packed.resize(winograd_packed_floats(winograd, shape.c_out, shape.c_in));  // the packing clears its padding
     winograd_pack_oihw(winograd, shape.c_out, shape.c_in, weights.data(), packed.data());
     return;
   }
   mono = !stored_16bit && conv2d_mono_applies(shape, nullptr);
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
-  packed.assign(gemm_packed_floats(shape.c_out, k), 0.f);
+  packed.resize(gemm_packed_floats(shape.c_out, k));  // every element written, padding rows as 0
   gemm_pack_oihw(shape.c_out, k, weights.data(), packed.data());
 }
 

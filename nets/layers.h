@@ -6,7 +6,9 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "kernels/conv1d/conv1d.h"
@@ -82,6 +84,28 @@ inline void widen_barrier(const ThreadSplit& t) {
 #endif
 }
 
+// An allocator whose resize leaves new elements uninitialised (value-initialisation skipped):
+// for buffers that are written whole before they are read, such as packed weights, so that
+// loading does not clear hundreds of megabytes only to overwrite them.
+template <class T>
+struct UninitAllocator : std::allocator<T> {
+  template <class U>
+  struct rebind {
+    using other = UninitAllocator<U>;
+  };
+  UninitAllocator() = default;
+  template <class U>
+  UninitAllocator(const UninitAllocator<U>&) noexcept {}
+  template <class U>
+  void construct(U* p) noexcept {
+    ::new (static_cast<void*>(p)) U;
+  }
+  template <class U, class... Args>
+  void construct(U* p, Args&&... args) {
+    ::new (static_cast<void*>(p)) U(std::forward<Args>(args)...);
+  }
+};
+
 struct Conv2dLayer {
   std::string name;     // the weight's tensor prefix, e.g. "encoder.stages.2.1.conv2"
   Conv2dShape shape{};  // shape.n is set per call
@@ -92,7 +116,9 @@ struct Conv2dLayer {
   // src [n][c_in][h][w], residual [n][c_out][oh][ow] or null, dst [n][c_out][oh][ow].
   // ctx: null runs `fn` (the reference); otherwise the fast backend (nets/fast_layers.cpp).
   void run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx = nullptr) const;
-  std::vector<float> packed;  // the fast backend's copy of the weights (conv2d_pack.h gemm8 layout)
+  // The fast backend's copy of the weights (conv2d_pack.h gemm8 layout), every element written
+  // by the packing routine (resize leaves them uninitialised).
+  std::vector<float, UninitAllocator<float>> packed;
   // packed holds a Winograd transform instead (kernels/winograd/winograd.h): F(4x4, 3x3) or
   // F(2x2, 3x3) as winograd_tile_for picks, for 3x3 s1 p1 layers on planes of 8x8 and more, fp32
   // weights, a CPU with AVX-512 at load.
