@@ -30,8 +30,9 @@ struct SpentWeights {
   size_t largest = 0;  // floats of the file's largest f32 tensor: the buffer's one size
 };
 
-// Tensors below this many floats are read into their own vector (biases, BatchNorm statistics).
-constexpr size_t kRecycledMinFloats = size_t(1) << 18;
+// Tensors below this many floats (64 KiB) are read into their own vector (biases, BatchNorm
+// statistics); every weight above it is packed and given back.
+constexpr size_t kRecycledMinFloats = size_t(1) << 14;
 
 // Reads a tensor as fp32, then gives the file's pages back: the model keeps its own copy.
 TensorReader file_reader(const WeightFile& file, std::shared_ptr<SpentWeights> spent) {

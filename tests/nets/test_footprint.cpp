@@ -1,6 +1,7 @@
 // The footprint options of a Model (issue 8): what is loaded and how the weights are kept never
 // changes a result. Models from one file, bit for bit: deploy (E + P, fast copy only) against
-// the default (everything, both copies); 16-bit panels widened per call (whole or in chunks)
+// the default (everything, both copies; the deploy load reads every weight of 16 Ki floats or
+// more into the one buffer the packed layers give back, TensorSource::recycle); 16-bit panels widened per call (whole or in chunks)
 // against weights widened at load; the reference backend's twin built on demand against the
 // reference weights kept at load; and the file's pages given back still read the same.
 #include <doctest/doctest.h>
