@@ -20,5 +20,8 @@ double fma_peak(Isa isa, int64_t iters, float* sink);
 // The bf16 dot-product peak (vdpbf16ps: 16 lanes x 2 multiply-adds, 64 flops per instruction),
 // the yardstick of the bf16 engine's "% of peak"; only where cpu_has(CpuExt::avx512_bf16).
 double bf16_peak_avx512bf16(int64_t iters, float* sink);
+// The int8 dot-product peak (vpdpbusd: 16 lanes x 4 u8 x s8 multiply-adds, 128 ops per
+// instruction), the yardstick of the int8 kernels' "% of peak"; only where cpu_has(avx512_vnni).
+double int8_peak_avx512vnni(int64_t iters, float* sink);
 
 }  // namespace m2d

@@ -1,0 +1,101 @@
+// int8 GEMM engine and linear panels: weight quantisation, packing, scratch sizes and the
+// dispatch (gemm_int8.h).
+#include "kernels/gemm_int8/gemm_int8.h"
+
+#include <algorithm>
+
+#include "kernels/linear/linear_pack.h"
+
+namespace m2d {
+
+void int8_quantize_rows(int rows, int64_t k, const float* w, int8_t* w8, float* scale) {
+  for (int r = 0; r < rows; ++r) {
+    const float* row = w + int64_t(r) * k;
+    float amax = 0.f;
+    for (int64_t i = 0; i < k; ++i) amax = std::max(amax, std::fabs(row[i]));
+    const float s = amax > 0.f ? amax / float(kInt8WeightMax) : 1.f;
+    scale[r] = s;
+    for (int64_t i = 0; i < k; ++i) {
+      const float q = std::nearbyint(row[i] / s);
+      w8[int64_t(r) * k + i] = int8_t(std::clamp(q, -float(kInt8WeightMax), float(kInt8WeightMax)));
+    }
+  }
+}
+
+size_t gemm_int8_packed_bytes(int c_out, int64_t k) {
+  return size_t((c_out + kGemmMr - 1) / kGemmMr) * size_t(gemm_int8_quads(k)) * kGemmMr * kInt8Quad;
+}
+
+void gemm_int8_pack(int c_out, int64_t k, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
+  const int blocks = (c_out + kGemmMr - 1) / kGemmMr;
+  const int64_t quads = gemm_int8_quads(k);
+  for (int oc = 0; oc < c_out; ++oc) {
+    int32_t sum = 0;
+    for (int64_t i = 0; i < k; ++i) sum += w8[int64_t(oc) * k + i];
+    w_sum[oc] = sum;
+  }
+  for (int b = 0; b < blocks; ++b)
+    for (int64_t q = 0; q < quads; ++q)
+      for (int r = 0; r < kGemmMr; ++r)
+        for (int j = 0; j < kInt8Quad; ++j) {
+          const int oc = b * kGemmMr + r;
+          const int64_t kk = q * kInt8Quad + j;
+          packed[((int64_t(b) * quads + q) * kGemmMr + r) * kInt8Quad + j] =
+              oc < c_out && kk < k ? w8[int64_t(oc) * k + kk] : int8_t(0);
+        }
+}
+
+size_t gemm_int8_scratch_floats(const GemmConvGeom& g) {
+  // The fp32 engine's (B chunk + tile) and the u8 copy of the B chunk (a quarter of its floats).
+  const size_t kc = size_t(std::min<int64_t>(std::max<int64_t>(g.k(), 1), kGemmKc));
+  return gemm_scratch_floats(g) + (kc + kInt8Quad - 1) / kInt8Quad * kGemmNr + 16;
+}
+
+bool gemm_int8_fast_available() {
+#if M2D_HAS_AVX512VNNI
+  return cpu_has(CpuExt::avx512_vnni);
+#else
+  return false;
+#endif
+}
+
+void gemm_conv_int8(const GemmConvGeom& g, const GemmInt8Args& a, const ThreadSplit& t, float* scratch) {
+#if M2D_HAS_AVX512VNNI
+  if (cpu_has(CpuExt::avx512_vnni)) return gemm_conv_int8_avx512vnni(g, a, t, scratch);
+#endif
+  gemm_conv_int8_scalar(g, a, t, scratch);
+}
+
+size_t linear_int8_packed_bytes(int in, int out) {
+  return size_t((out + kLinearNr - 1) / kLinearNr) * size_t(gemm_int8_quads(in)) * kLinearNr * kInt8Quad;
+}
+
+void linear_int8_pack(int in, int out, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
+  const int panels = (out + kLinearNr - 1) / kLinearNr;
+  const int64_t quads = gemm_int8_quads(in);
+  for (int o = 0; o < out; ++o) {
+    int32_t sum = 0;
+    for (int i = 0; i < in; ++i) sum += w8[int64_t(o) * in + i];
+    w_sum[o] = sum;
+  }
+  for (int p = 0; p < panels; ++p)
+    for (int64_t q = 0; q < quads; ++q)
+      for (int c = 0; c < kLinearNr; ++c)
+        for (int j = 0; j < kInt8Quad; ++j) {
+          const int o = p * kLinearNr + c;
+          const int64_t i = q * kInt8Quad + j;
+          packed[((int64_t(p) * quads + q) * kLinearNr + c) * kInt8Quad + j] =
+              o < out && i < in ? w8[int64_t(o) * in + i] : int8_t(0);
+        }
+}
+
+size_t linear_int8_scratch_floats(int in) { return size_t(kLinearMr) * size_t(gemm_int8_quads(in)) + 16; }
+
+void linear_int8_panels(const LinearShape& s, const LinearInt8Args& a, const ThreadSplit& t, float* scratch) {
+#if M2D_HAS_AVX512VNNI
+  if (cpu_has(CpuExt::avx512_vnni)) return linear_int8_panels_avx512vnni(s, a, t, scratch);
+#endif
+  linear_int8_panels_scalar(s, a, t, scratch);
+}
+
+}  // namespace m2d
