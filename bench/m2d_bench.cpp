@@ -2,10 +2,11 @@
 // graph itself, with median times, GFLOP/s and the share of an FMA peak measured here, now.
 //   m2d-bench [--json] [--filter REGEX] [--threads N] [--isa scalar|avx2|avx512] [--repeat N] [--warmup N]
 //             [--batch 1,8] [--model FILE] [--shapes DIR] [--backend fast,onednn] [--cold]
-//             [--precision fp32|bf16]
+//             [--precision fp32|bf16|int8]
 //   m2d-bench --serve [--threads N] [--isa ...] [--model FILE] [--backend B] [--precision P]
 // --precision bf16: the graph entries on a model loaded for bf16 (same names; variant fast/bf16),
-// plus peak/bf16/avx512_bf16 and the bf16 engine's per-layer entries (bench/bench_bf16.h).
+// plus peak/bf16/avx512_bf16 and the bf16 engine's per-layer entries (bench/bench_bf16.h);
+// --precision int8 likewise with peak/int8/avx512_vnni and the int8 kernels' (bench/bench_int8.h).
 // --cold: every conv2d entry also after a cache flush (name/cold) and conv2d-sum/E/bsN per phrase.
 // conv2d-sum/E/bsN/VARIANT sums one variant over E (when it takes every layer); .../selected sums
 // per layer the variant conv2d_select picks, which is what the graph runs.
@@ -35,6 +36,8 @@
 #include <vector>
 
 #include "bench/bench_bf16.h"
+#include "bench/bench_int8.h"
+#include "kernels/gemm_int8/gemm_int8.h"
 #include "bench/bench_graph.h"
 #include "bench/bench_onednn.h"
 #include "bench/bench_serve.h"
@@ -149,7 +152,7 @@ int main(int argc, char** argv) {
   app.add_option("--backend", backends_text, "fast | reference | onednn, or a list: fast,onednn")->capture_default_str();
   app.add_flag("--cpu-clock", cpu_clock, "time with the thread's CPU clock (a loaded host; --threads 1 only)");
   std::string precision_text = "fp32";
-  app.add_option("--precision", precision_text, "fp32 | bf16 (docs/precision.md)")->capture_default_str();
+  app.add_option("--precision", precision_text, "fp32 | bf16 | int8 (docs/precision.md)")->capture_default_str();
   bool serve = false;
   app.add_flag("--serve", serve,
                "serve the graph entries on request: 'NAME REPEAT WARMUP' lines in, one JSON line each out "
@@ -205,6 +208,11 @@ int main(int argc, char** argv) {
     if (precision == Precision::bf16 && precision_runs(precision)) {
       peak_bf16 = bf16_peak_gflops(threads, cpu_clock);
       report.add({"peak/bf16/avx512_bf16", 0, 0, 0, peak_bf16, 1, "", threads, isa, {}, peak_bf16});
+    }
+    double peak_int8 = 0;
+    if (precision == Precision::int8 && gemm_int8_fast_available()) {
+      peak_int8 = int8_peak_gops(threads, cpu_clock);
+      report.add({"peak/int8/avx512_vnni", 0, 0, 0, peak_int8, 1, "", threads, isa, {}, peak_int8});
     }
 
     // ---- conv2d on every encoder shape, every variant of the chosen ISA ----
@@ -403,6 +411,15 @@ int main(int argc, char** argv) {
       for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3))
         linears.emplace_back(row.first, LinearShape{1, row.second[0], row.second[1]});
       run_bf16_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_bf16);
+    }
+    // ---- the int8 kernels on E's and P's layers (bench_int8.cpp) ----
+    if (peak_int8 > 0) {
+      std::vector<std::pair<std::string, Conv2dShape>> convs;
+      for (const Conv2dLine& l : lines) convs.emplace_back(l.name, l.shape);
+      std::vector<std::pair<std::string, LinearShape>> linears;
+      for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3))
+        linears.emplace_back(row.first, LinearShape{1, row.second[0], row.second[1]});
+      run_int8_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_int8);
     }
 
     // ---- the narrow transposed convolution, pools, means, softmax, gate (bench_small.cpp) ----

@@ -3,6 +3,7 @@
 
 #include "common/error.h"
 #include "kernels/gemm_bf16/gemm_bf16.h"
+#include "kernels/gemm_int8/gemm_int8.h"
 #include "nets/exec.h"
 #include "nets/onednn_layers.h"
 
@@ -26,16 +27,32 @@ Backend parse_backend(const std::string& name) {
 Precision parse_precision(const std::string& name) {
   if (name == "fp32") return Precision::fp32;
   if (name == "bf16") return Precision::bf16;
-  throw Error(Status::bad_argument, "precision '" + name + "': expected fp32 or bf16");
+  if (name == "int8") return Precision::int8;
+  throw Error(Status::bad_argument, "precision '" + name + "': expected fp32, bf16 or int8");
 }
 
-const char* precision_name(Precision p) { return p == Precision::bf16 ? "bf16" : "fp32"; }
+const char* precision_name(Precision p) {
+  switch (p) {
+    case Precision::fp32: return "fp32";
+    case Precision::bf16: return "bf16";
+    case Precision::int8: return "int8";
+  }
+  return "?";
+}
 
-bool precision_runs(Precision p) { return p == Precision::fp32 || gemm_bf16_fast_available(); }
+bool precision_runs(Precision p) {
+  switch (p) {
+    case Precision::fp32: return true;
+    case Precision::bf16: return gemm_bf16_fast_available();
+    case Precision::int8: return gemm_int8_fast_available();
+  }
+  return false;
+}
 
 std::string precision_fallback_message(Precision asked) {
-  return std::string("precision ") + precision_name(asked) +
-         ": this CPU (or M2D_MAX_ISA / M2D_CPU_DISABLE, or this build) has no AVX-512 BF16; running fp32";
+  const char* ext = asked == Precision::int8 ? "AVX-512 VNNI" : "AVX-512 BF16";
+  return std::string("precision ") + precision_name(asked) + ": this CPU (or M2D_MAX_ISA / M2D_CPU_DISABLE, or this build) has no " +
+         ext + "; running fp32";
 }
 
 const char* backend_name(Backend b) {

@@ -32,12 +32,15 @@ enum class Backend : int {
 
 // The arithmetic of the fast backend's convolutions and linear layers (docs/precision.md):
 // fp32; or bf16 weights and bf16-rounded layer inputs with fp32 sums and epilogues (E and P; the
-// decoders stay fp32). Chosen when the model is loaded (LoadOptions::storage.precision).
-enum class Precision : int { fp32 = 0, bf16 = 1 };
-// "fp32" | "bf16" (nets/backend.cpp); throws Error(bad_argument) for another name.
+// decoders stay fp32); or int8: s8 weights with per-channel scales and u8 layer inputs with the
+// activation scales a quantised weight file carries (m2d-convert quantize), s32 sums, fp32
+// epilogues. Chosen when the model is loaded (LoadOptions::storage.precision).
+enum class Precision : int { fp32 = 0, bf16 = 1, int8 = 2 };
+// "fp32" | "bf16" | "int8" (nets/backend.cpp); throws Error(bad_argument) for another name.
 Precision parse_precision(const std::string& name);
 const char* precision_name(Precision p);
-// Whether this CPU and build run `p` with its own kernels (bf16: AVX-512 BF16); a model loaded
+// Whether this CPU and build run `p` with its own kernels (bf16: AVX-512 BF16, int8: AVX-512
+// VNNI); a model loaded
 // for a precision the CPU lacks runs fp32 instead (Model::precision, precision_fallback_message).
 bool precision_runs(Precision p);
 // The line a tool prints when `asked` falls back to fp32 here: what is missing and what runs.

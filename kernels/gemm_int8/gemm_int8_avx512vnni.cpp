@@ -3,8 +3,9 @@
 // in fp32, then quantised to u8 quads [kc/4][32 columns][4] (per 16 columns: 4 rows scaled,
 // clamped, rounded and or-ed into one zmm of bytes), and each 8x32 tile is the k loop of vpdpbusd
 // over quads: per quad 2 loads of B, 8 broadcasts of a weight quad (32 bits), 16 vpdpbusd = 1024
-// multiply-adds, four times the fp32 tile's per instruction. The s32 tile is dequantised in place
-// (minus the zero point's compensation, times dequant[oc]) and handed to the fp32 epilogue.
+// multiply-adds, four times the fp32 tile's per instruction. On the last K chunk the tile leaves
+// the registers dequantised (minus the zero point's compensation, times dequant[oc]) into the
+// fp32 tile the fp32 epilogue reads.
 // Narrow panels (<= 16 columns: the 4x4 layers at batch 1) take two row blocks x 16 columns, so
 // they keep 16 independent accumulators. Tails: zero rows of A past c_out, zero weights past K
 // (the B bytes there are zeros), masked lanes in the epilogue, as in the fp32 engine.
@@ -58,9 +59,23 @@ void quantize_b_quads(const float* bbuf, int64_t kc, float inv_scale, int zero_p
     }
 }
 
-// c [8][32] s32 (+)= a [quads][8][4] x b [quads][32][4]; init: from zero.
+// A row block's dequantisation: per channel zp * w_sum and dequant (zeros past c_out).
+struct BlockScale {
+  int32_t comp[kGemmMr];
+  float dq[kGemmMr];
+};
+
+// The tile's row r leaves the registers as fp32 (float(acc - comp) * dq) on the last K chunk, as
+// s32 partial sums otherwise.
+__attribute__((always_inline)) inline void store_row(__m512i acc, const BlockScale* sc, int r, void* at) {
+  if (!sc) return _mm512_store_si512(at, acc);
+  const __m512 v = _mm512_cvtepi32_ps(_mm512_sub_epi32(acc, _mm512_set1_epi32(sc->comp[r])));
+  _mm512_store_ps(static_cast<float*>(at), mul_rounded(v, _mm512_set1_ps(sc->dq[r])));
+}
+
+// c [8][32] s32 (+)= a [quads][8][4] x b [quads][32][4]; init: from zero; sc: dequantise (fp32 out).
 __attribute__((always_inline)) inline void micro_8x32(int64_t quads, const int8_t* a, const uint8_t* b, int32_t* c,
-                                                      bool init) {
+                                                      bool init, const BlockScale* sc) {
   __m512i acc[8][2];
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r)
@@ -81,12 +96,13 @@ __attribute__((always_inline)) inline void micro_8x32(int64_t quads, const int8_
   }
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r)
-    for (int h = 0; h < 2; ++h) _mm512_store_si512(c + 32 * r + 16 * h, acc[r][h]);
+    for (int h = 0; h < 2; ++h) store_row(acc[r][h], sc, r, c + 32 * r + 16 * h);
 }
 
 // Two row blocks (a0, a1) x columns 0-15: c0, c1 [8][32], lanes 0-15 of each row (+)=.
 __attribute__((always_inline)) inline void micro_16x16(int64_t quads, const int8_t* a0, const int8_t* a1,
-                                                       const uint8_t* b, int32_t* c0, int32_t* c1, bool init) {
+                                                       const uint8_t* b, int32_t* c0, int32_t* c1, bool init,
+                                                       const BlockScale* sc0, const BlockScale* sc1) {
   __m512i x[8], y[8];
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r) {
@@ -111,14 +127,14 @@ __attribute__((always_inline)) inline void micro_16x16(int64_t quads, const int8
   }
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r) {
-    _mm512_store_si512(c0 + 32 * r, x[r]);
-    _mm512_store_si512(c1 + 32 * r, y[r]);
+    store_row(x[r], sc0, r, c0 + 32 * r);
+    store_row(y[r], sc1, r, c1 + 32 * r);
   }
 }
 
 // One row block x columns 0-15 (the odd block of a narrow panel).
 __attribute__((always_inline)) inline void micro_8x16(int64_t quads, const int8_t* a, const uint8_t* b, int32_t* c,
-                                                      bool init) {
+                                                      bool init, const BlockScale* sc) {
   __m512i x[8];
 #pragma GCC unroll 8
   for (int r = 0; r < 8; ++r) x[r] = init ? _mm512_setzero_si512() : _mm512_load_si512(c + 32 * r);
@@ -135,23 +151,18 @@ __attribute__((always_inline)) inline void micro_8x16(int64_t quads, const int8_
     b += 128;
   }
 #pragma GCC unroll 8
-  for (int r = 0; r < 8; ++r) _mm512_store_si512(c + 32 * r, x[r]);
+  for (int r = 0; r < 8; ++r) store_row(x[r], sc, r, c + 32 * r);
 }
 
-// Row blocks [block0, block1) of the s32 tile -> fp32 in place: float(acc - zp * w_sum) * dequant.
-void dequantize_tile(const GemmConvGeom& g, const GemmInt8Args& a, int64_t block0, int64_t block1, float* cpanel) {
-  for (int64_t b = block0; b < block1; ++b)
-    for (int r = 0; r < kGemmMr; ++r) {
-      const int oc = int(b) * kGemmMr + r;
-      if (oc >= g.c_out) return;
-      float* row = cpanel + ((b - block0) * kGemmMr + r) * kGemmNr;
-      const __m512i comp = _mm512_set1_epi32(a.src_zero_point * a.w_sum[oc]);
-      const __m512 dq = _mm512_set1_ps(a.dequant[oc]);
-      for (int h = 0; h < 2; ++h) {
-        const __m512i acc = _mm512_sub_epi32(_mm512_load_si512(row + 16 * h), comp);
-        _mm512_store_ps(row + 16 * h, mul_rounded(_mm512_cvtepi32_ps(acc), dq));
-      }
-    }
+BlockScale block_scale(const GemmConvGeom& g, const GemmInt8Args& a, int64_t block) {
+  BlockScale sc{};
+  for (int r = 0; r < kGemmMr; ++r) {
+    const int64_t oc = block * kGemmMr + r;
+    if (oc >= g.c_out) break;
+    sc.comp[r] = a.src_zero_point * a.w_sum[oc];
+    sc.dq[r] = a.dequant[oc];
+  }
+  return sc;
 }
 
 }  // namespace
@@ -195,15 +206,15 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
         float* cb = cpanel + (b - rows.begin) * kGemmMr * kGemmNr;
         int32_t* ci = reinterpret_cast<int32_t*>(cb);
         int64_t step = 1;
-        if (!narrow) micro_8x32(quads, ab, bq, ci, k0 == 0);
+        const BlockScale sc0 = block_scale(g, a, b), sc1 = block_scale(g, a, b + 1);
+        const BlockScale* s0 = last_chunk ? &sc0 : nullptr;
+        const BlockScale* s1 = last_chunk ? &sc1 : nullptr;
+        if (!narrow) micro_8x32(quads, ab, bq, ci, k0 == 0, s0);
         else if (b + 1 < rows.end) {
-          micro_16x16(quads, ab, ab + quads_total * kGemmMr * kInt8Quad, bq, ci, ci + kGemmMr * kGemmNr, k0 == 0);
+          micro_16x16(quads, ab, ab + quads_total * kGemmMr * kInt8Quad, bq, ci, ci + kGemmMr * kGemmNr, k0 == 0, s0, s1);
           step = 2;
-        } else micro_8x16(quads, ab, bq, ci, k0 == 0);
-        if (last_chunk) {
-          dequantize_tile(g, a, b, b + step, cb);
-          gemm_epilogue_f32_avx512(g, ga, segs, nseg, b, b + step, cb);
-        }
+        } else micro_8x16(quads, ab, bq, ci, k0 == 0, s0);
+        if (last_chunk) gemm_epilogue_f32_avx512(g, ga, segs, nseg, b, b + step, cb);
         b += step;
       }
     }
