@@ -12,7 +12,7 @@ namespace m2d {
 const char* version_string();
 
 namespace formats {
-constexpr int weight_file = 1;    // .m2dw header 'version' (weights_format.md)
+constexpr int weight_file = 2;    // .m2dw header 'version' (weights_format.md)
 constexpr int dance_library = 2;  // library.json 'version' (docs/dance_library.md); 1 still loads
 constexpr int choreography = 2;   // <song>.json 'version' (docs/choreography.md); 1 is still read
 constexpr int analysis = 1;       // m2d-analyze --json 'version' (docs/formats.md)

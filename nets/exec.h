@@ -63,6 +63,17 @@ struct TeamClaims {
   Calls calls[WorkClaims::kMaxThreads];
 };
 
+// Sees each convolution and linear layer of a fast-backend run after it ran (m2d-convert quantize
+// measures the layers' inputs and outputs with it): the layer (nets/layers.h), n, its input, the
+// residual added (or null) and its output. Runs with one thread only (RunOptions::observer).
+struct Conv2dLayer;
+struct LinearLayer;
+struct LayerObserver {
+  virtual ~LayerObserver() = default;
+  virtual void conv2d(const Conv2dLayer& layer, int n, const float* src, const float* residual, const float* dst) = 0;
+  virtual void linear(const LinearLayer& layer, int n, const float* src, const float* residual, const float* dst) = 0;
+};
+
 struct ExecContext {
   int threads = 1;
   Isa isa = Isa::scalar;      // the engine every fast layer uses (<= best_isa())
@@ -78,6 +89,7 @@ struct ExecContext {
   bool in_team = false;
   TeamClaims* team_claims = nullptr;    // exec_team's counters, shared by the team
   TeamBarrier* team_barrier = nullptr;  // exec_team's barrier between calls (null: omp barrier)
+  LayerObserver* observer = nullptr;    // RunOptions::observer
 };
 
 // The barrier after a call inside exec_team's region.

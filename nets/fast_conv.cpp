@@ -1,6 +1,7 @@
 // The fast backend of the convolution layers (Conv2dLayer, Conv1dLayer; nets/exec.h): OIHW
 // weights packed once at load for the implicit-GEMM engine (kernels/conv2d/conv2d_pack.h) or, for
-// the 3x3 stride-1 layers, the Winograd engine (kernels/winograd/winograd.h), the stem's single
+// the 3x3 stride-1 layers, the Winograd engine, or in an int8 model the int8 GEMM engine
+// (kernels/gemm_int8/gemm_int8.h) for the layers the file stores in int8 (kernels/winograd/winograd.h), the stem's single
 // input channel on its own engine (kernels/conv2d_mono/conv2d_mono.h), and
 // run_fast, which splits the layer across the context's threads. The reference path
 // (layers.cpp, `fn`) is untouched, so tests compare the two.
@@ -9,6 +10,7 @@
 
 #include "kernels/conv2d/conv2d_pack.h"
 #include "kernels/gemm_bf16/gemm_bf16.h"
+#include "kernels/gemm_int8/gemm_int8.h"
 #include "kernels/winograd/winograd.h"
 #include "nets/layers.h"
 #include "nets/onednn_layers.h"
@@ -60,6 +62,10 @@ void Conv2dLayer::pack_bf16() {
   gemm_bf16_pack_oihw(shape.c_out, k, weights.data(), packed_bf16.data());
 }
 
+void Conv2dLayer::pack_int8(const Int8Stored& q, const std::vector<double>& bn_scale) {
+  int8 = int8_panels(name, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, q, bn_scale, false);
+}
+
 void Conv2dLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
   const int64_t k = int64_t(shape.c_in) * shape.kh * shape.kw;
   std::vector<float> tmp(gemm_packed_floats(shape.c_out, k), 0.f);
@@ -76,6 +82,7 @@ size_t Conv2dLayer::widen_floats(size_t budget) const {
 }
 
 size_t Conv2dLayer::scratch_floats() const {
+  if (!int8.empty()) return gemm_int8_scratch_floats(conv2d_gemm_geom(shape));
   if (!packed_bf16.empty())
     return winograd != WinogradTile::none ? winograd_bf16_scratch_floats(winograd, shape)
                                           : gemm_bf16_scratch_floats(conv2d_gemm_geom(shape));
@@ -104,6 +111,12 @@ void Conv2dLayer::run_fast(int n, const float* src, const float* residual, float
   Conv2dShape s = shape;
   s.n = n;
   const GemmConvGeom g = conv2d_gemm_geom(s);
+  if (!int8.empty()) {
+    const GemmInt8Args a{src, int8.input_inv_scale, int8.input_zero_point, int8.packed.data(), int8.w_sum.data(),
+                         int8.dequant.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { gemm_conv_int8(g, a, t, scratch); });
+    return;
+  }
   if (!packed_bf16.empty()) {
     const GemmBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
     if (winograd != WinogradTile::none)

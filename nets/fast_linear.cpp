@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "kernels/linear/linear_pack.h"
+#include "kernels/gemm_int8/gemm_int8.h"
 #include "kernels/linear_bf16/linear_bf16.h"
 #include "nets/layers.h"
 
@@ -26,7 +27,14 @@ void LinearLayer::pack_bf16() {
   linear_bf16_pack_out_in(shape.in, shape.out, weights.data(), packed_bf16.data());
 }
 
-size_t LinearLayer::scratch_floats() const { return packed_bf16.empty() ? 0 : linear_bf16_scratch_floats(shape.in); }
+void LinearLayer::pack_int8(const Int8Stored& q, const std::vector<double>& bn_scale) {
+  int8 = int8_panels(name, shape.out, shape.in, q, bn_scale, true);
+}
+
+size_t LinearLayer::scratch_floats() const {
+  if (!int8.empty()) return linear_int8_scratch_floats(shape.in);
+  return packed_bf16.empty() ? 0 : linear_bf16_scratch_floats(shape.in);
+}
 
 void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) {
   std::vector<float> tmp(linear_packed_floats(shape.in, shape.out), 0.f);
@@ -37,6 +45,12 @@ void LinearLayer::pack_half(HalfType type, const std::vector<double>& bn_scale) 
 
 void LinearLayer::run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const {
   const LinearShape s{n, shape.in, shape.out};
+  if (!int8.empty()) {
+    const LinearInt8Args a{src, int8.input_inv_scale, int8.input_zero_point, int8.packed.data(), int8.w_sum.data(),
+                           int8.dequant.data(), or_null(bias), residual, dst, act};
+    exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { linear_int8_panels(s, a, t, scratch); });
+    return;
+  }
   if (!packed_bf16.empty()) {
     const LinearBf16Args a{src, packed_bf16.data(), or_null(bias), residual, dst, act};
     exec_parallel_balanced(ctx, [&](const ThreadSplit& t, float* scratch) { linear_bf16_panels(s, a, t, scratch); });

@@ -2,6 +2,8 @@
 // Every kernel chosen here is the reference; the fast backend's packing is in nets/fast_*.cpp.
 #include "nets/layers.h"
 
+#include "kernels/gemm_int8/gemm_int8.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -22,7 +24,11 @@ BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& pre
 }
 
 void Conv2dLayer::run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx) const {
-  if (ctx) return run_fast(n, src, residual, dst, *ctx);
+  if (ctx) {
+    run_fast(n, src, residual, dst, *ctx);
+    if (ctx->observer) ctx->observer->conv2d(*this, n, src, residual, dst);
+    return;
+  }
   Conv2dShape s = shape;
   s.n = n;
   fn(s, Conv2dArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), residual, dst, act});
@@ -50,7 +56,11 @@ void Conv1dLayer::run(int n, const float* src, float* dst, const ExecContext* ct
 }
 
 void LinearLayer::run(int n, const float* src, const float* residual, float* dst, const ExecContext* ctx) const {
-  if (ctx) return run_fast(n, src, residual, dst, *ctx);
+  if (ctx) {
+    run_fast(n, src, residual, dst, *ctx);
+    if (ctx->observer) ctx->observer->linear(*this, n, src, residual, dst);
+    return;
+  }
   LinearShape s = shape;
   s.n = n;
   fn(s, LinearArgs{src, weights.data(), bias.empty() ? nullptr : bias.data(), residual, dst, act});
@@ -70,14 +80,24 @@ void MeanLayer::run(int n, const float* src, float* dst, const ExecContext* ctx)
 
 namespace {
 
+bool int8_weight(const TensorSource& src, const std::string& weight, Int8Stored& q);
+
 // Which storage a weight gets: 16-bit panels for the fast backend when the source stores it in
 // 16 bits and the storage allows it.
 bool half_weight(const TensorSource& src, const std::string& weight, HalfType& type) {
   if (src.storage.precision == Precision::bf16 && precision_runs(Precision::bf16)) return false;  // finish(): bf16 panels
+  Int8Stored unused;
+  if (int8_weight(src, weight, unused)) return false;  // int8 panels
   return src.storage.fast && src.storage.half && src.stored_half && src.stored_half(weight, type);
 }
 
 void drop(std::vector<float>& v) { std::vector<float>().swap(v); }
+
+// The int8 copy of a weight, where the model runs int8 and the source stores it so.
+bool int8_weight(const TensorSource& src, const std::string& weight, Int8Stored& q) {
+  return src.storage.fast && src.storage.precision == Precision::int8 && precision_runs(Precision::int8) &&
+         src.stored_int8 && src.stored_int8(weight, q);
+}
 
 // Precision::bf16 keeps fp32 where the fp32 engine measured faster than the bf16 one
 // (docs/precision.md): the stem on its single-channel engine fused with the max-pool.
@@ -89,7 +109,9 @@ bool keeps_fp32(const LinearLayer&) { return false; }
 // After packing: the reference's copy goes unless the storage keeps it.
 template <class Layer>
 void finish(Layer& l, const WeightStorage& storage) {
-  if (storage.fast && storage.precision == Precision::bf16 && precision_runs(Precision::bf16) && !keeps_fp32(l)) {
+  if (!l.int8.empty()) {
+    // int8 panels (load_*): nothing else to pack.
+  } else if (storage.fast && storage.precision == Precision::bf16 && precision_runs(Precision::bf16) && !keeps_fp32(l)) {
     l.pack_bf16();
   } else if (storage.fast && l.half.empty()) {
     l.pack_fast();
@@ -98,6 +120,24 @@ void finish(Layer& l, const WeightStorage& storage) {
 }
 
 }  // namespace
+
+Int8Panels int8_panels(const std::string& what, int rows, int64_t k, const Int8Stored& q,
+                       const std::vector<double>& bn_scale, bool linear) {
+  if (int64_t(q.values.size()) != int64_t(rows) * k || int64_t(q.scale.size()) != rows)
+    throw Error(Status::internal, what + ": int8 weights of " + std::to_string(q.values.size()) + " values and " +
+                                      std::to_string(q.scale.size()) + " scales for " + std::to_string(rows) + " x " +
+                                      std::to_string(k));
+  Int8Panels p;
+  p.w_sum.resize(size_t(rows));
+  p.packed.resize(linear ? linear_int8_packed_bytes(int(k), rows) : gemm_int8_packed_bytes(rows, k));
+  if (linear) linear_int8_pack(int(k), rows, q.values.data(), p.packed.data(), p.w_sum.data());
+  else gemm_int8_pack(rows, k, q.values.data(), p.packed.data(), p.w_sum.data());
+  for (int r = 0; r < rows; ++r)
+    p.dequant.push_back(float(double(q.input_scale) * double(q.scale[size_t(r)]) * (bn_scale.empty() ? 1.0 : bn_scale[size_t(r)])));
+  p.input_inv_scale = 1.f / q.input_scale;
+  p.input_zero_point = q.input_zero_point;
+  return p;
+}
 
 void HalfPanels::assign(const std::string& what, const std::vector<float>& packed, const std::vector<double>& bn_scale) {
   if (int64_t(packed.size()) != shape.floats())
@@ -150,6 +190,8 @@ Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const 
   HalfType type;
   l.stored_16bit = src.stored_half && src.stored_half(name + ".weight", type);
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
+  Int8Stored q;
+  if (int8_weight(src, name + ".weight", q)) l.pack_int8(q, scale);
   if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;
   finish(l, src.storage);
@@ -221,6 +263,8 @@ LinearLayer load_linear(const TensorSource& src, const std::string& name, const 
   if (!bn_prefix.empty()) scale = fold_batchnorm_bias(name, l.bias, shape.out, read_batchnorm(read, bn_prefix, shape.out));
   HalfType type;
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);
+  Int8Stored q;
+  if (int8_weight(src, name + ".weight", q)) l.pack_int8(q, scale);
   if (!scale.empty()) scale_weights(l.weights, 1, shape.out, shape.in, scale);
   l.fn = linear_f32_ref;
   finish(l, src.storage);

@@ -40,13 +40,39 @@ struct WeightStorage {
   Precision precision = Precision::fp32;
 };
 
+// A weight the source stores in int8 (weights_format.md, "int8 tensors"): s8 values in the
+// tensor's shape, unfolded, the scale per output channel, the layer input's scale and zero point.
+struct Int8Stored {
+  std::vector<int8_t> values;
+  std::vector<float> scale;
+  float input_scale = 1;
+  int input_zero_point = 0;
+};
+
 // Where the loaders get their tensors. stored_half, when set, tells which tensors the source
-// stores as fp16/bf16 (read still returns them widened to fp32).
+// stores as fp16/bf16 (read still returns them widened to fp32); stored_int8 which it stores in
+// int8 (read returns them dequantised: values x scale).
 struct TensorSource {
   TensorReader read;
   std::function<bool(const std::string& name, HalfType& type)> stored_half;
   WeightStorage storage;
+  std::function<bool(const std::string& name, Int8Stored& out)> stored_int8;
 };
+
+// A layer's int8 weights for the int8 kernels (kernels/gemm_int8/gemm_int8.h), BatchNorm folded
+// into the per-channel scales: dequant[c] = input_scale * weight_scale[c] * bn_scale[c].
+struct Int8Panels {
+  std::vector<int8_t> packed;   // gemm_int8_pack / linear_int8_pack
+  std::vector<int32_t> w_sum;   // [c_out]
+  std::vector<float> dequant;   // [c_out]
+  float input_inv_scale = 1;
+  int input_zero_point = 0;
+  bool empty() const { return packed.empty(); }
+};
+// Packs q (rows x k: a conv's [c_out][c_in*kh*kw] or a linear's [out][in]); bn_scale per row or
+// empty. Throws Error(internal) naming `what` when q's sizes are not rows x k.
+Int8Panels int8_panels(const std::string& what, int rows, int64_t k, const Int8Stored& q,
+                       const std::vector<double>& bn_scale, bool linear);
 
 BatchNormTensors read_batchnorm(const TensorReader& read, const std::string& prefix, int channels);
 
@@ -104,8 +130,12 @@ struct Conv2dLayer {
   // Precision::bf16: the folded weights for the bf16 GEMM engine (kernels/gemm_bf16/gemm_bf16.h),
   // instead of `packed` and `half`.
   std::vector<uint16_t> packed_bf16;
+  // Precision::int8 and an int8 weight in the file: the int8 GEMM engine's panels, instead of all
+  // of the above.
+  Int8Panels int8;
   void pack_fast();
   void pack_bf16();
+  void pack_int8(const Int8Stored& q, const std::vector<double>& bn_scale);
   // Packs the unfolded 16-bit-valued `weights` into `half` with the BatchNorm scale (or none).
   void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
@@ -189,12 +219,14 @@ struct LinearLayer {
   // Precision::bf16: the folded weights as bf16 column panels (kernels/linear_bf16/linear_bf16.h),
   // instead of `packed` and `half`.
   std::vector<uint16_t> packed_bf16;
+  Int8Panels int8;  // as Conv2dLayer::int8 (kernels/gemm_int8/gemm_int8.h linear panels)
   void pack_fast();
   void pack_bf16();
+  void pack_int8(const Int8Stored& q, const std::vector<double>& bn_scale);
   void pack_half(HalfType type, const std::vector<double>& bn_scale);
   void run_fast(int n, const float* src, const float* residual, float* dst, const ExecContext& ctx) const;
   size_t widen_floats() const { return size_t(half.shape.floats()); }
-  size_t scratch_floats() const;  // per thread, fast backend (bf16 only; 0 for fp32)
+  size_t scratch_floats() const;  // per thread, fast backend (bf16 and int8; 0 for fp32)
 };
 
 struct Maxpool2dLayer {

@@ -61,10 +61,10 @@ struct Model::Twin {
 };
 
 Model::Model(const ArchConfig& arch, const TensorReader& read)
-    : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}}, LoadOptions{}) {}
+    : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}, nullptr}, LoadOptions{}) {}
 
 Model::Model(const ArchConfig& arch, const TensorReader& read, const LoadOptions& options)
-    : Model(nullptr, arch, TensorSource{read, nullptr, options.storage}, options) {}
+    : Model(nullptr, arch, TensorSource{read, nullptr, options.storage, nullptr}, options) {}
 
 Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorSource& src,
              const LoadOptions& options)
@@ -157,6 +157,8 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
   if (opt.backend == Backend::onednn && !options_.storage.reference)
     throw Error(Status::bad_argument, "model run: Backend::onednn reads the fp32 weights, and this model was "
                                       "loaded without them (LoadOptions::storage.reference)");
+  if (opt.observer && (opt.threads != 1 || opt.backend != Backend::fast))
+    throw Error(Status::bad_argument, "model run: a layer observer needs the fast backend and threads = 1");
   if (opt.backend != Backend::reference && !options_.storage.fast)
     throw Error(Status::bad_argument, "model run: this model was loaded without the fast backend's weights "
                                       "(LoadOptions::storage.fast)");
@@ -179,6 +181,7 @@ void Model::run(const float* x, int n, Outputs& out, const RunOptions& opt, Work
     ws.reserve(fast_bytes + dnnl_bytes);
     const Isa isa = int(opt.max_isa) < int(best_isa()) ? opt.max_isa : best_isa();
     ExecContext ctx{opt.threads, isa, ws.data() + size_t(n) * size_t(sample_floats_), scratch_floats_};
+    ctx.observer = opt.observer;
     if (widen_floats_) {  // after the per-thread scratch, inside workspace_bytes(n, threads)
       ctx.weights = ctx.scratch + size_t(opt.threads) * scratch_floats_;
       ctx.weights_floats = widen_floats_;

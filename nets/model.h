@@ -64,6 +64,9 @@ struct RunOptions {
   // convolutions through oneDNN (builds with -DM2D_WITH_ONEDNN=ON; others throw unsupported).
   Backend backend = Backend::fast;
   Isa max_isa = Isa::avx512;
+  // Fast backend, threads = 1 only (else Error(bad_argument)): called after each convolution and
+  // linear layer of E and P (nets/exec.h). Not owned.
+  LayerObserver* observer = nullptr;
 };
 
 // Scratch memory for one run at a time: 64-byte aligned floats. Not thread-safe; one per caller.

@@ -38,23 +38,37 @@ TensorSource file_source(const WeightFile& file, const LoadOptions& options) {
   src.read = file_reader(file);
   src.stored_half = [&file](const std::string& name, HalfType& type) {
     const TensorInfo* info = file.find(name);
-    if (!info || info->dtype == DType::f32) return false;
+    if (!info || (info->dtype != DType::f16 && info->dtype != DType::bf16)) return false;
     type = info->dtype == DType::f16 ? HalfType::f16 : HalfType::bf16;
     return true;
   };
   src.storage = options.storage;
+  src.stored_int8 = [&file](const std::string& name, Int8Stored& out) {
+    Int8Weight w;
+    if (!file.int8_weight(name, w)) return false;
+    const TensorInfo* info = file.find(name);
+    out.values.assign(w.values, w.values + info->numel());
+    file.release(name);
+    out.scale = std::move(w.scale);
+    out.input_scale = w.input_scale;
+    out.input_zero_point = w.input_zero_point;
+    return true;
+  };
   return src;
 }
 
-const WeightFile& deref(const std::shared_ptr<const WeightFile>& file) {
+const WeightFile& deref(const std::shared_ptr<const WeightFile>& file, const LoadOptions& options) {
   if (!file) throw Error(Status::bad_argument, "Model: the weight file is null");
+  if (options.storage.precision == Precision::int8 && !file->has_int8())
+    throw Error(Status::bad_argument, file->path() + ": precision int8: the file has no int8 tensors; quantise it with "
+                                                     "m2d-convert quantize IN.m2dw OUT.m2dw --calibration PHRASES.npy");
   return *file;
 }
 
 }  // namespace
 
 Model::Model(std::shared_ptr<const WeightFile> file, const LoadOptions& options)
-    : Model(file, deref(file).config().arch, file_source(deref(file), options), options) {
+    : Model(file, deref(file, options).config().arch, file_source(deref(file, options), options), options) {
 #if defined(__GLIBC__)
   // Loading freed a layer's worth of temporaries per layer (fp32 copy, packing buffer); hand the
   // free pages back so that the resident set is the weights kept, not the load's high-water mark.

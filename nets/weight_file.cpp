@@ -467,8 +467,13 @@ struct WeightFile::Impl {
       }
       const std::string what = "tensor '" + t.name + "' (entry " + std::to_string(i) + ", offset " + hex(at) + ")";
       const uint32_t dtype = c.get<uint32_t>(what + " dtype");
-      if (dtype > uint32_t(DType::bf16)) {
-        throw Error(Status::bad_file, path + ": " + what + ": dtype " + std::to_string(dtype) + " is unknown (0 f32, 1 f16, 2 bf16)");
+      if (dtype > uint32_t(DType::i8)) {
+        throw Error(Status::bad_file, path + ": " + what + ": dtype " + std::to_string(dtype) +
+                                          " is unknown (0 f32, 1 f16, 2 bf16, 3 i8)");
+      }
+      if (dtype == uint32_t(DType::i8) && version < m2dw::kFirstInt8Version) {
+        throw Error(Status::bad_file, path + ": " + what + ": dtype i8 in a version " + std::to_string(version) +
+                                          " file (i8 needs version 2)");
       }
       t.dtype = DType(dtype);
       const uint32_t rank = c.get<uint32_t>(what + " rank");
@@ -533,6 +538,8 @@ struct WeightFile::Impl {
         if (t.dtype != DType::f32) {
           throw Error(Status::bad_file, path + ": " + what + ": dtype " + dtype_name(t.dtype) + ", expected f32");
         }
+      } else if (!m2dw::int8_companion_layer(t.name).empty() && !by_name.count(t.name)) {
+        continue;  // an int8 layer's scales: validate_int8 below
       } else {
         auto it = by_name.find(t.name);
         if (it == by_name.end()) {
@@ -574,6 +581,11 @@ struct WeightFile::Impl {
       }
     }
     w.data_offset_ = data_offset;
+    {
+      std::vector<m2dw::TensorBytes> views;
+      for (const TensorInfo& t : w.tensors_) views.push_back({&t.name, t.dtype, &t.shape, m + data_offset + t.offset});
+      m2dw::validate_int8(views, path, Status::bad_file);
+    }
     if (const TensorInfo* tr = w.find(m2dw::kTransitionName)) {
       m2dw::validate_transition(reinterpret_cast<const float*>(m + data_offset + tr->offset), w.config_.arch.num_classes, path,
                                 Status::bad_file);
@@ -648,6 +660,12 @@ std::vector<float> WeightFile::read_f32(const std::string& name) const {
     return std::vector<float>(f, f + t.numel());
   }
   std::vector<float> out(size_t(t.numel()));
+  if (t.dtype == DType::i8) {  // dequantised: i8 x the output channel's scale (validated at open)
+    const std::vector<float> scale = read_f32(name.substr(0, name.size() - 7) + kWeightScaleSuffix);
+    const int64_t per = t.shape.empty() || t.shape[0] == 0 ? 1 : t.numel() / t.shape[0];
+    for (size_t i = 0; i < out.size(); ++i) out[i] = float(int8_t(src[i])) * scale[i / size_t(per)];
+    return out;
+  }
   {
     float (*convert)(uint16_t) = t.dtype == DType::f16 ? f16_to_f32 : bf16_to_f32;
     for (size_t i = 0; i < out.size(); ++i) out[i] = convert(load<uint16_t>(src + 2 * i));

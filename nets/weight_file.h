@@ -14,9 +14,23 @@
 
 namespace m2d {
 
-enum class DType : uint32_t { f32 = 0, f16 = 1, bf16 = 2 };
+// i8: an int8 layer's weights (version 2; weights_format.md, "int8 tensors"), with companions.
+enum class DType : uint32_t { f32 = 0, f16 = 1, bf16 = 2, i8 = 3 };
 const char* dtype_name(DType d);
-size_t dtype_bytes(DType d);  // 4, 2, 2
+size_t dtype_bytes(DType d);  // 4, 2, 2, 1
+
+// An int8 layer L (m2d-convert quantize) stores L.weight as i8 (symmetric, -127..127, unfolded:
+// BatchNorm stays in its own tensors), L.weight_scale f32 [c_out] (w = i8 * scale[c], > 0) and
+// L.input_quant f32 [2]: the scale of L's input (> 0) and its zero point (0: the input is >= 0;
+// 128: it can be negative), u8 = clamp(round(x / scale) + zero point, 0, 255).
+constexpr const char* kWeightScaleSuffix = ".weight_scale";
+constexpr const char* kInputQuantSuffix = ".input_quant";
+struct Int8Weight {
+  const int8_t* values = nullptr;  // [c_out][...] as the f32 weight's shape; a view into the file
+  std::vector<float> scale;        // [c_out]
+  float input_scale = 1;
+  int input_zero_point = 0;
+};
 
 // Scalar conversions used by the reader and the writer: round to nearest even, NaN stays NaN;
 // fp16's (f32_to_f16, f16_to_f32) are common/half.h's.
@@ -86,6 +100,9 @@ class WeightFile {
   const float* f32_view(const std::string& name) const;
   // Zero-copy view of an f16 or bf16 tensor's 16-bit values (throws for f32).
   const uint16_t* half_view(const std::string& name) const;
+  // An i8 weight with its scales (false, leaving `out` alone, when `name` is not stored as i8).
+  bool int8_weight(const std::string& name, Int8Weight& out) const;
+  bool has_int8() const;  // any i8 tensor (a file m2d-convert quantize wrote)
   // Footprint: a mapped file (LoadMode::map) gives the pages of a tensor (or of the whole file)
   // back to the page cache: they leave this process's RSS and fault back in, unchanged, on the
   // next access. open() ends with release_all() (the checksum read every page); a Model calls
@@ -137,6 +154,10 @@ class WeightWriter {
   // Stores an extra metadata entry (a key outside the m2d.* names this build writes; a key
   // this build writes itself is refused with Error(bad_argument)).
   void add_metadata(MetaEntry entry);
+  // Adds an int8 layer: `weight_name` (= L.weight) as i8 [shape] with L.weight_scale and
+  // L.input_quant (Int8Weight's meaning; checked at write()).
+  void add_int8(const std::string& weight_name, const std::vector<int64_t>& shape, const int8_t* values,
+                const std::vector<float>& scale, float input_scale, int input_zero_point);
   // Adds a tensor whose bytes are already in `dtype`'s little-endian encoding.
   void add_raw(const std::string& name, const std::vector<int64_t>& shape, DType dtype, const void* bytes);
 

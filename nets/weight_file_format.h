@@ -9,6 +9,7 @@
 #include "common/error.h"
 #include "common/version.h"
 #include "nets/model_config.h"
+#include "nets/weight_file.h"
 
 namespace m2d {
 namespace m2dw {
@@ -32,6 +33,21 @@ constexpr uint32_t kMaxRank = 8;
 constexpr int64_t kMaxDim = int64_t(1) << 31;
 
 constexpr const char* kTransitionName = "transition";
+constexpr uint32_t kFirstInt8Version = 2;  // i8 tensors and their companions
+
+// The int8 layer a companion tensor (L.weight_scale, L.input_quant) belongs to: L; "" otherwise.
+std::string int8_companion_layer(const std::string& name);
+// One tensor as the int8 checks see it (the reader's mapping or the writer's pending bytes).
+struct TensorBytes {
+  const std::string* name;
+  DType dtype;
+  const std::vector<int64_t>* shape;
+  const uint8_t* bytes;
+};
+// Every i8 tensor is an encoder/predictor weight of rank 2 or 4 with no -128, and has both
+// companions (f32; scale [dim 0], finite, > 0; input_quant [2]: finite scale > 0, zero point 0 or
+// 128); every companion has its i8 weight. Throws Error(status, where + ": tensor '...': ...").
+void validate_int8(const std::vector<TensorBytes>& tensors, const std::string& where, Status status);
 
 inline uint64_t align_up(uint64_t x) { return (x + kAlignment - 1) / kAlignment * kAlignment; }
 

@@ -15,11 +15,12 @@ const char* dtype_name(DType d) {
     case DType::f32: return "f32";
     case DType::f16: return "f16";
     case DType::bf16: return "bf16";
+    case DType::i8: return "i8";
   }
   return "?";
 }
 
-size_t dtype_bytes(DType d) { return d == DType::f32 ? 4 : 2; }
+size_t dtype_bytes(DType d) { return d == DType::f32 ? 4 : d == DType::i8 ? 1 : 2; }
 
 namespace {
 uint32_t float_bits(float x) {

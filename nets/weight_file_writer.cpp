@@ -124,7 +124,9 @@ void WeightWriter::add(const std::string& name, const std::vector<int64_t>& shap
   const int64_t n = checked_numel(name, shape);
   Pending p{name, shape, dtype, {}};
   p.bytes.resize(size_t(n) * dtype_bytes(dtype));
-  if (dtype == DType::f32) {
+  if (dtype == DType::i8) {
+    throw Error(Status::bad_argument, "weight writer: tensor " + quoted(name) + ": i8 tensors go through add_int8");
+  } else if (dtype == DType::f32) {
     if (n) std::memcpy(p.bytes.data(), data, size_t(n) * 4);
   } else {
     uint16_t (*convert)(float) = dtype == DType::f16 ? f32_to_f16 : f32_to_bf16;
@@ -143,7 +145,7 @@ void WeightWriter::add(const std::string& name, const std::vector<int64_t>& shap
 }
 
 void WeightWriter::add_raw(const std::string& name, const std::vector<int64_t>& shape, DType dtype, const void* bytes) {
-  if (uint32_t(dtype) > uint32_t(DType::bf16)) throw Error(Status::bad_argument, "weight writer: tensor " + quoted(name) + ": unknown dtype");
+  if (uint32_t(dtype) > uint32_t(DType::i8)) throw Error(Status::bad_argument, "weight writer: tensor " + quoted(name) + ": unknown dtype");
   const int64_t n = checked_numel(name, shape);
   Pending p{name, shape, dtype, {}};
   p.bytes.resize(size_t(n) * dtype_bytes(dtype));
@@ -209,6 +211,19 @@ void WeightWriter::write(const std::string& path) const {
     order.push_back(&p);
     used.insert(p.name);
   }
+  bool any_int8 = false;
+  for (const Pending& p : tensors_) {
+    any_int8 = any_int8 || p.dtype == DType::i8;
+    if (!used.count(p.name) && !m2dw::int8_companion_layer(p.name).empty()) {
+      order.push_back(&p);  // checked by validate_int8 below
+      used.insert(p.name);
+    }
+  }
+  {
+    std::vector<m2dw::TensorBytes> views;
+    for (const Pending& p : tensors_) views.push_back({&p.name, p.dtype, &p.shape, p.bytes.data()});
+    m2dw::validate_int8(views, path, Status::bad_argument);
+  }
   for (const Pending& p : tensors_) {
     if (!used.count(p.name)) {
       throw Error(Status::bad_argument, path + ": tensor " + quoted(p.name) +
@@ -232,7 +247,8 @@ void WeightWriter::write(const std::string& path) const {
 
   Sink s(path);
   s.put(m2dw::kMagic, 4);
-  s.put(uint32_t(m2dw::kVersion));
+  // Version 1 where it suffices, so that builds that read only version 1 still open fp32 files.
+  s.put(uint32_t(any_int8 ? m2dw::kFirstInt8Version : 1));
   s.put(uint32_t(m2dw::kByteOrder));
   s.put(uint32_t(m2dw::kHeaderBytes));
   s.put(uint64_t(meta.size()));

@@ -6,6 +6,8 @@
 //   m2d-convert strip-decoders IN OUT     a deploy file: E and P only
 //   m2d-convert set-transition IN M.npy OUT   store (or with --remove, drop) the matrix M
 //   m2d-convert compare A B               per-tensor max |a-b| and max |a-b|/max|a| (e.g. fp16 vs f32)
+//   m2d-convert quantize IN OUT --calibration PHRASES.npy [--percentile P] [--min-cosine C]
+//                                         int8 layers from calibration phrases (docs/precision.md)
 // Errors: "m2d-convert: <message>" on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
 
@@ -18,6 +20,7 @@
 
 #include "common/error.h"
 #include "common/npy.h"
+#include "nets/quantize.h"
 #include "nets/weight_file.h"
 #include "tools/tool_main.h"
 
@@ -107,6 +110,25 @@ void verify(const std::string& path) {
             << " bytes, checksum, shapes and values checked)\n";
 }
 
+// L.weight_scale / L.input_quant -> L (weights_format.md, "int8 tensors"), "" for other names.
+std::string int8_companion(const std::string& name) {
+  for (const std::string suffix : {m2d::kWeightScaleSuffix, m2d::kInputQuantSuffix})
+    if (name.size() > suffix.size() && name.compare(name.size() - suffix.size(), suffix.size(), suffix) == 0)
+      return name.substr(0, name.size() - suffix.size());
+  return "";
+}
+
+// An int8 layer's tensors: kept as they are by a rewrite that keeps the weight's dtype (true: done),
+// else the weight is written dequantised and its scales dropped (companions: skipped here).
+bool copy_int8(const WeightFile& f, const m2d::TensorInfo& t, m2d::WeightWriter& w, bool keep = true) {
+  if (!int8_companion(t.name).empty()) return true;
+  if (t.dtype != DType::i8 || !keep) return false;
+  m2d::Int8Weight q;
+  f.int8_weight(t.name, q);
+  w.add_int8(t.name, t.shape, q.values, q.scale, q.input_scale, q.input_zero_point);
+  return true;
+}
+
 // Rewrites `in` with tensors chosen and re-encoded by `dtype_of` (nullopt: drop the tensor).
 template <class Choose>
 void rewrite(const std::string& in, const std::string& out, m2d::ModelConfig config, Choose dtype_of) {
@@ -116,8 +138,9 @@ void rewrite(const std::string& in, const std::string& out, m2d::ModelConfig con
   for (const m2d::TensorInfo& t : f->tensors()) {
     int keep_as = dtype_of(t);
     if (keep_as < 0) continue;
+    if (copy_int8(*f, t, w, keep_as == int(DType::i8))) continue;
     const std::vector<float> v = f->read_f32(t.name);
-    w.add(t.name, t.shape, v.data(), DType(keep_as));
+    w.add(t.name, t.shape, v.data(), keep_as == int(DType::i8) ? DType::f32 : DType(keep_as));
   }
   w.write(out);
   auto check = WeightFile::open(out);
@@ -160,6 +183,31 @@ void compare(const std::string& a_path, const std::string& b_path) {
   std::printf("largest relative difference: %.4g (%s); %zu tensors not in both\n", worst_rel, worst.c_str(), only_a);
 }
 
+void quantize(const std::string& in, const std::string& out, const std::string& calibration,
+              const m2d::QuantizeOptions& options) {
+  auto f = WeightFile::open(in);
+  const m2d::ArchConfig& arch = f->config().arch;
+  const m2d::NpyArray a = m2d::npy_read(calibration);
+  const int64_t per = int64_t(arch.input_frames) * arch.input_bands;
+  if (a.shape.size() != 4 || a.shape[1] != 1 || a.shape[2] * a.shape[3] != per || a.shape[0] < 1)
+    throw m2d::Error(m2d::Status::bad_argument, calibration + ": shape " + shape_text(a.shape) + ", expected [N, 1, " +
+                                                    std::to_string(arch.input_frames) + ", " + std::to_string(arch.input_bands) +
+                                                    "] with N >= 1 (m2d-analyze --phrase-tensors writes it)");
+  const std::vector<float> x = a.to_float();
+  const auto layers = m2d::quantize_weight_file(in, out, x.data(), int(a.shape[0]), options);
+  int chosen = 0;
+  std::printf("%-40s %-5s %10s %12s %4s  %s\n", "layer", "int8", "cosine", "input scale", "zp", "");
+  for (const m2d::QuantizedLayer& l : layers) {
+    chosen += l.int8;
+    std::printf("%-40s %-5s %10.6f %12.6g %4d  %s\n", l.name.c_str(), l.int8 ? "yes" : "no", l.cosine, double(l.input_scale),
+                l.input_zero_point, l.why.c_str());
+  }
+  auto check = WeightFile::open(out);
+  std::cout << out << ": " << chosen << " of " << layers.size() << " layers int8 (calibration: " << a.shape[0]
+            << " phrases, percentile " << options.percentile << "), " << with_commas(int64_t(check->file_bytes()))
+            << " bytes (" << in << ": " << with_commas(int64_t(f->file_bytes())) << ")\n";
+}
+
 void set_transition(const std::string& in, const std::string& npy, const std::string& out, bool remove) {
   auto f = WeightFile::open(in);
   const int64_t k = f->config().arch.num_classes;
@@ -177,7 +225,7 @@ void set_transition(const std::string& in, const std::string& npy, const std::st
   m2d::WeightWriter w(f->config());
   for (const m2d::MetaEntry& e : f->extra_metadata()) w.add_metadata(e);
   for (const m2d::TensorInfo& t : f->tensors()) {
-    if (t.name == "transition") continue;
+    if (t.name == "transition" || copy_int8(*f, t, w)) continue;
     const std::vector<float> v = f->read_f32(t.name);
     w.add(t.name, t.shape, v.data(), t.dtype);
   }
@@ -223,6 +271,18 @@ int main(int argc, char** argv) {
   compare_cmd->add_option("A", in)->required();
   compare_cmd->add_option("B", other)->required();
 
+  std::string calibration;
+  m2d::QuantizeOptions qopt;
+  CLI::App* quant_cmd = app.add_subcommand("quantize", "int8 layers from calibration phrases (docs/precision.md)");
+  quant_cmd->add_option("IN", in)->required();
+  quant_cmd->add_option("OUT", out)->required();
+  quant_cmd->add_option("--calibration", calibration,
+                        "phrases.npy [N,1,frames,bands]: encoder inputs (m2d-analyze --phrase-tensors)")->required();
+  quant_cmd->add_option("--percentile", qopt.percentile, "of |x| at each layer's input: its activation range (100: max)")
+      ->capture_default_str()->check(CLI::Range(1e-6, 100.0));
+  quant_cmd->add_option("--min-cosine", qopt.min_cosine, "a layer's int8 output vs fp32 below this: the layer stays as stored")
+      ->capture_default_str();
+
   m2d::tool::add_version_flag(app, "m2d-convert", {m2d::kWeightFile, m2d::kNpy});
   return m2d::tool::run_main("m2d-convert", app, argc, argv, [&] {
     if (*info_cmd) {
@@ -259,6 +319,8 @@ int main(int argc, char** argv) {
                                                         std::to_string(trans_args.size()) + " paths");
       }
       set_transition(trans_args[0], remove ? "" : trans_args[1], trans_args.back(), remove);
+    } else if (*quant_cmd) {
+      quantize(in, out, calibration, qopt);
     } else if (*strip_cmd) {
       auto f = WeightFile::open(in);
       m2d::ModelConfig c = f->config();

@@ -1,0 +1,223 @@
+// m2d-convert quantize (nets/quantize.h): three fp32 passes over the calibration phrases with a
+// layer observer (nets/exec.h) on the fast backend, one thread:
+//   1. per layer, the largest |x| of its input and whether any x < 0 (the zero point);
+//   2. a 4096-bin histogram of |x| on [0, max], for the percentile: the activation scale;
+//   3. per layer, its int8 output (the fp32 input quantised with that scale, the folded weights
+//      quantised per output channel, the int8 kernels) against its fp32 output: the cosine that
+//      decides whether the layer is stored int8.
+// The file then stores each chosen layer's unfolded weight as i8 with its scales
+// (weights_format.md, "int8 tensors"); BatchNorm stays in its tensors and folds into the
+// per-channel scale at load. Per-channel symmetric quantisation commutes with BatchNorm's
+// per-channel scale, so pass 3's folded weights are the stored ones up to the rounding of a scale.
+#include "nets/quantize.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <map>
+#include <memory>
+
+#include "common/error.h"
+#include "kernels/gemm_int8/gemm_int8.h"
+#include "nets/layers.h"
+#include "nets/model.h"
+#include "nets/weight_file.h"
+
+namespace m2d {
+namespace {
+
+constexpr int kBins = 4096;
+
+struct FreeDeleter {
+  void operator()(float* p) const { std::free(p); }
+};
+std::unique_ptr<float[], FreeDeleter> aligned_floats(size_t n) {
+  return std::unique_ptr<float[], FreeDeleter>(static_cast<float*>(std::aligned_alloc(64, (n * 4 + 63) / 64 * 64 + 64)));
+}
+
+struct LayerStats {
+  bool conv = true;
+  double max_abs = 0;
+  bool negative = false;
+  std::vector<double> hist;  // pass 2
+  float scale = 0;
+  int zero_point = 0;
+  double dot = 0, norm_q = 0, norm_f = 0;  // pass 3
+  Int8Panels panels;                       // pass 3: the folded weights in int8
+};
+
+enum class Pass { range, histogram, error };
+
+class Calibrator : public LayerObserver {
+ public:
+  Pass pass = Pass::range;
+  std::map<std::string, LayerStats> layers;
+
+  void conv2d(const Conv2dLayer& l, int n, const float* src, const float* residual, const float* dst) override {
+    if (l.shape.c_in == 1) return;  // the stem: stays as stored
+    const int64_t count = int64_t(n) * l.shape.c_in * l.shape.h * l.shape.w;
+    LayerStats& s = layers[l.name];
+    if (pass != Pass::error) return observe_input(s, src, count);
+    Conv2dShape shape = l.shape;
+    shape.n = n;
+    const GemmConvGeom g = conv2d_gemm_geom(shape);
+    if (s.panels.empty()) s.panels = panels(l.name, l.shape.c_out, g.k(), l.weights, s, false);
+    const int64_t out = int64_t(n) * l.out_floats();
+    auto q = aligned_floats(size_t(out));
+    auto scratch = aligned_floats(gemm_int8_scratch_floats(g) + 16);
+    const GemmInt8Args a{src, s.panels.input_inv_scale, s.panels.input_zero_point, s.panels.packed.data(),
+                         s.panels.w_sum.data(), s.panels.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
+                         residual, q.get(), l.act};
+    gemm_conv_int8(g, a, ThreadSplit{0, 1}, scratch.get());
+    accumulate(s, q.get(), dst, out);
+  }
+
+  void linear(const LinearLayer& l, int n, const float* src, const float* residual, const float* dst) override {
+    LayerStats& s = layers[l.name];
+    s.conv = false;
+    if (pass != Pass::error) return observe_input(s, src, int64_t(n) * l.shape.in);
+    if (s.panels.empty()) s.panels = panels(l.name, l.shape.out, l.shape.in, l.weights, s, true);
+    const int64_t out = int64_t(n) * l.shape.out;
+    auto q = aligned_floats(size_t(out));
+    auto scratch = aligned_floats(linear_int8_scratch_floats(l.shape.in) + 16);
+    const LinearInt8Args a{src, s.panels.input_inv_scale, s.panels.input_zero_point, s.panels.packed.data(),
+                           s.panels.w_sum.data(), s.panels.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
+                           residual, q.get(), l.act};
+    linear_int8_panels(LinearShape{n, l.shape.in, l.shape.out}, a, ThreadSplit{0, 1}, scratch.get());
+    accumulate(s, q.get(), dst, out);
+  }
+
+ private:
+  void observe_input(LayerStats& s, const float* x, int64_t count) {
+    if (pass == Pass::range) {
+      for (int64_t i = 0; i < count; ++i) {
+        s.max_abs = std::max(s.max_abs, double(std::fabs(x[i])));
+        s.negative = s.negative || x[i] < 0.f;
+      }
+      return;
+    }
+    if (s.hist.empty()) s.hist.assign(kBins, 0.0);
+    const double per_bin = s.max_abs > 0 ? kBins / s.max_abs : 0;
+    for (int64_t i = 0; i < count; ++i)
+      s.hist[size_t(std::min<double>(kBins - 1, std::fabs(x[i]) * per_bin))] += 1;
+  }
+
+  static Int8Panels panels(const std::string& name, int rows, int64_t k, const std::vector<float>& folded,
+                           const LayerStats& s, bool linear) {
+    Int8Stored q;
+    q.values.resize(folded.size());
+    q.scale.resize(size_t(rows));
+    int8_quantize_rows(rows, k, folded.data(), q.values.data(), q.scale.data());
+    q.input_scale = s.scale;
+    q.input_zero_point = s.zero_point;
+    return int8_panels(name, rows, k, q, {}, linear);
+  }
+
+  static void accumulate(LayerStats& s, const float* q, const float* f, int64_t count) {
+    for (int64_t i = 0; i < count; ++i) {
+      s.dot += double(q[i]) * f[i];
+      s.norm_q += double(q[i]) * q[i];
+      s.norm_f += double(f[i]) * f[i];
+    }
+  }
+};
+
+// The scale from the histogram: the upper edge of the bin where the percentile falls.
+float activation_scale(const LayerStats& s, double percentile) {
+  double range = s.max_abs;
+  if (percentile < 100 && !s.hist.empty()) {
+    double total = 0;
+    for (double c : s.hist) total += c;
+    const double want = total * percentile / 100;
+    double seen = 0;
+    for (int b = 0; b < kBins; ++b) {
+      seen += s.hist[size_t(b)];
+      if (seen >= want) {
+        range = s.max_abs * (b + 1) / kBins;
+        break;
+      }
+    }
+  }
+  if (!(range > 0)) range = 1;  // an all-zero input: any scale
+  return float(range / (s.negative ? 127.0 : 255.0));
+}
+
+}  // namespace
+
+std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const std::string& out, const float* phrases,
+                                                 int n, const QuantizeOptions& options) {
+  if (n < 1 || !phrases) throw Error(Status::bad_argument, "quantize: the calibration set has no phrases");
+  if (!(options.percentile > 0 && options.percentile <= 100))
+    throw Error(Status::bad_argument, "quantize: percentile " + std::to_string(options.percentile) + " is not within (0, 100]");
+  auto file = WeightFile::open(in);
+  if (file->has_int8())
+    throw Error(Status::bad_file, in + ": already quantised (it has int8 tensors); quantise its fp32 source instead");
+  LoadOptions lo;
+  lo.mel = lo.melody = lo.rhythm = false;
+  lo.storage.half = false;  // the folded fp32 weights in `weights` for pass 3
+  const Model model(file, lo);
+  const int64_t input_floats = int64_t(model.arch().input_frames) * model.arch().input_bands;
+  Calibrator cal;
+  RunOptions ro;
+  ro.threads = 1;
+  ro.observer = &cal;
+  ro.mel = ro.melody = ro.rhythm = false;
+  Workspace ws;
+  Outputs outputs;
+  const auto run_all = [&](Pass pass) {
+    cal.pass = pass;
+    for (int first = 0; first < n; first += options.batch) {
+      const int b = std::min(options.batch, n - first);
+      ws.reserve(model.workspace_bytes(b, 1));
+      model.run(phrases + int64_t(first) * input_floats, b, outputs, ro, ws);
+    }
+  };
+  run_all(Pass::range);
+  run_all(Pass::histogram);
+  for (auto& [name, s] : cal.layers) {
+    s.scale = activation_scale(s, options.percentile);
+    s.zero_point = s.negative ? kInt8SignedZeroPoint : 0;
+  }
+  run_all(Pass::error);
+
+  std::vector<QuantizedLayer> report;
+  std::map<std::string, const LayerStats*> chosen;  // by weight tensor name
+  for (const auto& [name, s] : cal.layers) {
+    QuantizedLayer r;
+    r.name = name;
+    r.input_scale = s.scale;
+    r.input_zero_point = s.zero_point;
+    r.cosine = s.norm_q > 0 && s.norm_f > 0 ? s.dot / std::sqrt(s.norm_q * s.norm_f) : (s.norm_q == s.norm_f ? 1.0 : 0.0);
+    r.int8 = r.cosine >= options.min_cosine;
+    if (!r.int8) r.why = "cosine " + std::to_string(r.cosine) + " < " + std::to_string(options.min_cosine);
+    if (r.int8) chosen[name + ".weight"] = &s;
+    report.push_back(r);
+  }
+  for (const TensorInfo& t : file->tensors()) {  // the layers no observer saw: the stem
+    const std::string suffix = ".weight";
+    if (t.shape.size() != 4 || t.name.rfind("encoder.", 0) != 0) continue;
+    const std::string layer = t.name.substr(0, t.name.size() - suffix.size());
+    if (!cal.layers.count(layer)) report.push_back({layer, false, "one input channel (the stem)", 0, 0, 0});
+  }
+
+  WeightWriter w(file->config());
+  for (const MetaEntry& e : file->extra_metadata()) w.add_metadata(e);
+  for (const TensorInfo& t : file->tensors()) {
+    const std::vector<float> v = file->read_f32(t.name);
+    const auto it = chosen.find(t.name);
+    if (it == chosen.end()) {
+      w.add(t.name, t.shape, v.data(), t.dtype);
+      continue;
+    }
+    const int rows = int(t.shape[0]);
+    const int64_t k = t.numel() / rows;
+    std::vector<int8_t> w8(v.size());
+    std::vector<float> scale(static_cast<size_t>(rows));
+    int8_quantize_rows(rows, k, v.data(), w8.data(), scale.data());
+    w.add_int8(t.name, t.shape, w8.data(), scale, it->second->scale, it->second->zero_point);
+  }
+  w.write(out);
+  return report;
+}
+
+}  // namespace m2d
