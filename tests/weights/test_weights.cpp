@@ -273,14 +273,14 @@ TEST_CASE("the reader refuses a misshapen or missing tensor by name, entry and o
   }
   {
     std::string b = bytes;
-    put_at<uint32_t>(b, 4, 2);
+    put_at<uint32_t>(b, 4, 3);
     write_bytes(dir + "/newer.m2dw", b);
     try {
       WeightFile::open(dir + "/newer.m2dw");
-      FAIL("opened a version 2 file");
+      FAIL("opened a version 3 file");
     } catch (const Error& e) {
       CHECK(e.status() == Status::unsupported);
-      CHECK(std::string(e.what()).find("version 2 is newer than this build reads (<= 1)") != std::string::npos);
+      CHECK(std::string(e.what()).find("version 3 is newer than this build reads (<= 2)") != std::string::npos);
     }
   }
   {
