@@ -141,7 +141,12 @@ m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d
 }
 
 m2d_precision m2d_model_precision(const m2d_model* model) {
-  return model && model->pipeline->model().precision() == m2d::Precision::bf16 ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32;
+  if (!model) return M2D_PRECISION_FP32;
+  switch (model->pipeline->model().precision()) {
+    case m2d::Precision::bf16: return M2D_PRECISION_BF16;
+    case m2d::Precision::int8: return M2D_PRECISION_INT8;
+    default: return M2D_PRECISION_FP32;
+  }
 }
 
 m2d_status m2d_model_open_precision(const char* weights_path, const char* library_dir, m2d_precision precision,
@@ -153,15 +158,17 @@ m2d_status m2d_model_open_precision(const char* weights_path, const char* librar
     int value = 0;
     static_assert(sizeof value == sizeof precision, "m2d_precision is an int-sized enum");
     std::memcpy(&value, &precision, sizeof value);
-    require(value == M2D_PRECISION_FP32 || value == M2D_PRECISION_BF16,
+    require(value == M2D_PRECISION_FP32 || value == M2D_PRECISION_BF16 || value == M2D_PRECISION_INT8,
             ("m2d_model_open_precision: precision " + std::to_string(value) +
-             " is not M2D_PRECISION_FP32 (0) or M2D_PRECISION_BF16 (1)")
+             " is not M2D_PRECISION_FP32 (0), M2D_PRECISION_BF16 (1) or M2D_PRECISION_INT8 (2)")
                 .c_str());
     *out = nullptr;
     m2d::PipelineOptions po;
     po.model_path = weights_path;
     po.library_dir = library_dir;
-    po.precision = precision == M2D_PRECISION_BF16 ? m2d::Precision::bf16 : m2d::Precision::fp32;
+    po.precision = precision == M2D_PRECISION_BF16   ? m2d::Precision::bf16
+                   : precision == M2D_PRECISION_INT8 ? m2d::Precision::int8
+                                                     : m2d::Precision::fp32;
     auto m = std::make_unique<m2d_model>();
     m->pipeline = std::make_unique<m2d::Pipeline>(po);
     nlohmann::json identity;

@@ -58,11 +58,13 @@ M2D_API const char* m2d_version(void);
 /* Opens a weight file and a dance library folder (library.json); K must match.
  * The model is immutable and thread-safe; close it after every context on it is freed. */
 M2D_API m2d_status m2d_model_open(const char* weights_path, const char* library_dir, m2d_model** out, m2d_error* err);
-/* The arithmetic of the encoder and predictor (docs/precision.md). BF16 needs AVX-512 BF16; a
- * CPU without it runs FP32 (m2d_model_precision says which runs). */
+/* The arithmetic of the encoder and predictor (docs/precision.md). BF16 needs AVX-512 BF16, INT8
+ * AVX-512 VNNI; a CPU without it runs FP32 (m2d_model_precision says which runs). INT8 needs a
+ * weight file from `m2d-convert quantize` (else BAD_ARGUMENT). */
 typedef enum m2d_precision {
   M2D_PRECISION_FP32 = 0,  /* the default */
-  M2D_PRECISION_BF16 = 1   /* bf16 weights and layer inputs, fp32 sums: ~0.5x the time of fp32 */
+  M2D_PRECISION_BF16 = 1,  /* bf16 weights and layer inputs, fp32 sums: ~0.5x the time of fp32 */
+  M2D_PRECISION_INT8 = 2   /* s8 weights, u8 layer inputs, s32 sums, fp32 epilogues (a quantised file) */
 } m2d_precision;
 /* m2d_model_open with a precision; any other value than the enum's is BAD_ARGUMENT. */
 M2D_API m2d_status m2d_model_open_precision(const char* weights_path, const char* library_dir, m2d_precision precision,

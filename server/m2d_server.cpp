@@ -299,10 +299,13 @@ class Service {
   // answers /v1/health). Returns an exit code: 0, or the failure's, after logging it.
   int load() {
     try {
-      const bool bf16 = o_.precision == "bf16";
-      model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir, bf16 ? M2D_PRECISION_BF16 : M2D_PRECISION_FP32);
-      if (bf16 && model_->precision() != M2D_PRECISION_BF16)
-        std::fprintf(stderr, "m2d-server: precision bf16: this CPU has no AVX-512 BF16; running fp32\n");
+      const m2d_precision asked = o_.precision == "bf16"   ? M2D_PRECISION_BF16
+                                  : o_.precision == "int8" ? M2D_PRECISION_INT8
+                                                           : M2D_PRECISION_FP32;
+      model_ = std::make_unique<m2d::api::Model>(o_.model_path, o_.library_dir, asked);
+      if (model_->precision() != asked)
+        std::fprintf(stderr, "m2d-server: precision %s: this CPU has no %s; running fp32\n", o_.precision.c_str(),
+                     asked == M2D_PRECISION_INT8 ? "AVX-512 VNNI" : "AVX-512 BF16");
       std::tie(model_id_, library_id_) = identities(*model_);
       m2d_context_options options;
       m2d_context_options_default(&options);

@@ -19,7 +19,7 @@ struct ServerOptions {
   std::string port_file;
   // Inference.
   int workers = 2, queue = 8, threads = 1;
-  std::string precision = "fp32";  // fp32 | bf16 (docs/precision.md)
+  std::string precision = "fp32";  // fp32 | bf16 | int8 (docs/precision.md)
   std::string beats = "m2d";       // m2d | librosa (docs/beats.md)
   double max_body_mb = 64;
   // Slow and idle clients (http_guard.h).
@@ -48,8 +48,9 @@ inline void add_options(CLI::App& app, ServerOptions& o) {
       ->check(CLI::Range(1, 256));
   app.add_option("--queue", o.queue, "songs allowed to wait for a worker; beyond that 503 (default 8)")->check(CLI::Range(0, 4096));
   app.add_option("--threads", o.threads, "OpenMP threads per worker (default 1)")->check(CLI::Range(1, 256));
-  app.add_option("--precision", o.precision, "fp32 | bf16: the encoder's and predictor's arithmetic (default fp32; docs/precision.md)")
-      ->check(CLI::IsMember({"fp32", "bf16"}));
+  app.add_option("--precision", o.precision, "fp32 | bf16 | int8: the encoder's and predictor's arithmetic (default fp32; int8: a file from "
+                 "m2d-convert quantize; docs/precision.md)")
+      ->check(CLI::IsMember({"fp32", "bf16", "int8"}));
   app.add_option("--beats", o.beats, "beat tracker: m2d (downbeats, meter, phrases in bars; default) or librosa (earlier versions' beats and phrases)")
       ->check(CLI::IsMember({"m2d", "librosa"}));
   app.add_option("--max-body-mb", o.max_body_mb, "largest upload accepted, MB (default 64; 413 above)")

@@ -107,7 +107,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   std::string precision_text = "fp32";
   app.add_option("--precision", precision_text,
-                 "fp32 | bf16: E and P's arithmetic (docs/precision.md); bf16 needs AVX-512 BF16, else fp32 runs")
+                 "fp32 | bf16 | int8: E and P's arithmetic (docs/precision.md); bf16 needs AVX-512 BF16, int8 AVX-512 VNNI and a "
+                 "file from m2d-convert quantize, else fp32 runs")
       ->capture_default_str();
   // Audio mode (dance/batch.h); --model and --threads are shared with the tensor mode.
   m2d::PipelineOptions audio;

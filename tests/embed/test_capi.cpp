@@ -93,6 +93,12 @@ TEST_CASE("C API: a model opened for bf16 runs bf16 where the CPU has it, fp32 e
   REQUIRE(m2d_model_open(model_path().c_str(), lib_dir().c_str(), &m, &err) == M2D_STATUS_OK);
   CHECK(m2d_model_precision(m) == M2D_PRECISION_FP32);
   m2d_model_close(m);
+  // int8 needs a quantised file (m2d-convert quantize); the demo model is not one.
+  m = nullptr;
+  CHECK(m2d_model_open_precision(model_path().c_str(), lib_dir().c_str(), M2D_PRECISION_INT8, &m, &err) ==
+        M2D_STATUS_BAD_ARGUMENT);
+  CHECK(m == nullptr);
+  CHECK(std::string(err.message).find("quantise it with m2d-convert quantize") != std::string::npos);
 }
 
 TEST_CASE("C API: the beat tracker option (m2d by default: bars; librosa: the earlier choreography)") {
