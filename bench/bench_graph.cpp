@@ -17,6 +17,9 @@ namespace m2d {
 namespace {
 
 std::unique_ptr<Model> random_paper_model(const LoadOptions& load) {
+  if (load.storage.precision == Precision::int8)
+    throw Error(Status::bad_argument, "m2d-bench --precision int8: the graph entries need an int8 model; pass --model "
+                                      "FILE made by m2d-convert quantize (docs/precision.md)");
   const ModelConfig cfg;  // the defaults are the paper configuration
   uint32_t seed = 1;
   const TensorReader read = [&](const std::string& name, const std::vector<int64_t>& shape) {

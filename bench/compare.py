@@ -2,7 +2,7 @@
 """m2d against PyTorch and ONNX Runtime on the same graph, shapes, weights and threads.
 
     bench/compare.py [--rounds 15] [--repeat 2] [--threads 2] [--build build] [--out results.json]
-                     [--precision bf16] [--no-ort] [--no-eager]
+                     [--precision bf16 | --precision int8 --calibration PHRASES.npy] [--no-ort] [--no-eager]
 
 Cases (ms per phrase): EP/bs1, EP/bs8, EP/bs32 (encoder + predictor, x -> logits) and D1/bs8
 (the mel decoder, u -> mel). Systems: m2d (m2d-bench, fast backend), PyTorch 1.13 with 2
@@ -17,7 +17,10 @@ with Debian's OpenBLAS installed (libopenblas0-pthread) for the stronger PyTorch
 --precision bf16 adds m2d loaded for bf16 (m2d-bench --serve --precision bf16, docs/precision.md)
 and PyTorch eager under torch.autocast("cpu", dtype=torch.bfloat16) (oneDNN's AVX-512 BF16
 kernels), each case's blocks next to m2d's fp32 ones, and the ratios m2d-bf16/m2d and
-m2d-bf16/torch-bf16. --no-ort leaves ONNX Runtime out (where bench/setup.sh has not run).
+m2d-bf16/torch-bf16. --precision int8 adds m2d on an int8 copy of the model (m2d-convert
+quantize, calibrated on PHRASES.npy, e.g. a corpus song's m2d-analyze --phrase-tensors) and the
+ratio m2d-int8/m2d; it has no PyTorch peer. --no-ort leaves ONNX Runtime out (where
+bench/setup.sh has not run).
 """
 import argparse
 import json
@@ -155,7 +158,9 @@ def main(argv):
     ap.add_argument("--no-eager", action="store_true", help="skip PyTorch eager (the slowest peer)")
     ap.add_argument("--no-ort", action="store_true", help="leave ONNX Runtime out")
     ap.add_argument("--cases", help="comma-separated subset of " + ",".join(f"{n}/bs{b}" for n, b in CASES))
-    ap.add_argument("--precision", choices=["bf16"], help="also m2d and PyTorch (autocast) in this precision")
+    ap.add_argument("--precision", choices=["bf16", "int8"],
+                    help="also m2d in this precision (bf16: and PyTorch under autocast)")
+    ap.add_argument("--calibration", help="--precision int8: the phrases [N,1,128,128] .npy to quantise on")
     args = ap.parse_args(argv)
     if args.cases:
         wanted = args.cases.split(",")
@@ -163,6 +168,8 @@ def main(argv):
         if unknown:
             ap.error(f"--cases: unknown {','.join(unknown)}")
         CASES[:] = [(n, b) for n, b in CASES if f"{n}/bs{b}" in wanted]
+    if args.precision == "int8" and not args.calibration:
+        ap.error("--precision int8 needs --calibration PHRASES.npy")
     if args.rounds < 1 or args.repeat < 1 or args.warmup < 0 or args.settle < 1 or args.threads < 1:
         ap.error("--rounds, --repeat, --settle and --threads must be at least 1, --warmup at least 0")
 
@@ -207,7 +214,12 @@ def measure(args, bench, node_dir, tmp):
     # m2d's entries are named graph/CASE; the others take CASE itself.
     peers = {"m2d": Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads", str(args.threads)])}
     if args.precision:
-        peers["m2d-" + args.precision] = Server("m2d-bench", [bench, "--serve", "--model", m2dw, "--threads",
+        lp_model = m2dw
+        if args.precision == "int8":
+            lp_model = os.path.join(tmp, "model.int8.m2dw")
+            subprocess.run([os.path.join(os.path.dirname(bench), "m2d-convert"), "quantize", m2dw, lp_model,
+                            "--calibration", args.calibration], check=True, stdout=subprocess.DEVNULL)
+        peers["m2d-" + args.precision] = Server("m2d-bench", [bench, "--serve", "--model", lp_model, "--threads",
                                                               str(args.threads), "--precision", args.precision])
     if not args.no_ort:
         peers["onnxruntime"] = Server("ort_bench.js", ["node", os.path.join(node_dir, "ort_bench.js"), "--threads",
@@ -215,7 +227,7 @@ def measure(args, bench, node_dir, tmp):
     peers["torch-frozen"] = TorchPeer(frozen)
     if not args.no_eager:
         peers["torch-eager"] = TorchPeer(eager)
-    if args.precision:
+    if args.precision == "bf16":
         peers["torch-" + args.precision] = TorchPeer(autocast)
     systems = list(peers)
 
@@ -265,7 +277,9 @@ def measure(args, bench, node_dir, tmp):
     torches = [s for s in systems if s.startswith("torch")]
     ort = "onnxruntime" in peers
     lp = "m2d-" + args.precision if args.precision else None
-    extra = [f"{lp}/m2d (median)", f"{lp}/m2d per round (min-max)", f"{lp}/torch-{args.precision} (median)"] if lp else []
+    lp_torch = f"torch-{args.precision}" if f"torch-{args.precision}" in peers else None
+    extra = [f"{lp}/m2d (median)", f"{lp}/m2d per round (min-max)"] + ([f"{lp}/{lp_torch} (median)"] if lp_torch else []) \
+        if lp else []
     print("| case | " + " | ".join(systems) + (" | m2d/ORT (median) | m2d/ORT per round (min-max)" if ort else "") +
           " | " + " | ".join([f"m2d/{s} (median)" for s in torches] + extra) + " |")
     print("|---" * (len(systems) + 1 + (2 if ort else 0) + len(torches) + len(extra)) + "|")
@@ -288,9 +302,10 @@ def measure(args, bench, node_dir, tmp):
             m_lp = summary[f"{lp}/{case}"]["median"]
             lp_round = [a / b for a, b in zip(blocks[(lp, case)], blocks[("m2d", case)])]
             summary[f"{lp}/m2d/{case}"] = {"median": m_lp / m, "per_round": lp_round}
-            summary[f"{lp}/torch-{args.precision}/{case}"] = m_lp / summary[f"torch-{args.precision}/{case}"]["median"]
-            ratios += [f"{m_lp / m:.2f}", f"{min(lp_round):.2f}-{max(lp_round):.2f}",
-                       f"{summary[f'{lp}/torch-{args.precision}/{case}']:.2f}"]
+            ratios += [f"{m_lp / m:.2f}", f"{min(lp_round):.2f}-{max(lp_round):.2f}"]
+            if lp_torch:
+                summary[f"{lp}/{lp_torch}/{case}"] = m_lp / summary[f"{lp_torch}/{case}"]["median"]
+                ratios.append(f"{summary[f'{lp}/{lp_torch}/{case}']:.2f}")
         print(f"| {case} | " + " | ".join(cells) + ort_cells + " | " + " | ".join(ratios) + " |")
     if args.out:
         partial = args.out + ".partial"  # renamed when complete: never a half-written file

@@ -1,8 +1,8 @@
 #!/usr/bin/python3
-"""How far bf16 inference is from fp32 on real songs (docs/precision.md).
+"""How far bf16 or int8 inference is from fp32 on real songs (docs/precision.md).
 
-    bench/precision_accuracy.py [--bin build/bin] [--precision bf16] [--paper-seed 1] [--json OUT]
-                                SONG [SONG...]
+    bench/precision_accuracy.py [--bin build/bin] [--precision bf16|int8] [--paper-seed 1] [--json OUT]
+                                [--percentile P] SONG [SONG...]
 
 For every song: its phrase tensors (m2d-analyze --phrase-tensors), then
   * the demo model (models/demo.m2dw) in fp32 and in the precision asked for
@@ -10,9 +10,13 @@ For every song: its phrase tensors (m2d-analyze --phrase-tensors), then
   * a random paper-configuration model (tools/convert.py --random SEED, built once): cosine of u;
   * the demo model's choreography of the song (m2d-infer SONG, Viterbi): the share of phrases
     whose dance differs from fp32's.
-Prints one line per song and the totals, with the issue's thresholds (top-1 >= 99 %, u cosine
->= 0.9995 on both models, <= 5 % of phrases with another dance per song). Exit status 1 when a
-threshold is missed, so the script doubles as a check.
+int8 runs quantised copies of both models (m2d-convert quantize), calibrated on the phrases of
+songs other than the one measured: the songs are split in two folds (even and odd positions in
+the argument list), and each fold's songs run on the models calibrated on the other fold's
+phrases (with a single song, on its own phrases, which the output says).
+Prints one line per song and the totals, with the issue's thresholds (top-1 >= 99 % bf16, 97 %
+int8; u cosine >= 0.9995 bf16, 0.995 int8, on both models; <= 5 % of phrases with another dance
+per song). Exit status 1 when a threshold is missed, so the script doubles as a check.
 """
 import argparse
 import json
@@ -24,7 +28,8 @@ import tempfile
 import numpy as np
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-THRESHOLDS = {"bf16": {"top1": 0.99, "cos": 0.9995, "viterbi": 0.05}}
+THRESHOLDS = {"bf16": {"top1": 0.99, "cos": 0.9995, "viterbi": 0.05},
+              "int8": {"top1": 0.97, "cos": 0.995, "viterbi": 0.05}}
 
 
 def run(cmd):
@@ -46,8 +51,9 @@ def cosines(a, b):
     return (a * b).sum(1) / np.sqrt((a * a).sum(1) * (b * b).sum(1))
 
 
-def choreography_ids(bin_dir, song, precision, out_dir):
-    run([os.path.join(bin_dir, "m2d-infer"), song, "--out-dir", out_dir, "--precision", precision, "--threads", "2"])
+def choreography_ids(bin_dir, song, precision, out_dir, model=None):
+    run([os.path.join(bin_dir, "m2d-infer"), song, "--out-dir", out_dir, "--precision", precision, "--threads", "2"]
+        + (["--model", model] if model else []))
     name = os.path.splitext(os.path.basename(song))[0]
     with open(os.path.join(out_dir, name + ".json")) as f:
         doc = json.load(f)
@@ -61,6 +67,7 @@ def main():
     ap.add_argument("--precision", default="bf16", choices=sorted(THRESHOLDS))
     ap.add_argument("--paper-seed", type=int, default=1, help="seed of the random paper-configuration model")
     ap.add_argument("--json", help="also write the figures here")
+    ap.add_argument("--percentile", type=float, default=None, help="int8: m2d-convert quantize --percentile")
     a = ap.parse_args()
     demo = os.path.join(REPO, "models", "demo.m2dw")
     th = THRESHOLDS[a.precision]
@@ -68,24 +75,47 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         paper = os.path.join(tmp, "paper.m2dw")
         run(["/usr/bin/python3", os.path.join(REPO, "tools", "convert.py"), "--random", str(a.paper_seed), paper])
+        names, x_paths = [], []
         for song in a.songs:
             name = os.path.splitext(os.path.basename(song))[0]
             x_path = os.path.join(tmp, name + ".phrases.npy")
             run([os.path.join(a.bin, "m2d-analyze"), song, "--json", os.path.join(tmp, name + ".analysis.json"),
                  "--phrase-tensors", x_path])
+            names.append(name)
+            x_paths.append(x_path)
+        # int8: per fold, both models quantised on the other fold's phrases.
+        lowp = {}  # (fold, label) -> model file the low precision runs
+        for fold in (0, 1):
+            for label, model in (("demo", demo), ("paper", paper)):
+                lowp[fold, label] = model
+            if a.precision != "int8":
+                continue
+            others = [x for i, x in enumerate(x_paths) if i % 2 != fold] or x_paths
+            if len(x_paths) == 1:
+                print("precision_accuracy: one song: calibrating on its own phrases", flush=True)
+            cal = os.path.join(tmp, f"calibration{fold}.npy")
+            np.save(cal, np.concatenate([np.load(x) for x in others]))
+            for label, model in (("demo", demo), ("paper", paper)):
+                q = os.path.join(tmp, f"{label}.int8.{fold}.m2dw")
+                run([os.path.join(a.bin, "m2d-convert"), "quantize", model, q, "--calibration", cal]
+                    + (["--percentile", str(a.percentile)] if a.percentile else []))
+                lowp[fold, label] = q
+        for i, song in enumerate(a.songs):
+            name, x_path, fold = names[i], x_paths[i], i % 2
             n = int(np.load(x_path, mmap_mode="r").shape[0])
             row = {"song": name, "phrases": n}
             for label, model in (("demo", demo), ("paper", paper)):
                 d32, dlp = os.path.join(tmp, name + label + "32"), os.path.join(tmp, name + label + "lp")
                 l32, u32 = infer_tensor(a.bin, model, x_path, "fp32", d32)
-                llp, ulp = infer_tensor(a.bin, model, x_path, a.precision, dlp)
+                llp, ulp = infer_tensor(a.bin, lowp[fold, label], x_path, a.precision, dlp)
                 c = cosines(u32, ulp)
                 row[label + "_cos_min"] = float(c.min())
                 row[label + "_cos_mean"] = float(c.mean())
                 if label == "demo":
                     row["top1_agree"] = int((l32.argmax(1) == llp.argmax(1)).sum())
             c32 = choreography_ids(a.bin, song, "fp32", os.path.join(tmp, name + "c32"))
-            clp = choreography_ids(a.bin, song, a.precision, os.path.join(tmp, name + "clp"))
+            clp = choreography_ids(a.bin, song, a.precision, os.path.join(tmp, name + "clp"),
+                                   lowp[fold, "demo"] if a.precision == "int8" else None)
             row["viterbi_phrases"] = len(c32)
             row["viterbi_differ"] = sum(int(p != q) for p, q in zip(c32, clp)) + abs(len(c32) - len(clp))
             rows.append(row)
