@@ -73,6 +73,24 @@ __attribute__((always_inline)) inline void store_row(__m512i acc, const BlockSca
   _mm512_store_ps(static_cast<float*>(at), mul_rounded(v, _mm512_set1_ps(sc->dq[r])));
 }
 
+// A dense 1x1 panel (gemm_panel_is_dense): B row k is 32 consecutive floats of channel k's plane
+// from col (src = the panel's first pixel of channel 0, plane = h * w), quantised straight into bq
+// without the fp32 copy (the same values, so the same bytes as quantize_b_quads).
+void quantize_b_dense(const float* src, int64_t plane, int64_t kc, float inv_scale, int zero_point, uint8_t* bq) {
+  const __m512 inv = _mm512_set1_ps(inv_scale), lo = _mm512_set1_ps(float(-zero_point));
+  const __m512 hi = _mm512_set1_ps(float(255 - zero_point));
+  const __m512i zp = _mm512_set1_epi32(zero_point);
+  for (int64_t k = 0; k < kc; k += kInt8Quad, src += kInt8Quad * plane, bq += kInt8Quad * kGemmNr)
+    for (int h = 0; h < 2; ++h) {
+      __m512i v = _mm512_setzero_si512();
+      for (int j = 0; j < kInt8Quad && k + j < kc; ++j) {
+        const __m512i q = quantize16(_mm512_loadu_ps(src + j * plane + 16 * h), inv, lo, hi, zp);
+        v = _mm512_or_si512(v, _mm512_slli_epi32(q, 8 * j));
+      }
+      _mm512_store_si512(bq + 64 * h, v);
+    }
+}
+
 // c [8][32] s32 (+)= a [quads][8][4] x b [quads][32][4]; init: from zero; sc: dequantise (fp32 out).
 __attribute__((always_inline)) inline void micro_8x32(int64_t quads, const int8_t* a, const uint8_t* b, int32_t* c,
                                                       bool init, const BlockScale* sc) {
@@ -197,8 +215,14 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
       const int64_t kc = std::min<int64_t>(kGemmKc, k_total - k0), quads = gemm_int8_quads(kc);
       const bool last_chunk = k0 + kc >= k_total;
       if (!(k0 == 0 && kc == k_total && packed_panel == p)) {  // else: whole K, packed by an earlier item
-        gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
-        quantize_b_quads(bbuf, kc, a.src_inv_scale, a.src_zero_point, bq);
+        if (dense) {
+          const int64_t plane = int64_t(g.h) * g.w, col0 = p * kGemmNr;
+          const float* at = a.src + (col0 / plane * g.c_in + k0) * plane + col0 % plane;
+          quantize_b_dense(at, plane, kc, a.src_inv_scale, a.src_zero_point, bq);
+        } else {
+          gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
+          quantize_b_quads(bbuf, kc, a.src_inv_scale, a.src_zero_point, bq);
+        }
       }
       packed_panel = kc == k_total ? p : -1;
       for (int64_t b = rows.begin; b < rows.end;) {
