@@ -106,6 +106,13 @@ bool keeps_fp32(const Conv2dLayer& l) {
 }
 bool keeps_fp32(const LinearLayer&) { return false; }
 
+// Precision::int8 keeps fp32 (on the file's int8 weights, dequantised) where the fp32 engine
+// measured faster (docs/precision.md): the 3x3 stride-1 layers fp32 runs on Winograd F(4x4), 4x
+// fewer multiplies than the direct int8 GEMM (E.s0.conv2 bs8 2.27 ms fp32 vs 3.43 int8).
+bool int8_keeps_fp32(const Conv2dShape& s) {
+  return best_isa() == Isa::avx512 && winograd_tile_for(s) == WinogradTile::f4x4;
+}
+
 // After packing: the reference's copy goes unless the storage keeps it.
 template <class Layer>
 void finish(Layer& l, const WeightStorage& storage) {
@@ -191,7 +198,7 @@ Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const 
   l.stored_16bit = src.stored_half && src.stored_half(name + ".weight", type);
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
   Int8Stored q;
-  if (int8_weight(src, name + ".weight", q)) l.pack_int8(q, scale);
+  if (!int8_keeps_fp32(shape) && int8_weight(src, name + ".weight", q)) l.pack_int8(q, scale);
   if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;
   finish(l, src.storage);
