@@ -194,15 +194,21 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
   float* cpanel = scratch + kc_max * kGemmNr;  // [blocks][8][32], s32 then fp32
   uint8_t* bq = reinterpret_cast<uint8_t*>(scratch + gemm_scratch_floats(g));  // [kc_max/4][32][4]
   const GemmConvArgs ga{a.src, nullptr, a.bias, a.residual, a.dst, a.act};  // the epilogue's view
-  GemmSegment segs[kGemmNr];
+  GemmSegment segs[kGemmNr], next_segs[kGemmNr];
   int nseg = 0;
   int64_t seg_panel = -1, packed_panel = -1;
+  // Prefetch as the fp32 engine does (conv2d_avx512.cpp): the next panel's B during this item's
+  // last chunk, where its 4 KiB-strided src rows defeat the hardware prefetcher (strided layers,
+  // 1x1 layers on planes of >= 256 pixels), and the next row block's residual lines.
+  const bool prefetch = g.stride > 1 || (g.kh * g.kw == 1 && int64_t(g.h) * g.w >= 256);
   ClaimIterator items(t, work.items(), work.panels > 1 ? 1 : 0);
   int64_t item = 0;
   while (items.next(&item)) {
     const int64_t p = work.panel(item);
     const IndexRange rows = work.rows(item);
     if (seg_panel != p) nseg = gemm_panel_segments(g, p * kGemmNr, segs), seg_panel = p;
+    const GemmNext next = prefetch ? gemm_next(g, work, items.likely_next(item), p, next_segs) : GemmNext{};
+    const int64_t next_k = next.new_panel ? std::min<int64_t>(kGemmKc, k_total) : 0, nblocks = rows.size();
     const bool dense = gemm_panel_is_dense(g, p * kGemmNr);
     const bool narrow = g.cols() - p * kGemmNr <= kGemmNr / 2;
     if (k_total == 0) {  // a transposed-conv phase no tap reaches: bias only
@@ -230,6 +236,7 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
         float* cb = cpanel + (b - rows.begin) * kGemmMr * kGemmNr;
         int32_t* ci = reinterpret_cast<int32_t*>(cb);
         int64_t step = 1;
+        if (last_chunk && a.residual) gemm_prefetch_residual(g, ga, segs, nseg, b + 1, std::min(b + 3, rows.end));
         const BlockScale sc0 = block_scale(g, a, b), sc1 = block_scale(g, a, b + 1);
         const BlockScale* s0 = last_chunk ? &sc0 : nullptr;
         const BlockScale* s1 = last_chunk ? &sc1 : nullptr;
@@ -239,6 +246,10 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
           step = 2;
         } else micro_8x16(quads, ab, bq, ci, k0 == 0, s0);
         if (last_chunk) gemm_epilogue_f32_avx512(g, ga, segs, nseg, b, b + step, cb);
+        const int64_t i = b - rows.begin;
+        if (last_chunk && next_k > 0 && i % 4 == 0)  // slices of 4 blocks of the next panel's first chunk
+          gemm_prefetch_b(g, a.src, next_segs, next.nseg, next.dense, next_k * i / nblocks,
+                          next_k * std::min<int64_t>(i + 4, nblocks) / nblocks);
         b += step;
       }
     }
