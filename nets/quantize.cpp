@@ -16,6 +16,7 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
+#include <regex>
 
 #include "common/error.h"
 #include "kernels/gemm_int8/gemm_int8.h"
@@ -180,6 +181,12 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
   }
   run_all(Pass::error);
 
+  std::unique_ptr<std::regex> keep;
+  try {
+    if (!options.keep.empty()) keep = std::make_unique<std::regex>(options.keep);
+  } catch (const std::regex_error& e) {
+    throw Error(Status::bad_argument, "quantize: --keep '" + options.keep + "' is not a regular expression: " + e.what());
+  }
   std::vector<QuantizedLayer> report;
   std::map<std::string, const LayerStats*> chosen;  // by weight tensor name
   for (const auto& [name, s] : cal.layers) {
@@ -188,8 +195,9 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
     r.input_scale = s.scale;
     r.input_zero_point = s.zero_point;
     r.cosine = s.norm_q > 0 && s.norm_f > 0 ? s.dot / std::sqrt(s.norm_q * s.norm_f) : (s.norm_q == s.norm_f ? 1.0 : 0.0);
-    r.int8 = r.cosine >= options.min_cosine;
-    if (!r.int8) r.why = "cosine " + std::to_string(r.cosine) + " < " + std::to_string(options.min_cosine);
+    r.int8 = r.cosine >= options.min_cosine && !(keep && std::regex_search(name, *keep));
+    if (r.cosine < options.min_cosine) r.why = "cosine " + std::to_string(r.cosine) + " < " + std::to_string(options.min_cosine);
+    else if (!r.int8) r.why = "--keep";
     if (r.int8) chosen[name + ".weight"] = &s;
     report.push_back(r);
   }

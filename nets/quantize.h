@@ -16,12 +16,15 @@ struct QuantizeOptions {
   // this cosine with its fp32 output over the calibration phrases; else it keeps its dtype.
   double min_cosine = 0.999;
   int batch = 8;  // phrases per calibration run
+  // Layers whose name (e.g. "predictor.blocks.0.fc1") matches this ECMAScript regex keep their
+  // dtype whatever their cosine; empty: none.
+  std::string keep;
 };
 
 struct QuantizedLayer {
   std::string name;          // the layer's tensor prefix, e.g. "encoder.stages.2.1.conv2"
   bool int8 = false;         // stored int8 in the output file
-  std::string why;           // when not: "one input channel", "cosine 0.9981 < 0.999"
+  std::string why;           // when not: "one input channel", "cosine 0.9981 < 0.999", "--keep"
   double cosine = 0;         // the layer's int8 output against fp32 (0 where not measured)
   float input_scale = 0;
   int input_zero_point = 0;  // 0 or 128

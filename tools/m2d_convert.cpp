@@ -6,7 +6,7 @@
 //   m2d-convert strip-decoders IN OUT     a deploy file: E and P only
 //   m2d-convert set-transition IN M.npy OUT   store (or with --remove, drop) the matrix M
 //   m2d-convert compare A B               per-tensor max |a-b| and max |a-b|/max|a| (e.g. fp16 vs f32)
-//   m2d-convert quantize IN OUT --calibration PHRASES.npy [--percentile P] [--min-cosine C]
+//   m2d-convert quantize IN OUT --calibration PHRASES.npy [--percentile P] [--min-cosine C] [--keep REGEX]
 //                                         int8 layers from calibration phrases (docs/precision.md)
 // Errors: "m2d-convert: <message>" on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -282,6 +282,7 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::Range(1e-6, 100.0));
   quant_cmd->add_option("--min-cosine", qopt.min_cosine, "a layer's int8 output vs fp32 below this: the layer stays as stored")
       ->capture_default_str();
+  quant_cmd->add_option("--keep", qopt.keep, "layers whose name matches this regex stay as stored (e.g. '^predictor')");
 
   m2d::tool::add_version_flag(app, "m2d-convert", {m2d::kWeightFile, m2d::kNpy});
   return m2d::tool::run_main("m2d-convert", app, argc, argv, [&] {
