@@ -403,23 +403,15 @@ int main(int argc, char** argv) {
         report.add({name, t.median, t.best, 2.0 * double(s.macs()), 0, 1, "", threads, isa});
       }
 
-    // ---- the bf16 engine on E's and P's layers (bench_bf16.cpp) ----
-    if (peak_bf16 > 0) {
+    // ---- the bf16 engine and the int8 kernels on E's and P's layers (bench_bf16.cpp, bench_int8.cpp) ----
+    if (peak_bf16 > 0 || peak_int8 > 0) {
       std::vector<std::pair<std::string, Conv2dShape>> convs;
       for (const Conv2dLine& l : lines) convs.emplace_back(l.name, l.shape);
       std::vector<std::pair<std::string, LinearShape>> linears;
       for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3))
         linears.emplace_back(row.first, LinearShape{1, row.second[0], row.second[1]});
-      run_bf16_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_bf16);
-    }
-    // ---- the int8 kernels on E's and P's layers (bench_int8.cpp) ----
-    if (peak_int8 > 0) {
-      std::vector<std::pair<std::string, Conv2dShape>> convs;
-      for (const Conv2dLine& l : lines) convs.emplace_back(l.name, l.shape);
-      std::vector<std::pair<std::string, LinearShape>> linears;
-      for (const auto& row : read_table(shapes_dir + "/predictor_linear.txt", 3))
-        linears.emplace_back(row.first, LinearShape{1, row.second[0], row.second[1]});
-      run_int8_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_int8);
+      if (peak_bf16 > 0) run_bf16_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_bf16);
+      if (peak_int8 > 0) run_int8_benches(report, re, convs, linears, batches, threads, repeat, cpu_clock, peak_int8);
     }
 
     // ---- the narrow transposed convolution, pools, means, softmax, gate (bench_small.cpp) ----

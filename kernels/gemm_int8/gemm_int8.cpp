@@ -26,23 +26,31 @@ size_t gemm_int8_packed_bytes(int c_out, int64_t k) {
   return size_t((c_out + kGemmMr - 1) / kGemmMr) * size_t(gemm_int8_quads(k)) * kGemmMr * kInt8Quad;
 }
 
-void gemm_int8_pack(int c_out, int64_t k, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
-  const int blocks = (c_out + kGemmMr - 1) / kGemmMr;
+namespace {
+
+// w8 [rows][k] -> [ceil(rows/width)][ceil(k/4)][width][4] (zeros past rows and k); w_sum per row.
+void pack_quads(int rows, int64_t k, int width, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
+  const int blocks = (rows + width - 1) / width;
   const int64_t quads = gemm_int8_quads(k);
-  for (int oc = 0; oc < c_out; ++oc) {
+  for (int r = 0; r < rows; ++r) {
     int32_t sum = 0;
-    for (int64_t i = 0; i < k; ++i) sum += w8[int64_t(oc) * k + i];
-    w_sum[oc] = sum;
+    for (int64_t i = 0; i < k; ++i) sum += w8[int64_t(r) * k + i];
+    w_sum[r] = sum;
   }
   for (int b = 0; b < blocks; ++b)
     for (int64_t q = 0; q < quads; ++q)
-      for (int r = 0; r < kGemmMr; ++r)
+      for (int c = 0; c < width; ++c)
         for (int j = 0; j < kInt8Quad; ++j) {
-          const int oc = b * kGemmMr + r;
-          const int64_t kk = q * kInt8Quad + j;
-          packed[((int64_t(b) * quads + q) * kGemmMr + r) * kInt8Quad + j] =
-              oc < c_out && kk < k ? w8[int64_t(oc) * k + kk] : int8_t(0);
+          const int r = b * width + c;
+          const int64_t i = q * kInt8Quad + j;
+          packed[((int64_t(b) * quads + q) * width + c) * kInt8Quad + j] = r < rows && i < k ? w8[int64_t(r) * k + i] : int8_t(0);
         }
+}
+
+}  // namespace
+
+void gemm_int8_pack(int c_out, int64_t k, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
+  pack_quads(c_out, k, kGemmMr, w8, packed, w_sum);
 }
 
 size_t gemm_int8_scratch_floats(const GemmConvGeom& g) {
@@ -71,22 +79,7 @@ size_t linear_int8_packed_bytes(int in, int out) {
 }
 
 void linear_int8_pack(int in, int out, const int8_t* w8, int8_t* packed, int32_t* w_sum) {
-  const int panels = (out + kLinearNr - 1) / kLinearNr;
-  const int64_t quads = gemm_int8_quads(in);
-  for (int o = 0; o < out; ++o) {
-    int32_t sum = 0;
-    for (int i = 0; i < in; ++i) sum += w8[int64_t(o) * in + i];
-    w_sum[o] = sum;
-  }
-  for (int p = 0; p < panels; ++p)
-    for (int64_t q = 0; q < quads; ++q)
-      for (int c = 0; c < kLinearNr; ++c)
-        for (int j = 0; j < kInt8Quad; ++j) {
-          const int o = p * kLinearNr + c;
-          const int64_t i = q * kInt8Quad + j;
-          packed[((int64_t(p) * quads + q) * kLinearNr + c) * kInt8Quad + j] =
-              o < out && i < in ? w8[int64_t(o) * in + i] : int8_t(0);
-        }
+  pack_quads(out, in, kLinearNr, w8, packed, w_sum);
 }
 
 size_t linear_int8_scratch_floats(int in) { return size_t(kLinearMr) * size_t(gemm_int8_quads(in)) + 16; }

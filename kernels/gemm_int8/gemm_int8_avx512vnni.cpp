@@ -43,16 +43,19 @@ inline __m512i quantize16(__m512 x, __m512 inv, __m512 lo, __m512 hi, __m512i zp
   return _mm512_add_epi32(_mm512_cvtps_epi32(t), zp);
 }
 
-// bbuf rows [0, kc) (32 floats each) -> bq [ceil(kc/4)][32][4] u8 (rows past kc: zero bytes).
-void quantize_b_quads(const float* bbuf, int64_t kc, float inv_scale, int zero_point, uint8_t* bq) {
+// B rows [0, kc) of 32 floats each, `stride` floats apart -> bq [ceil(kc/4)][32][4] u8 (rows past
+// kc: zero bytes). The rows are the fp32 im2col chunk (stride 32) or, for a dense 1x1 panel
+// (gemm_panel_is_dense), the source itself: 32 consecutive floats of each channel's plane from the
+// panel's first pixel (stride h * w), quantised without the fp32 copy (the same bytes).
+void quantize_b_quads(const float* rows, int64_t stride, int64_t kc, float inv_scale, int zero_point, uint8_t* bq) {
   const __m512 inv = _mm512_set1_ps(inv_scale), lo = _mm512_set1_ps(float(-zero_point));
   const __m512 hi = _mm512_set1_ps(float(255 - zero_point));
   const __m512i zp = _mm512_set1_epi32(zero_point);
-  for (int64_t k = 0; k < kc; k += kInt8Quad, bbuf += kInt8Quad * kGemmNr, bq += kInt8Quad * kGemmNr)
+  for (int64_t k = 0; k < kc; k += kInt8Quad, rows += kInt8Quad * stride, bq += kInt8Quad * kGemmNr)
     for (int h = 0; h < 2; ++h) {
       __m512i v = _mm512_setzero_si512();
       for (int j = 0; j < kInt8Quad && k + j < kc; ++j) {
-        const __m512i q = quantize16(_mm512_load_ps(bbuf + j * kGemmNr + 16 * h), inv, lo, hi, zp);
+        const __m512i q = quantize16(_mm512_loadu_ps(rows + j * stride + 16 * h), inv, lo, hi, zp);
         v = _mm512_or_si512(v, _mm512_slli_epi32(q, 8 * j));
       }
       _mm512_store_si512(bq + 64 * h, v);
@@ -71,24 +74,6 @@ __attribute__((always_inline)) inline void store_row(__m512i acc, const BlockSca
   if (!sc) return _mm512_store_si512(at, acc);
   const __m512 v = _mm512_cvtepi32_ps(_mm512_sub_epi32(acc, _mm512_set1_epi32(sc->comp[r])));
   _mm512_store_ps(static_cast<float*>(at), mul_rounded(v, _mm512_set1_ps(sc->dq[r])));
-}
-
-// A dense 1x1 panel (gemm_panel_is_dense): B row k is 32 consecutive floats of channel k's plane
-// from col (src = the panel's first pixel of channel 0, plane = h * w), quantised straight into bq
-// without the fp32 copy (the same values, so the same bytes as quantize_b_quads).
-void quantize_b_dense(const float* src, int64_t plane, int64_t kc, float inv_scale, int zero_point, uint8_t* bq) {
-  const __m512 inv = _mm512_set1_ps(inv_scale), lo = _mm512_set1_ps(float(-zero_point));
-  const __m512 hi = _mm512_set1_ps(float(255 - zero_point));
-  const __m512i zp = _mm512_set1_epi32(zero_point);
-  for (int64_t k = 0; k < kc; k += kInt8Quad, src += kInt8Quad * plane, bq += kInt8Quad * kGemmNr)
-    for (int h = 0; h < 2; ++h) {
-      __m512i v = _mm512_setzero_si512();
-      for (int j = 0; j < kInt8Quad && k + j < kc; ++j) {
-        const __m512i q = quantize16(_mm512_loadu_ps(src + j * plane + 16 * h), inv, lo, hi, zp);
-        v = _mm512_or_si512(v, _mm512_slli_epi32(q, 8 * j));
-      }
-      _mm512_store_si512(bq + 64 * h, v);
-    }
 }
 
 // c [8][32] s32 (+)= a [quads][8][4] x b [quads][32][4]; init: from zero; sc: dequantise (fp32 out).
@@ -224,10 +209,10 @@ void gemm_conv_int8_avx512vnni(const GemmConvGeom& g, const GemmInt8Args& a, con
         if (dense) {
           const int64_t plane = int64_t(g.h) * g.w, col0 = p * kGemmNr;
           const float* at = a.src + (col0 / plane * g.c_in + k0) * plane + col0 % plane;
-          quantize_b_dense(at, plane, kc, a.src_inv_scale, a.src_zero_point, bq);
+          quantize_b_quads(at, plane, kc, a.src_inv_scale, a.src_zero_point, bq);
         } else {
           gemm_pack_b_f32_avx512(g, a.src, segs, nseg, dense, k0, k0 + kc, bbuf);
-          quantize_b_quads(bbuf, kc, a.src_inv_scale, a.src_zero_point, bq);
+          quantize_b_quads(bbuf, kGemmNr, kc, a.src_inv_scale, a.src_zero_point, bq);
         }
       }
       packed_panel = kc == k_total ? p : -1;

@@ -86,6 +86,19 @@ size_t count_differ(const std::vector<float>& a, const std::vector<float>& b) {
   return differ;
 }
 
+// The VNNI kernel (run(t) into got, for every share of 1 and 2 threads) against the twin's `ref`:
+// bit for bit, or within 1e-6 with sigmoid (its vector exp).
+template <class Run>
+void check_fast_equals_twin(std::vector<float>& got, const std::vector<float>& ref, Activation act, Run&& run) {
+  for (int threads : {1, 2}) {
+    CAPTURE(threads);
+    std::fill(got.begin(), got.end(), -777.f);
+    for_each_share(threads, run);
+    if (act == Activation::sigmoid) CHECK(max_rel_error(got.data(), ref.data(), got.size()) <= 1e-6);
+    else CHECK(count_differ(got, ref) == 0);
+  }
+}
+
 }  // namespace
 
 TEST_SUITE("kernels") {
@@ -136,14 +149,8 @@ TEST_CASE("int8 GEMM: the AVX-512 VNNI engine equals its scalar twin; both are w
     CHECK(err <= kInt8RelTolerance);
     if (!gemm_int8_fast_available()) continue;
 #if M2D_HAS_AVX512VNNI
-    for (int threads : {1, 2}) {
-      CAPTURE(threads);
-      std::fill(got.begin(), got.end(), -777.f);
-      a.dst = got.data();
-      for_each_share(threads, [&](ThreadSplit t) { gemm_conv_int8_avx512vnni(g, a, t, scratch.get()); });
-      if (c.act == Activation::sigmoid) CHECK(max_rel_error(got.data(), ref.data(), out) <= 1e-6);
-      else CHECK(count_differ(got, ref) == 0);
-    }
+    a.dst = got.data();
+    check_fast_equals_twin(got, ref, c.act, [&](ThreadSplit t) { gemm_conv_int8_avx512vnni(g, a, t, scratch.get()); });
 #endif
   }
   MESSAGE("int8 GEMM vs the fp32 reference (fp32 inputs, dequantised weights): max relative error " << worst);
@@ -176,14 +183,8 @@ TEST_CASE("int8 linear: the AVX-512 VNNI panels equal their scalar twin; both ar
         CHECK(err <= kInt8RelTolerance);
         if (!gemm_int8_fast_available()) continue;
 #if M2D_HAS_AVX512VNNI
-        for (int threads : {1, 2}) {
-          CAPTURE(threads);
-          std::fill(got.begin(), got.end(), -777.f);
-          a.dst = got.data();
-          for_each_share(threads, [&](ThreadSplit t) { linear_int8_panels_avx512vnni(s, a, t, scratch.get()); });
-          if (act == Activation::sigmoid) CHECK(max_rel_error(got.data(), ref.data(), got.size()) <= 1e-6);
-          else CHECK(count_differ(got, ref) == 0);
-        }
+        a.dst = got.data();
+        check_fast_equals_twin(got, ref, act, [&](ThreadSplit t) { linear_int8_panels_avx512vnni(s, a, t, scratch.get()); });
 #endif
       }
   MESSAGE("int8 linear vs the fp32 reference: max relative error " << worst);
