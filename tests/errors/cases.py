@@ -119,6 +119,22 @@ def _(ctx):
     return Expect([ctx.tool("convert"), "verify", p], UNSUPPORTED, [r"v99\.m2dw: version 99 is newer than this build"])
 
 
+@case("weights-int8-unquantised", "weight file", "infer", "--precision int8 on a file without int8 tensors")
+def _(ctx):
+    argv, out = infer_tensor(ctx, model(ctx), good_tensor(ctx), extra=["--precision", "int8"])
+    return Expect(argv, BAD_ARGUMENT, [r"model\.m2dw: precision int8: the file has no int8 tensors; quantise it with "
+                                       r"m2d-convert quantize"], absent=[out])
+
+
+@case("quantize-calibration-shape", "NPY", "convert", "calibration phrases of shape [2,128,128]")
+def _(ctx):
+    p = ctx.path("n", "calibration.npy")
+    write_npy(p, np.zeros((2, 128, 128), dtype=np.float32))
+    out = ctx.out("int8.m2dw")
+    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
+                  [r"calibration\.npy: shape \[2, 128, 128\], expected \[N, 1, 128, 128\]"], absent=[out])
+
+
 @case("weights-huge-counts", "weight file", "convert", "metadata_count 2^40 (huge header)")
 def _(ctx):
     b = model_bytes(ctx)
