@@ -60,6 +60,17 @@ struct GemmConvArgs {
 // The geometry of a plain conv2d (dense NCHW dst).
 GemmConvGeom conv2d_gemm_geom(const Conv2dShape& s);
 
+// For the scalar twins: B's element at row kk (< k()) of column (img, oy, ox), 0 in the padding,
+// and the dst (and residual) index of output (img, oc, oy, ox).
+inline float gemm_im2col_at(const GemmConvGeom& g, const float* src, int img, int oy, int ox, int64_t kk) {
+  const int taps = g.kh * g.kw, ic = int(kk / taps), tap = int(kk % taps);
+  const int y = oy * g.stride + tap / g.kw - g.pad_y, x = ox * g.stride + tap % g.kw - g.pad_x;
+  return y < 0 || y >= g.h || x < 0 || x >= g.w ? 0.f : src[((int64_t(img) * g.c_in + ic) * g.h + y) * g.w + x];
+}
+inline int64_t gemm_dst_at(const GemmConvGeom& g, int img, int oc, int oy, int ox) {
+  return img * g.dst_img + oc * g.dst_ch + int64_t(oy * g.y_step + g.y_off) * g.dst_row + int64_t(ox) * g.x_step + g.x_off;
+}
+
 size_t gemm_packed_floats(int c_out, int64_t k);
 // Per-thread scratch (floats, 64-byte aligned by the caller) for any split of `g`.
 size_t gemm_scratch_floats(const GemmConvGeom& g);

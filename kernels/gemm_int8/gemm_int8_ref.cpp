@@ -24,14 +24,9 @@ void gemm_conv_int8_scalar(const GemmConvGeom& g, const GemmInt8Args& a, const T
   const GemmShare share = gemm_share(g, t);
   const int64_t k_total = g.k(), quads = gemm_int8_quads(k_total), total = g.cols();
   const int64_t plane = int64_t(g.out_h) * g.out_w;
-  const int taps = g.kh * g.kw;
-  // Column col's im2col value at row kk, quantised (the padding is x = 0).
+  // Column col's im2col value at row kk, quantised (the padding is x = 0); 0 past K.
   const auto q_at = [&](int img, int oy, int ox, int64_t kk) -> int32_t {
-    if (kk >= k_total) return 0;
-    const int ic = int(kk / taps), tap = int(kk % taps);
-    const int y = oy * g.stride + tap / g.kw - g.pad_y, x = ox * g.stride + tap % g.kw - g.pad_x;
-    const float v = y < 0 || y >= g.h || x < 0 || x >= g.w ? 0.f : a.src[((int64_t(img) * g.c_in + ic) * g.h + y) * g.w + x];
-    return int8_quantize_u8(v, a.src_inv_scale, a.src_zero_point);
+    return kk < k_total ? int8_quantize_u8(gemm_im2col_at(g, a.src, img, oy, ox, kk), a.src_inv_scale, a.src_zero_point) : 0;
   };
   for (int64_t col = share.panels.begin * kGemmNr; col < std::min(total, share.panels.end * kGemmNr); ++col) {
     const int img = int(col / plane);
@@ -46,8 +41,7 @@ void gemm_conv_int8_scalar(const GemmConvGeom& g, const GemmInt8Args& a, const T
             acc += int32_t(a.packed[((b * quads + q) * kGemmMr + r) * kInt8Quad + j]) *
                    q_at(img, oy, ox, q * kInt8Quad + j);
         acc -= a.src_zero_point * a.w_sum[oc];
-        const int64_t at = img * g.dst_img + oc * g.dst_ch + int64_t(oy * g.y_step + g.y_off) * g.dst_row +
-                           ox * g.x_step + g.x_off;
+        const int64_t at = gemm_dst_at(g, img, oc, oy, ox);
         a.dst[at] = finish(float(acc) * a.dequant[oc], a.bias, oc, a.residual, at, a.act);
       }
   }
