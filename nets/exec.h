@@ -32,12 +32,15 @@ enum class Backend : int {
 
 // The arithmetic of the fast backend's convolutions and linear layers (docs/precision.md):
 // fp32; or bf16 weights and bf16-rounded layer inputs with fp32 sums and epilogues (E and P; the
-// decoders stay fp32). Chosen when the model is loaded (LoadOptions::storage.precision).
-enum class Precision : int { fp32 = 0, bf16 = 1 };
-// "fp32" | "bf16" (nets/backend.cpp); throws Error(bad_argument) for another name.
+// decoders stay fp32); or int8: s8 weights with per-channel scales and u8 layer inputs with the
+// activation scales a quantised weight file carries (m2d-convert quantize), s32 sums, fp32
+// epilogues. Chosen when the model is loaded (LoadOptions::storage.precision).
+enum class Precision : int { fp32 = 0, bf16 = 1, int8 = 2 };
+// "fp32" | "bf16" | "int8" (nets/backend.cpp); throws Error(bad_argument) for another name.
 Precision parse_precision(const std::string& name);
 const char* precision_name(Precision p);
-// Whether this CPU and build run `p` with its own kernels (bf16: AVX-512 BF16); a model loaded
+// Whether this CPU and build run `p` with its own kernels (bf16: AVX-512 BF16, int8: AVX-512
+// VNNI); a model loaded
 // for a precision the CPU lacks runs fp32 instead (Model::precision, precision_fallback_message).
 bool precision_runs(Precision p);
 // The line a tool prints when `asked` falls back to fp32 here: what is missing and what runs.
@@ -60,6 +63,17 @@ struct TeamClaims {
   Calls calls[WorkClaims::kMaxThreads];
 };
 
+// Sees each convolution and linear layer of a fast-backend run after it ran (m2d-convert quantize
+// measures the layers' inputs and outputs with it): the layer (nets/layers.h), n, its input, the
+// residual added (or null) and its output. Runs with one thread only (RunOptions::observer).
+struct Conv2dLayer;
+struct LinearLayer;
+struct LayerObserver {
+  virtual ~LayerObserver() = default;
+  virtual void conv2d(const Conv2dLayer& layer, int n, const float* src, const float* residual, const float* dst) = 0;
+  virtual void linear(const LinearLayer& layer, int n, const float* src, const float* residual, const float* dst) = 0;
+};
+
 struct ExecContext {
   int threads = 1;
   Isa isa = Isa::scalar;      // the engine every fast layer uses (<= best_isa())
@@ -75,6 +89,7 @@ struct ExecContext {
   bool in_team = false;
   TeamClaims* team_claims = nullptr;    // exec_team's counters, shared by the team
   TeamBarrier* team_barrier = nullptr;  // exec_team's barrier between calls (null: omp barrier)
+  LayerObserver* observer = nullptr;    // RunOptions::observer
 };
 
 // The barrier after a call inside exec_team's region.
