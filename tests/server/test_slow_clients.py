@@ -122,9 +122,15 @@ finally:
 # 3. The connection cap: the next connection is answered 503 at once, then served again.
 server = Server(bin_dir, src, "--max-connections", "4", "--header-timeout", "60")
 try:
-    held = [socket.create_connection(("127.0.0.1", server.port)) for _ in range(4)]
-    # The server must have taken all four before the fifth comes (slower under the sanitizers).
-    time.sleep(2.0 if os.environ.get("M2D_SANITIZED") else 0.5)
+    # The server must have taken all four before the fifth comes: each held connection is
+    # answered once (kept alive), which proves it was accepted, however slow the machine is.
+    held = []
+    for _ in range(4):
+        c = socket.create_connection(("127.0.0.1", server.port), timeout=30)
+        c.sendall(b"GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n")
+        st, h, _ = read_response(c)
+        check(st == 200 and h.get("connection") != "close", "held connection: %s %s" % (st, h))
+        held.append(c)
     s = socket.create_connection(("127.0.0.1", server.port), timeout=5)
     t0 = time.perf_counter()
     st, h, body = read_response(s)
