@@ -124,11 +124,19 @@ server = Server(bin_dir, src, "--max-connections", "4", "--header-timeout", "60"
 try:
     # The server must have taken all four before the fifth comes: each held connection is
     # answered once (kept alive), which proves it was accepted, however slow the machine is.
-    held = []
-    for _ in range(4):
+    # A connection closed just before (the harness's readiness probe) may still hold its slot
+    # for a moment: a held connection refused then is retried, and the refusal counted.
+    held, early_refusals = [], 0
+    deadline = time.time() + 30
+    while len(held) < 4:
         c = socket.create_connection(("127.0.0.1", server.port), timeout=30)
         c.sendall(b"GET /v1/health HTTP/1.1\r\nHost: x\r\n\r\n")
         st, h, _ = read_response(c)
+        if st == 503 and time.time() < deadline:
+            c.close()
+            early_refusals += 1
+            time.sleep(0.1)
+            continue
         check(st == 200 and h.get("connection") != "close", "held connection: %s %s" % (st, h))
         held.append(c)
     s = socket.create_connection(("127.0.0.1", server.port), timeout=5)
@@ -142,7 +150,7 @@ try:
     time.sleep(0.3)
     status, _, _ = request(server.port, "GET", "/v1/health")
     check(status == 200, "not served again after the held connections closed")
-    check(metric(server.metrics(), "m2d_connections_refused_total") == 1, "refusal not counted")
+    check(metric(server.metrics(), "m2d_connections_refused_total") == 1 + early_refusals, "refusal not counted")
     print("cap: connection 5 of --max-connections 4 answered 503 at once")
 finally:
     code = server.stop()
