@@ -69,8 +69,23 @@ std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, co
     const DancePhrase& d = lib.phrase(ph.dance);
     const int n = d.beats;
     const int p = static_cast<int>(ph.beats.size());
+    if (ph.pickup < 0 || ph.pickup > p - 1)
+      throw Error(Status::bad_argument, "motion: phrase " + std::to_string(pi) + " has a pickup of " + std::to_string(ph.pickup) +
+                                            " beats, not within [0, " + std::to_string(p - 1) + "]");
+    // Beats before the dance's first one: danced from the dance's end, or held when the dance
+    // is not longer than the pickup.
+    const int first = ph.pickup;
+    if (opt.time_warp && first > 0 && first < n) {
+      Segment s;
+      s.dance = ph.dance;
+      for (int i = 0; i <= first; ++i) {
+        s.music.push_back(bounds[i]);
+        s.clip.push_back(d.beat_times[n - first + i]);
+      }
+      segs.push_back(std::move(s));
+    }
     if (opt.time_warp) {
-      for (int c = 0; c < p; c += n) {
+      for (int c = first; c < p; c += n) {
         const int len = std::min(n, p - c);
         Segment s;
         s.dance = ph.dance;
@@ -82,7 +97,7 @@ std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, co
       }
     } else {
       const double span = d.beat_times.back() - d.beat_times.front();
-      for (double t = bounds.front(); t < bounds.back() - 1e-9; t += span) {
+      for (double t = bounds[first]; t < bounds.back() - 1e-9; t += span) {
         const double t1 = std::min(t + span, bounds.back());
         segs.push_back({ph.dance, {t, t1}, {d.beat_times.front(), d.beat_times.front() + (t1 - t)}});
       }

@@ -48,6 +48,11 @@ struct PhraseChoice {
   std::vector<double> beats;  // music beats of the phrase (first = start)
   double end = 0;             // s, the boundary after the last beat
   int dance = 0;              // library index
+  // The first `pickup` beats come before the dance's first beat (a pickup before the first
+  // downbeat): they play the dance's last `pickup` beats, time-warped the same way, which hand
+  // over to its first beat on beats[pickup] as at a phrase boundary, so the pickup is danced,
+  // not held. A pickup as long as the dance or longer is held (its first pose).
+  int pickup = 0;
 };
 
 std::vector<PhraseChoice> phrase_choices(const Choreography& c);

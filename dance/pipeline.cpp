@@ -82,8 +82,7 @@ std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c) {
     const std::vector<int>& pos = c.phrases[i].beat_positions;
     size_t first = 0;
     while (first < pos.size() && pos[first] != 1) ++first;
-    if (first > 0 && first < pos.size() && out[i].beats.size() - first >= 2)
-      out[i].beats.erase(out[i].beats.begin(), out[i].beats.begin() + static_cast<std::ptrdiff_t>(first));
+    if (first > 0 && first < pos.size() && out[i].beats.size() - first >= 2) out[i].pickup = static_cast<int>(first);
   }
   return out;
 }

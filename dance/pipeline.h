@@ -121,8 +121,8 @@ AnalysisConfig frontend_analysis_config(const FrontendConfig& frontend, int thre
 
 // Phrase timing for assembly, end capped at one beat period after the last beat, so a long
 // silent tail doesn't slow the last beat down to a crawl.
-// A phrase that begins before its first downbeat (a pickup) starts its dance on that downbeat:
-// the pose before it is held.
+// A phrase that begins before its first downbeat (a pickup) starts its dance on that downbeat
+// (PhraseChoice::pickup: the pickup beats dance the dance's last beats leading into it).
 std::vector<PhraseChoice> phrase_choices_capped(const Choreography& c);
 
 }  // namespace m2d

@@ -104,10 +104,13 @@ std::vector<double> read_beats(const std::string& path) {
   return out;
 }
 
-m2d::BeatMetrics evaluate(const m2d::Motion& m, const std::vector<double>& music, const EvalOptions& o) {
+m2d::BeatMetrics evaluate(const m2d::Motion& m, const std::vector<double>& music, const EvalOptions& o,
+                         std::vector<double>* dance_beats = nullptr) {
   const std::vector<float> s = m2d::project_2d(m);
-  return m2d::beat_metrics(m2d::detect_dance_beats(s.data(), m.frames, m.joints, m.fps, o.detector), music, o.tolerance,
-                           o.sigma);
+  std::vector<double> beats = m2d::detect_dance_beats(s.data(), m.frames, m.joints, m.fps, o.detector);
+  const m2d::BeatMetrics out = m2d::beat_metrics(beats, music, o.tolerance, o.sigma);
+  if (dance_beats) *dance_beats = std::move(beats);
+  return out;
 }
 
 int run_motion_mode(const EvalOptions& o) {
@@ -257,12 +260,13 @@ int run_choreography_mode(const EvalOptions& o) {
   }
   ojson quality;
   m2d::BeatMetrics m2d_metrics;
+  std::vector<double> dance_beats;
   if (lib.has_rotations()) {
     const m2d::SkeletalAssembly sa = m2d::assemble_skeleton_motion(chosen, c.duration, lib, ao);
-    m2d_metrics = evaluate(sa.positions, c.beats, o);
+    m2d_metrics = evaluate(sa.positions, c.beats, o, &dance_beats);
     quality = motion_quality(lib, chosen, c.duration, sa, ao);
   } else {
-    m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+    m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o, &dance_beats);
   }
 
   std::mt19937 rng(o.seed);
@@ -291,6 +295,7 @@ int run_choreography_mode(const EvalOptions& o) {
   j["baselines"]["random"]["trials"] = o.random_trials;
   j["baselines"]["no_warp"] = metrics_json(no_warp);
   if (!quality.is_null()) j["motion"] = quality;
+  j["dance_beat_times"] = dance_beats;
   std::printf("%s\n", j.dump(1).c_str());
   return 0;
 }

@@ -277,6 +277,51 @@ TEST_CASE("assembly: slerp crossfades, no root jump or turn at the boundaries, i
   CHECK(p.motion.rotations == a.motion.rotations);
 }
 
+TEST_CASE("assembly: a pickup dances the dance's last beats into its first one") {
+  const DanceLibrary lib = DanceLibrary::load(make_library("pickup"));
+  const DancePhrase& d = lib.phrase(0);
+  const int n = d.beats;
+  REQUIRE(n >= 2);
+  PhraseChoice p;
+  p.dance = 0;
+  const double period = 0.5;
+  for (int b = 0; b <= n; ++b) p.beats.push_back(0.5 + b * period);  // one pickup beat, then the dance
+  p.end = p.beats.back() + period;
+  p.pickup = 1;
+  AssemblyOptions o;
+  o.fps = 60;
+  const double duration = p.end + 0.5;
+  const SkeletalAssembly a = assemble_skeleton_motion({p}, duration, lib, o);
+  // The pickup hands over to the dance's first beat on the downbeat, like a phrase boundary.
+  REQUIRE(a.boundaries.size() == 1);
+  CHECK(a.boundaries[0] == doctest::Approx(1.0));
+  // On the pickup beat (frame 30, before the crossfade) the front view is the dance's last beat.
+  const int J = lib.rig().joints();
+  SkeletonMotion one;
+  one.frames = 1;
+  one.root_translation.resize(3);
+  one.rotations.resize(size_t(J) * 4);
+  sample_pose(d.motion, J, d.beat_times[n - 1], one.root_translation.data(), one.rotations.data());
+  const std::vector<float> want = coco13_positions(lib.rig(), lib.coco13_joints(), forward_kinematics(lib.rig(), one), 1);
+  for (int k = 0; k < kCoco13Joints * 3; ++k) CHECK(a.positions.positions[size_t(30) * kCoco13Joints * 3 + k] == doctest::Approx(want[k]).epsilon(1e-4));
+  // Danced, not held: the walk travels over the pickup beat (0.3 m/s, time-warped a little).
+  const float* r30 = &a.motion.root_translation[size_t(30) * 3];
+  const float* r45 = &a.motion.root_translation[size_t(45) * 3];
+  CHECK(std::hypot(r45[0] - r30[0], r45[2] - r30[2]) > 0.05);
+  // A pickup not shorter than the dance is held: the dance starts on the downbeat, no boundary.
+  PhraseChoice longer = p;
+  longer.beats.clear();
+  for (int b = 0; b < 2 * n; ++b) longer.beats.push_back(0.5 + b * period);
+  longer.end = longer.beats.back() + period;
+  longer.pickup = n;
+  const SkeletalAssembly h = assemble_skeleton_motion({longer}, longer.end + 0.5, lib, o);
+  REQUIRE(h.boundaries.size() == 0);
+  const std::vector<double> b = assembly_boundaries({longer}, lib, o);
+  CHECK(b.empty());
+  p.pickup = static_cast<int>(p.beats.size());
+  CHECK_THROWS_WITH_AS(assemble_skeleton_motion({p}, duration, lib, o), doctest::Contains("has a pickup of"), Error);
+}
+
 TEST_CASE("motion metrics: root speed, velocity jump, turn rate and foot skate on known motion") {
   m2d_test::BvhTake t;
   t.seconds = 2;
