@@ -8,6 +8,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/motion_metrics.h"
 #include "dance/skeleton_ops.h"
 
 namespace m2d {
@@ -129,13 +130,19 @@ struct Window {
   double middle(double t) const { return t + 0.5 * (after - before); }
 };
 
+// The window of the hand-over from segment i to i + 1 for a crossfade `seconds` long.
+Window blend_window(const std::vector<Segment>& segs, size_t i, const DanceLibrary& lib, const AssemblyOptions& opt,
+                    double seconds) {
+  const double after = opt.blend_after * seconds, before = seconds - after;
+  Window w;
+  w.before = std::min(before, segs[i + 1].lead_in());
+  w.after = std::min(after + before - w.before, segs[i].lead_out(lib.phrase(segs[i].dance).duration()));
+  return w;
+}
+
 std::vector<Window> blend_windows(const std::vector<Segment>& segs, const DanceLibrary& lib, const AssemblyOptions& opt) {
   std::vector<Window> out(segs.size());
-  const double after = opt.blend_after * opt.blend_seconds, before = opt.blend_seconds - after;
-  for (size_t i = 0; i + 1 < segs.size(); ++i) {
-    out[i].before = std::min(before, segs[i + 1].lead_in());
-    out[i].after = std::min(after + before - out[i].before, segs[i].lead_out(lib.phrase(segs[i].dance).duration()));
-  }
+  for (size_t i = 0; i + 1 < segs.size(); ++i) out[i] = blend_window(segs, i, lib, opt, opt.blend_seconds);
   return out;
 }
 
@@ -202,6 +209,56 @@ void blend_into(Pose& a, const Pose& b, double w_b) {
   }
 }
 
+// The alignment that puts segment `in`'s root and facing on segment `out`'s (aligned by
+// `out_align`) at time tb.
+RootAlign align_at(const Skeleton& sk, const std::vector<int>& coco, const DanceLibrary& lib, const Segment& out,
+                   const RootAlign& out_align, const Segment& in, double tb) {
+  const int J = sk.joints();
+  Pose out_pose, in_pose;
+  sample_segment(lib.phrase(out.dance), out, tb, J, out_pose);
+  apply_align(out_align, out_pose);
+  sample_segment(lib.phrase(in.dance), in, tb, J, in_pose);
+  RootAlign a;
+  a.yaw = pose_yaw(sk, coco, out_pose) - pose_yaw(sk, coco, in_pose);
+  a.yaw = static_cast<float>(std::remainder(a.yaw, 2 * M_PI));
+  const Vec3 r = quat_rotate(quat_from_axis_angle({0, 1, 0}, a.yaw), {in_pose.root[0], in_pose.root[1], in_pose.root[2]});
+  a.x = out_pose.root[0] - r[0];
+  a.z = out_pose.root[2] - r[2];
+  return a;
+}
+
+// How far the crossfade's root steps (m/s, sampled at kFitFps over the window and a frame either
+// side) exceed `limit` where neither clip makes such a step itself: the blended root of `out`
+// and `in` as the assembly plays it, against each clip's own (aligned) root. 0: within.
+constexpr double kFitFps = 60;
+
+double window_root_excess(const DanceLibrary& lib, int joints, const Segment& out, const RootAlign& out_align,
+                          const Segment& in, const RootAlign& in_align, const Window& w, double limit) {
+  const double tb = out.end();  // the hand-over (a capped phrase may end before the next one starts)
+  const int f0 = static_cast<int>(std::floor((tb - w.before) * kFitFps)) - 1;
+  const int f1 = static_cast<int>(std::ceil((tb + w.after) * kFitFps)) + 1;
+  Pose a, b;
+  Vec3 prev_a{}, prev_b{}, prev{};
+  double worst = 0;
+  auto step = [](const Vec3& p, const Vec3& q) { return std::hypot(std::hypot(p[0] - q[0], p[1] - q[1]), p[2] - q[2]) * kFitFps; };
+  for (int f = f0; f <= f1; ++f) {
+    const double t = f / kFitFps;
+    sample_segment(lib.phrase(out.dance), out, t, joints, a);
+    apply_align(out_align, a);
+    sample_segment(lib.phrase(in.dance), in, t, joints, b);
+    apply_align(in_align, b);
+    const double wi = w.before + w.after > 0 ? smoothstep((t - tb + w.before) / (w.before + w.after)) : (t >= tb ? 1 : 0);
+    const Vec3 ra{a.root[0], a.root[1], a.root[2]}, rb{b.root[0], b.root[1], b.root[2]};
+    Vec3 r;
+    for (int k = 0; k < 3; ++k) r[k] = static_cast<float>((1 - wi) * ra[k] + wi * rb[k]);
+    if (f > f0) worst = std::max(worst, step(r, prev) - std::max({limit, step(ra, prev_a), step(rb, prev_b)}));
+    prev = r;
+    prev_a = ra;
+    prev_b = rb;
+  }
+  return worst;
+}
+
 }  // namespace
 
 void AssemblyOptions::validate() const {
@@ -230,21 +287,42 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   // so that its root's floor position and its facing equal the outgoing clip's in the middle of
   // the crossfade, where the blend weight changes fastest (aligned at one end of it instead, the
   // two roots drift apart towards the middle, and the weight's change moves the root by that).
-  const std::vector<Window> win = blend_windows(segs, lib, opt);
+  std::vector<Window> win = blend_windows(segs, lib, opt);
   std::vector<RootAlign> align(segs.size());
-  Pose out_pose, in_pose;
-  for (size_t i = 1; i < segs.size() && opt.align_roots; ++i) {
-    const double tb = win[i - 1].middle(segs[i - 1].end());
-    sample_segment(lib.phrase(segs[i - 1].dance), segs[i - 1], tb, J, out_pose);
-    apply_align(align[i - 1], out_pose);
-    sample_segment(lib.phrase(segs[i].dance), segs[i], tb, J, in_pose);
-    RootAlign a;
-    a.yaw = pose_yaw(sk, coco, out_pose) - pose_yaw(sk, coco, in_pose);
-    a.yaw = static_cast<float>(std::remainder(a.yaw, 2 * M_PI));
-    const Vec3 r = quat_rotate(quat_from_axis_angle({0, 1, 0}, a.yaw), {in_pose.root[0], in_pose.root[1], in_pose.root[2]});
-    a.x = out_pose.root[0] - r[0];
-    a.z = out_pose.root[2] - r[2];
-    align[i] = a;
+  // The yardstick of blend_fit: the clips' own root-step p99, over the dances the assembly uses.
+  double clip_root_p99 = 0;
+  if (opt.blend_fit && segs.size() > 1) {
+    std::vector<int> used;
+    std::vector<double> steps;
+    for (const Segment& s : segs) {
+      if (std::find(used.begin(), used.end(), s.dance) != used.end()) continue;
+      used.push_back(s.dance);
+      const std::vector<double> r = root_speeds(lib.phrase(s.dance).motion);
+      steps.insert(steps.end(), r.begin(), r.end());
+    }
+    clip_root_p99 = spread(steps).p99;
+  }
+  for (size_t i = 1; i < segs.size(); ++i) {
+    if (opt.blend_fit) {
+      // Shortest first; the first within the yardstick wins, else the smallest largest step.
+      double best = 0;
+      bool found = false;
+      for (double share : {0.6, 0.8, 1.0}) {
+        const Window w = blend_window(segs, i - 1, lib, opt, share * opt.blend_seconds);
+        const RootAlign a = opt.align_roots ? align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], w.middle(segs[i - 1].end()))
+                                            : RootAlign{};
+        const double excess = window_root_excess(lib, J, segs[i - 1], align[i - 1], segs[i], a, w, clip_root_p99);
+        if (!found || excess < best) {
+          win[i - 1] = w;
+          align[i] = a;
+          best = excess;
+          found = true;
+        }
+        if (excess <= 0) break;
+      }
+    } else if (opt.align_roots) {
+      align[i] = align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], win[i - 1].middle(segs[i - 1].end()));
+    }
   }
 
   SkeletalAssembly out;

@@ -21,7 +21,7 @@ done
 for blend in 0.1 0.15 0.2 0.25 0.3; do
   for after in 0 0.5 1; do
     for name in $names; do
-      "$here/build/bin/m2d-eval" --choreography "$out/$name.json" --random-trials 1 --blend "$blend" --blend-after "$after" \
+      "$here/build/bin/m2d-eval" --choreography "$out/$name.json" --random-trials 1 --fixed-blend --blend "$blend" --blend-after "$after" \
         > "$out/$name.$blend.$after.json"
     done
   done
