@@ -227,34 +227,36 @@ RootAlign align_at(const Skeleton& sk, const std::vector<int>& coco, const Dance
   return a;
 }
 
-// How far the crossfade's root steps (m/s, sampled at kFitFps over the window and a frame either
-// side) exceed `limit` where neither clip makes such a step itself: the blended root of `out`
-// and `in` as the assembly plays it, against each clip's own (aligned) root. 0: within.
+// The largest root step (m/s) of the crossfade from `out` to `in` (aligned by out_align,
+// in_align) in the frames next to the hand-over and next to the middle of the window, sampled
+// at kFitFps: where the blend moves the root most (where its weight changes fastest, and where
+// the incoming clip takes over), the frames m2d-eval measures a boundary by.
 constexpr double kFitFps = 60;
 
-double window_root_excess(const DanceLibrary& lib, int joints, const Segment& out, const RootAlign& out_align,
-                          const Segment& in, const RootAlign& in_align, const Window& w, double limit) {
+double window_root_step(const DanceLibrary& lib, int joints, const Segment& out, const RootAlign& out_align,
+                        const Segment& in, const RootAlign& in_align, const Window& w) {
   const double tb = out.end();  // the hand-over (a capped phrase may end before the next one starts)
-  const int f0 = static_cast<int>(std::floor((tb - w.before) * kFitFps)) - 1;
-  const int f1 = static_cast<int>(std::ceil((tb + w.after) * kFitFps)) + 1;
   Pose a, b;
-  Vec3 prev_a{}, prev_b{}, prev{};
-  double worst = 0;
-  auto step = [](const Vec3& p, const Vec3& q) { return std::hypot(std::hypot(p[0] - q[0], p[1] - q[1]), p[2] - q[2]) * kFitFps; };
-  for (int f = f0; f <= f1; ++f) {
+  auto root_at = [&](int f) {
     const double t = f / kFitFps;
     sample_segment(lib.phrase(out.dance), out, t, joints, a);
     apply_align(out_align, a);
     sample_segment(lib.phrase(in.dance), in, t, joints, b);
     apply_align(in_align, b);
     const double wi = w.before + w.after > 0 ? smoothstep((t - tb + w.before) / (w.before + w.after)) : (t >= tb ? 1 : 0);
-    const Vec3 ra{a.root[0], a.root[1], a.root[2]}, rb{b.root[0], b.root[1], b.root[2]};
     Vec3 r;
-    for (int k = 0; k < 3; ++k) r[k] = static_cast<float>((1 - wi) * ra[k] + wi * rb[k]);
-    if (f > f0) worst = std::max(worst, step(r, prev) - std::max({limit, step(ra, prev_a), step(rb, prev_b)}));
-    prev = r;
-    prev_a = ra;
-    prev_b = rb;
+    for (int k = 0; k < 3; ++k) r[k] = static_cast<float>((1 - wi) * a.root[k] + wi * b.root[k]);
+    return r;
+  };
+  double worst = 0;
+  for (double t : {tb, w.middle(tb)}) {
+    const int fc = static_cast<int>(std::lround(t * kFitFps));
+    Vec3 prev = root_at(fc - 2);
+    for (int f = fc - 1; f <= fc + 1; ++f) {
+      const Vec3 r = root_at(f);
+      worst = std::max(worst, std::hypot(std::hypot(r[0] - prev[0], r[1] - prev[1]), r[2] - prev[2]) * kFitFps);
+      prev = r;
+    }
   }
   return worst;
 }
@@ -304,21 +306,21 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   }
   for (size_t i = 1; i < segs.size(); ++i) {
     if (opt.blend_fit) {
-      // Shortest first; the first within the yardstick wins, else the smallest largest step.
-      double best = 0;
-      bool found = false;
-      for (double share : {0.6, 0.8, 1.0}) {
+      // Longest first: the first within the clips' p99 wins, else the full window stays (a shorter
+      // one puts more of the dance's stops off the beat where its beat marks are off them).
+      for (double share : {1.0, 0.8, 0.6}) {
         const Window w = blend_window(segs, i - 1, lib, opt, share * opt.blend_seconds);
         const RootAlign a = opt.align_roots ? align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], w.middle(segs[i - 1].end()))
                                             : RootAlign{};
-        const double excess = window_root_excess(lib, J, segs[i - 1], align[i - 1], segs[i], a, w, clip_root_p99);
-        if (!found || excess < best) {
+        if (share == 1.0) {
           win[i - 1] = w;
           align[i] = a;
-          best = excess;
-          found = true;
         }
-        if (excess <= 0) break;
+        if (window_root_step(lib, J, segs[i - 1], align[i - 1], segs[i], a, w) <= clip_root_p99) {
+          win[i - 1] = w;
+          align[i] = a;
+          break;
+        }
       }
     } else if (opt.align_roots) {
       align[i] = align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], win[i - 1].middle(segs[i - 1].end()));

@@ -24,11 +24,10 @@ struct AssemblyOptions {
   // clip's first beat (on the hand-over's music beat) plays unblended; 0.5: centred on it.
   // docs/decisions/012-crossfade-before-the-beat.md has the measurements.
   float blend_after = 0;
-  // Skeletal motion only. true: each boundary's crossfade is the shortest of 0.6, 0.8 and 1 x
-  // blend_seconds whose root steps (measured at 60 fps over the window) stay within the clips'
-  // own 99th-percentile root step, else the one with the smallest largest step: a shorter
-  // window keeps more of the dance's stops on the beat, a longer one moves the root less.
-  // false: every crossfade is blend_seconds long.
+  // Skeletal motion only. true: a boundary whose crossfade would move the root faster than the
+  // clips' own 99th-percentile root step (in the frames next to the hand-over and to the
+  // window's middle, at 60 fps) takes the longest of 0.8 and 0.6 x blend_seconds that does not;
+  // where neither does, it keeps blend_seconds. false: every crossfade is blend_seconds long.
   bool blend_fit = true;
   // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
   // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.

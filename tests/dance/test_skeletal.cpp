@@ -255,27 +255,14 @@ TEST_CASE("assembly: slerp crossfades, no root jump or turn at the boundaries, i
   const std::vector<double> vel = velocity_jumps(fk, a.motion.frames, J, 60);
   CHECK(max_near(root, a.boundaries, 60) < 1.5 * clip_root);
   CHECK(max_near(turn, a.boundaries, 60) < 1.5 * clip_turn + 5);
-  // These clips move their roots far slower than their own p99 allows at every boundary, so
-  // blend_fit takes the shortest window (0.6 x 0.25 s), ending at the boundary; the joints'
-  // velocity changes about 1 / 0.6^2 times faster than in the full window.
-  // (The middle is half a window from the boundary, or nearer where a clip's padding moved part
-  // of the window after it.)
-  CHECK(max_near(vel, a.boundaries, 60) < 3 * (3 * clip_vel + 0.05));
+  CHECK(max_near(vel, a.boundaries, 60) < 3 * clip_vel + 0.05);
+  // These clips move their roots far slower than their own p99 at every boundary, so blend_fit
+  // keeps every crossfade 0.25 s long: the same motion as without it.
   AssemblyOptions full = o;
   full.blend_fit = false;
   const SkeletalAssembly fa = assemble_skeleton_motion(ph, duration, lib, full);
-  REQUIRE(fa.boundaries == a.boundaries);
-  double near_fit = 0, near_full = 0;
-  for (size_t i = 0; i < a.boundaries.size(); ++i) {
-    CHECK(std::fabs(a.boundaries[i] - a.crossfade_middles[i]) <= 0.075 + 1e-6);
-    CHECK(std::fabs(fa.boundaries[i] - fa.crossfade_middles[i]) <= 0.125 + 1e-6);
-    near_fit += std::fabs(a.boundaries[i] - a.crossfade_middles[i]);
-    near_full += std::fabs(fa.boundaries[i] - fa.crossfade_middles[i]);
-  }
-  CHECK(near_fit < near_full);
-  const std::vector<float> ffk = forward_kinematics(lib.rig(), fa.motion);
-  CHECK(max_near(root_speeds(fa.motion), fa.boundaries, 60) < 1.5 * clip_root);
-  CHECK(max_near(velocity_jumps(ffk, fa.motion.frames, J, 60), fa.boundaries, 60) < 3 * clip_vel + 0.05);
+  CHECK(fa.crossfade_middles == a.crossfade_middles);
+  CHECK(fa.motion.root_translation == a.motion.root_translation);
   // Without alignment each clip starts where it was stored: jumps of tens of centimetres.
   AssemblyOptions raw = o;
   raw.align_roots = false;
