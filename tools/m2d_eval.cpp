@@ -9,7 +9,8 @@
 //     music phrases, dances drawn uniformly, time-warped; mean over N draws) and the chosen
 //     phrases without time-warping (each clip at its own speed from its phrase's start).
 // Prints one JSON object: beat_coverage, beat_hit_rate, beat_align_score, dance_beats,
-// music_beats (and "baselines" with the same fields in choreography mode). With a version 2
+// music_beats, dance_beat_times (s) (and "baselines" with the same fields but the times in
+// choreography mode). With a version 2
 // library, choreography mode adds "motion" (docs/motion_metrics.md): at every clip boundary the
 // root jump (m/s), the joints' velocity jump (m/s per frame) and the turn rate (deg/s), the same
 // measures inside the clips the choreography uses and inside the assembly away from boundaries,
