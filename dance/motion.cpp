@@ -8,6 +8,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/motion_metrics.h"
 #include "dance/skeleton_ops.h"
 
 namespace m2d {
@@ -69,8 +70,23 @@ std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, co
     const DancePhrase& d = lib.phrase(ph.dance);
     const int n = d.beats;
     const int p = static_cast<int>(ph.beats.size());
+    if (ph.pickup < 0 || ph.pickup > p - 1)
+      throw Error(Status::bad_argument, "motion: phrase " + std::to_string(pi) + " has a pickup of " + std::to_string(ph.pickup) +
+                                            " beats, not within [0, " + std::to_string(p - 1) + "]");
+    // Beats before the dance's first one: danced from the dance's end, or held when the dance
+    // is not longer than the pickup.
+    const int first = ph.pickup;
+    if (opt.time_warp && first > 0 && first < n) {
+      Segment s;
+      s.dance = ph.dance;
+      for (int i = 0; i <= first; ++i) {
+        s.music.push_back(bounds[i]);
+        s.clip.push_back(d.beat_times[n - first + i]);
+      }
+      segs.push_back(std::move(s));
+    }
     if (opt.time_warp) {
-      for (int c = 0; c < p; c += n) {
+      for (int c = first; c < p; c += n) {
         const int len = std::min(n, p - c);
         Segment s;
         s.dance = ph.dance;
@@ -82,7 +98,7 @@ std::vector<Segment> build_segments(const std::vector<PhraseChoice>& phrases, co
       }
     } else {
       const double span = d.beat_times.back() - d.beat_times.front();
-      for (double t = bounds.front(); t < bounds.back() - 1e-9; t += span) {
+      for (double t = bounds[first]; t < bounds.back() - 1e-9; t += span) {
         const double t1 = std::min(t + span, bounds.back());
         segs.push_back({ph.dance, {t, t1}, {d.beat_times.front(), d.beat_times.front() + (t1 - t)}});
       }
@@ -114,13 +130,19 @@ struct Window {
   double middle(double t) const { return t + 0.5 * (after - before); }
 };
 
+// The window of the hand-over from segment i to i + 1 for a crossfade `seconds` long.
+Window blend_window(const std::vector<Segment>& segs, size_t i, const DanceLibrary& lib, const AssemblyOptions& opt,
+                    double seconds) {
+  const double after = opt.blend_after * seconds, before = seconds - after;
+  Window w;
+  w.before = std::min(before, segs[i + 1].lead_in());
+  w.after = std::min(after + before - w.before, segs[i].lead_out(lib.phrase(segs[i].dance).duration()));
+  return w;
+}
+
 std::vector<Window> blend_windows(const std::vector<Segment>& segs, const DanceLibrary& lib, const AssemblyOptions& opt) {
   std::vector<Window> out(segs.size());
-  const double after = opt.blend_after * opt.blend_seconds, before = opt.blend_seconds - after;
-  for (size_t i = 0; i + 1 < segs.size(); ++i) {
-    out[i].before = std::min(before, segs[i + 1].lead_in());
-    out[i].after = std::min(after + before - out[i].before, segs[i].lead_out(lib.phrase(segs[i].dance).duration()));
-  }
+  for (size_t i = 0; i + 1 < segs.size(); ++i) out[i] = blend_window(segs, i, lib, opt, opt.blend_seconds);
   return out;
 }
 
@@ -187,6 +209,58 @@ void blend_into(Pose& a, const Pose& b, double w_b) {
   }
 }
 
+// The alignment that puts segment `in`'s root and facing on segment `out`'s (aligned by
+// `out_align`) at time tb.
+RootAlign align_at(const Skeleton& sk, const std::vector<int>& coco, const DanceLibrary& lib, const Segment& out,
+                   const RootAlign& out_align, const Segment& in, double tb) {
+  const int J = sk.joints();
+  Pose out_pose, in_pose;
+  sample_segment(lib.phrase(out.dance), out, tb, J, out_pose);
+  apply_align(out_align, out_pose);
+  sample_segment(lib.phrase(in.dance), in, tb, J, in_pose);
+  RootAlign a;
+  a.yaw = pose_yaw(sk, coco, out_pose) - pose_yaw(sk, coco, in_pose);
+  a.yaw = static_cast<float>(std::remainder(a.yaw, 2 * M_PI));
+  const Vec3 r = quat_rotate(quat_from_axis_angle({0, 1, 0}, a.yaw), {in_pose.root[0], in_pose.root[1], in_pose.root[2]});
+  a.x = out_pose.root[0] - r[0];
+  a.z = out_pose.root[2] - r[2];
+  return a;
+}
+
+// The largest root step (m/s) of the crossfade from `out` to `in` (aligned by out_align,
+// in_align) in the frames next to the hand-over and next to the middle of the window, sampled
+// at kFitFps: where the blend moves the root most (where its weight changes fastest, and where
+// the incoming clip takes over), the frames m2d-eval measures a boundary by.
+constexpr double kFitFps = 60;
+
+double window_root_step(const DanceLibrary& lib, int joints, const Segment& out, const RootAlign& out_align,
+                        const Segment& in, const RootAlign& in_align, const Window& w) {
+  const double tb = out.end();  // the hand-over (a capped phrase may end before the next one starts)
+  Pose a, b;
+  auto root_at = [&](int f) {
+    const double t = f / kFitFps;
+    sample_segment(lib.phrase(out.dance), out, t, joints, a);
+    apply_align(out_align, a);
+    sample_segment(lib.phrase(in.dance), in, t, joints, b);
+    apply_align(in_align, b);
+    const double wi = w.before + w.after > 0 ? smoothstep((t - tb + w.before) / (w.before + w.after)) : (t >= tb ? 1 : 0);
+    Vec3 r;
+    for (int k = 0; k < 3; ++k) r[k] = static_cast<float>((1 - wi) * a.root[k] + wi * b.root[k]);
+    return r;
+  };
+  double worst = 0;
+  for (double t : {tb, w.middle(tb)}) {
+    const int fc = static_cast<int>(std::lround(t * kFitFps));
+    Vec3 prev = root_at(fc - 2);
+    for (int f = fc - 1; f <= fc + 1; ++f) {
+      const Vec3 r = root_at(f);
+      worst = std::max(worst, std::hypot(std::hypot(r[0] - prev[0], r[1] - prev[1]), r[2] - prev[2]) * kFitFps);
+      prev = r;
+    }
+  }
+  return worst;
+}
+
 }  // namespace
 
 void AssemblyOptions::validate() const {
@@ -215,21 +289,42 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   // so that its root's floor position and its facing equal the outgoing clip's in the middle of
   // the crossfade, where the blend weight changes fastest (aligned at one end of it instead, the
   // two roots drift apart towards the middle, and the weight's change moves the root by that).
-  const std::vector<Window> win = blend_windows(segs, lib, opt);
+  std::vector<Window> win = blend_windows(segs, lib, opt);
   std::vector<RootAlign> align(segs.size());
-  Pose out_pose, in_pose;
-  for (size_t i = 1; i < segs.size() && opt.align_roots; ++i) {
-    const double tb = win[i - 1].middle(segs[i - 1].end());
-    sample_segment(lib.phrase(segs[i - 1].dance), segs[i - 1], tb, J, out_pose);
-    apply_align(align[i - 1], out_pose);
-    sample_segment(lib.phrase(segs[i].dance), segs[i], tb, J, in_pose);
-    RootAlign a;
-    a.yaw = pose_yaw(sk, coco, out_pose) - pose_yaw(sk, coco, in_pose);
-    a.yaw = static_cast<float>(std::remainder(a.yaw, 2 * M_PI));
-    const Vec3 r = quat_rotate(quat_from_axis_angle({0, 1, 0}, a.yaw), {in_pose.root[0], in_pose.root[1], in_pose.root[2]});
-    a.x = out_pose.root[0] - r[0];
-    a.z = out_pose.root[2] - r[2];
-    align[i] = a;
+  // The yardstick of blend_fit: the clips' own root-step p99, over the dances the assembly uses.
+  double clip_root_p99 = 0;
+  if (opt.blend_fit && segs.size() > 1) {
+    std::vector<int> used;
+    std::vector<double> steps;
+    for (const Segment& s : segs) {
+      if (std::find(used.begin(), used.end(), s.dance) != used.end()) continue;
+      used.push_back(s.dance);
+      const std::vector<double> r = root_speeds(lib.phrase(s.dance).motion);
+      steps.insert(steps.end(), r.begin(), r.end());
+    }
+    clip_root_p99 = spread(steps).p99;
+  }
+  for (size_t i = 1; i < segs.size(); ++i) {
+    if (opt.blend_fit) {
+      // Longest first: the first within the clips' p99 wins, else the full window stays (a shorter
+      // one puts more of the dance's stops off the beat where its beat marks are off them).
+      for (double share : {1.0, 0.8, 0.6}) {
+        const Window w = blend_window(segs, i - 1, lib, opt, share * opt.blend_seconds);
+        const RootAlign a = opt.align_roots ? align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], w.middle(segs[i - 1].end()))
+                                            : RootAlign{};
+        if (share == 1.0) {
+          win[i - 1] = w;
+          align[i] = a;
+        }
+        if (window_root_step(lib, J, segs[i - 1], align[i - 1], segs[i], a, w) <= clip_root_p99) {
+          win[i - 1] = w;
+          align[i] = a;
+          break;
+        }
+      }
+    } else if (opt.align_roots) {
+      align[i] = align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], win[i - 1].middle(segs[i - 1].end()));
+    }
   }
 
   SkeletalAssembly out;

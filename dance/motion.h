@@ -24,6 +24,11 @@ struct AssemblyOptions {
   // clip's first beat (on the hand-over's music beat) plays unblended; 0.5: centred on it.
   // docs/decisions/012-crossfade-before-the-beat.md has the measurements.
   float blend_after = 0;
+  // Skeletal motion only. true: a boundary whose crossfade would move the root faster than the
+  // clips' own 99th-percentile root step (in the frames next to the hand-over and to the
+  // window's middle, at 60 fps) takes the longest of 0.8 and 0.6 x blend_seconds that does not;
+  // where neither does, it keeps blend_seconds. false: every crossfade is blend_seconds long.
+  bool blend_fit = true;
   // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
   // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.
   bool time_warp = true;
@@ -48,6 +53,11 @@ struct PhraseChoice {
   std::vector<double> beats;  // music beats of the phrase (first = start)
   double end = 0;             // s, the boundary after the last beat
   int dance = 0;              // library index
+  // The first `pickup` beats come before the dance's first beat (a pickup before the first
+  // downbeat): they play the dance's last `pickup` beats, time-warped the same way, which hand
+  // over to its first beat on beats[pickup] as at a phrase boundary, so the pickup is danced,
+  // not held. A pickup as long as the dance or longer is held (its first pose).
+  int pickup = 0;
 };
 
 std::vector<PhraseChoice> phrase_choices(const Choreography& c);

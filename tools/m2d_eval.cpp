@@ -9,7 +9,8 @@
 //     music phrases, dances drawn uniformly, time-warped; mean over N draws) and the chosen
 //     phrases without time-warping (each clip at its own speed from its phrase's start).
 // Prints one JSON object: beat_coverage, beat_hit_rate, beat_align_score, dance_beats,
-// music_beats (and "baselines" with the same fields in choreography mode). With a version 2
+// music_beats, dance_beat_times (s) (and "baselines" with the same fields but the times in
+// choreography mode). With a version 2
 // library, choreography mode adds "motion" (docs/motion_metrics.md): at every clip boundary the
 // root jump (m/s), the joints' velocity jump (m/s per frame) and the turn rate (deg/s), the same
 // measures inside the clips the choreography uses and inside the assembly away from boundaries,
@@ -104,10 +105,13 @@ std::vector<double> read_beats(const std::string& path) {
   return out;
 }
 
-m2d::BeatMetrics evaluate(const m2d::Motion& m, const std::vector<double>& music, const EvalOptions& o) {
+m2d::BeatMetrics evaluate(const m2d::Motion& m, const std::vector<double>& music, const EvalOptions& o,
+                         std::vector<double>* dance_beats = nullptr) {
   const std::vector<float> s = m2d::project_2d(m);
-  return m2d::beat_metrics(m2d::detect_dance_beats(s.data(), m.frames, m.joints, m.fps, o.detector), music, o.tolerance,
-                           o.sigma);
+  std::vector<double> beats = m2d::detect_dance_beats(s.data(), m.frames, m.joints, m.fps, o.detector);
+  const m2d::BeatMetrics out = m2d::beat_metrics(beats, music, o.tolerance, o.sigma);
+  if (dance_beats) *dance_beats = std::move(beats);
+  return out;
 }
 
 int run_motion_mode(const EvalOptions& o) {
@@ -257,12 +261,13 @@ int run_choreography_mode(const EvalOptions& o) {
   }
   ojson quality;
   m2d::BeatMetrics m2d_metrics;
+  std::vector<double> dance_beats;
   if (lib.has_rotations()) {
     const m2d::SkeletalAssembly sa = m2d::assemble_skeleton_motion(chosen, c.duration, lib, ao);
-    m2d_metrics = evaluate(sa.positions, c.beats, o);
+    m2d_metrics = evaluate(sa.positions, c.beats, o, &dance_beats);
     quality = motion_quality(lib, chosen, c.duration, sa, ao);
   } else {
-    m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o);
+    m2d_metrics = evaluate(m2d::assemble_motion(chosen, c.duration, lib, ao), c.beats, o, &dance_beats);
   }
 
   std::mt19937 rng(o.seed);
@@ -291,6 +296,7 @@ int run_choreography_mode(const EvalOptions& o) {
   j["baselines"]["random"]["trials"] = o.random_trials;
   j["baselines"]["no_warp"] = metrics_json(no_warp);
   if (!quality.is_null()) j["motion"] = quality;
+  j["dance_beat_times"] = dance_beats;
   std::printf("%s\n", j.dump(1).c_str());
   return 0;
 }
@@ -311,6 +317,8 @@ int main(int argc, char** argv) {
   app.add_option("--blend", o.assembly.blend_seconds, "crossfade length at clip boundaries, s")->capture_default_str();
   app.add_option("--blend-after", o.assembly.blend_after, "share of the crossfade after the boundary (0: ends there, 0.5: centred)")
       ->capture_default_str();
+  app.add_flag("--fixed-blend", [&](int64_t) { o.assembly.blend_fit = false; },
+               "every crossfade --blend long (default: a boundary whose root step would exceed the clips' p99 takes 0.8 or 0.6 x --blend)");
   app.add_flag("--in-place", o.in_place, "assemble with the root's floor-plane travel removed (m2d-infer --in-place)");
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
