@@ -99,7 +99,9 @@ bool sanitized() { return std::getenv("M2D_SANITIZED") != nullptr; }
 
 TEST_SUITE("audio") {
 TEST_CASE("musical time: click-and-chord songs give their beats, meter and downbeats") {
-  const double seconds = sanitized() ? 14 : 24;
+  // 24 s under the sanitizers too: on a 14 s excerpt of the 6/8 song with a pickup the tracker
+  // takes the 3/4 reading (two eighths a beat, docs/beats.md), so a shorter song tests another case.
+  const double seconds = 24;
   struct Case { const char* name; int meter, pickup; double period; int sub; };
   for (const Case& k : {Case{"2/4", 2, 0, 0.5, 1}, Case{"2/4 pickup", 2, 1, 0.45, 1}, Case{"3/4", 3, 0, 0.5, 1},
                         Case{"3/4 pickup", 3, 2, 0.42, 1}, Case{"4/4", 4, 0, 0.5, 1}, Case{"4/4 pickup", 4, 1, 0.55, 1},
