@@ -8,6 +8,7 @@
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
+#include "dance/beat_detect.h"
 #include "dance/motion_metrics.h"
 #include "dance/skeleton_ops.h"
 
@@ -261,6 +262,78 @@ double window_root_step(const DanceLibrary& lib, int joints, const Segment& out,
   return worst;
 }
 
+
+// The coco13 front view of frames [f0, f1) at fps: each clip seen from the front as stored
+// (facing +z) and, in a crossfade, the two clips' positions blended linearly (a slerp of
+// un-aligned roots would swing the figure round during the blend). [f1 - f0, 13, 3].
+std::vector<float> front_view(const Skeleton& sk, const std::vector<int>& coco, const DanceLibrary& lib,
+                              const std::vector<Segment>& segs, const std::vector<Window>& win, int f0, int f1, float fps) {
+  const int J = sk.joints();
+  SkeletonMotion front, other;
+  front.fps = other.fps = fps;
+  front.frames = other.frames = f1 - f0;
+  front.root_translation.assign(size_t(front.frames) * 3, 0.f);
+  front.rotations.assign(size_t(front.frames) * J * 4, 0.f);
+  other.root_translation = front.root_translation;
+  other.rotations = front.rotations;
+  std::vector<float> w_other(static_cast<size_t>(front.frames), 0.f);
+  size_t si = 0;
+  Pose a, b;
+  for (int f = f0; f < f1; ++f) {
+    const double t = f / static_cast<double>(fps);
+    const Playing pl = playing_at(segs, win, t, si);
+    sample_segment(lib.phrase(segs[pl.cur].dance), segs[pl.cur], t, J, a);
+    if (pl.other) {
+      sample_segment(lib.phrase(pl.other->dance), *pl.other, t, J, b);
+      w_other[f - f0] = static_cast<float>(pl.w_other);
+    } else {
+      b = a;
+    }
+    const size_t k = size_t(f - f0);
+    std::copy(a.root.begin(), a.root.end(), front.root_translation.begin() + k * 3);
+    std::copy(a.rot.begin(), a.rot.end(), front.rotations.begin() + k * J * 4);
+    std::copy(b.root.begin(), b.root.end(), other.root_translation.begin() + k * 3);
+    std::copy(b.rot.begin(), b.rot.end(), other.rotations.begin() + k * J * 4);
+  }
+  std::vector<float> out = coco13_positions(sk, coco, forward_kinematics(sk, front), front.frames);
+  const std::vector<float> o = coco13_positions(sk, coco, forward_kinematics(sk, other), front.frames);
+  for (int f = 0; f < front.frames; ++f) {
+    const float w = w_other[f];
+    if (w <= 0) continue;
+    for (int k = 0; k < kCoco13Joints * 3; ++k) {
+      const size_t x = size_t(f) * kCoco13Joints * 3 + k;
+      out[x] = (1 - w) * out[x] + w * o[x];
+    }
+  }
+  return out;
+}
+
+// blend_by_beats: how well the dance's stops near hand-over tb match the music beats with the
+// crossfade windows `win`: the SPEC §7 detector runs on the front view (x, y) of
+// [tb - kBeatStretch, tb + kBeatStretch] at kFitFps, and the stops within [tb - kBeatNear,
+// tb + kBeatNear] count +1 within 0.1 s of a music beat (m2d-eval's hit tolerance), -1 otherwise.
+constexpr double kBeatStretch = 1.5, kBeatNear = 0.5;
+
+int beat_match(const Skeleton& sk, const std::vector<int>& coco, const DanceLibrary& lib, const std::vector<Segment>& segs,
+               const std::vector<Window>& win, double tb, const std::vector<double>& music) {
+  const int f0 = std::max(0, static_cast<int>(std::floor((tb - kBeatStretch) * kFitFps)));
+  const int f1 = static_cast<int>(std::ceil((tb + kBeatStretch) * kFitFps));
+  const std::vector<float> p3 = front_view(sk, coco, lib, segs, win, f0, f1, static_cast<float>(kFitFps));
+  const int frames = f1 - f0;
+  std::vector<float> p2(size_t(frames) * kCoco13Joints * 2);
+  for (size_t i = 0; i < size_t(frames) * kCoco13Joints; ++i) {
+    p2[2 * i] = p3[3 * i];
+    p2[2 * i + 1] = p3[3 * i + 1];
+  }
+  int score = 0;
+  for (double d : detect_dance_beats(p2.data(), frames, kCoco13Joints, static_cast<float>(kFitFps), DanceBeatConfig{})) {
+    const double t = d + f0 / kFitFps;
+    if (std::abs(t - tb) > kBeatNear) continue;
+    const auto it = std::lower_bound(music.begin(), music.end(), t - 0.1);
+    score += (it != music.end() && *it <= t + 0.1) ? 1 : -1;
+  }
+  return score;
+}
 }  // namespace
 
 void AssemblyOptions::validate() const {
@@ -291,9 +364,10 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   // two roots drift apart towards the middle, and the weight's change moves the root by that).
   std::vector<Window> win = blend_windows(segs, lib, opt);
   std::vector<RootAlign> align(segs.size());
-  // The yardstick of blend_fit: the clips' own root-step p99, over the dances the assembly uses.
+  // The yardstick of blend_fit and blend_by_beats: the clips' own root-step p99, over the dances
+  // the assembly uses.
   double clip_root_p99 = 0;
-  if (opt.blend_fit && segs.size() > 1) {
+  if ((opt.blend_fit || opt.blend_by_beats) && segs.size() > 1) {
     std::vector<int> used;
     std::vector<double> steps;
     for (const Segment& s : segs) {
@@ -304,14 +378,42 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
     }
     clip_root_p99 = spread(steps).p99;
   }
+  std::vector<double> music;
+  if (opt.blend_by_beats) {
+    for (const PhraseChoice& p : phrases) music.insert(music.end(), p.beats.begin(), p.beats.end());
+    std::sort(music.begin(), music.end());
+  }
+  auto aligned = [&](size_t i, const Window& w) {
+    return opt.align_roots ? align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], w.middle(segs[i - 1].end())) : RootAlign{};
+  };
   for (size_t i = 1; i < segs.size(); ++i) {
+    bool chosen = false;
+    if (opt.blend_by_beats) {
+      // Longest first, replaced only by a strictly better match: ties go to the longest.
+      const double tb = segs[i - 1].end();
+      int best = 0;
+      for (double share : {1.0, 0.8, 0.6, 0.4}) {
+        const Window w = blend_window(segs, i - 1, lib, opt, share * opt.blend_seconds);
+        const RootAlign a = aligned(i, w);
+        if (window_root_step(lib, J, segs[i - 1], align[i - 1], segs[i], a, w) > clip_root_p99) continue;
+        std::vector<Window> trial = win;
+        trial[i - 1] = w;
+        const int score = beat_match(sk, coco, lib, segs, trial, tb, music);
+        if (!chosen || score > best) {
+          win[i - 1] = w;
+          align[i] = a;
+          best = score;
+          chosen = true;
+        }
+      }
+    }
+    if (chosen) continue;
     if (opt.blend_fit) {
       // Longest first: the first within the clips' p99 wins, else the full window stays (a shorter
       // one puts more of the dance's stops off the beat where its beat marks are off them).
       for (double share : {1.0, 0.8, 0.6}) {
         const Window w = blend_window(segs, i - 1, lib, opt, share * opt.blend_seconds);
-        const RootAlign a = opt.align_roots ? align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], w.middle(segs[i - 1].end()))
-                                            : RootAlign{};
+        const RootAlign a = aligned(i, w);
         if (share == 1.0) {
           win[i - 1] = w;
           align[i] = a;
@@ -323,7 +425,7 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
         }
       }
     } else if (opt.align_roots) {
-      align[i] = align_at(sk, coco, lib, segs[i - 1], align[i - 1], segs[i], win[i - 1].middle(segs[i - 1].end()));
+      align[i] = aligned(i, win[i - 1]);
     }
   }
 
@@ -338,48 +440,26 @@ SkeletalAssembly assemble_skeleton_motion(const std::vector<PhraseChoice>& phras
   m.frames = std::max(1, static_cast<int>(std::ceil(duration * opt.fps)));
   m.root_translation.assign(size_t(m.frames) * 3, 0.f);
   m.rotations.assign(size_t(m.frames) * J * 4, 0.f);
-  // The front view: each clip as stored (no alignment) through forward kinematics, the two
-  // clips of a crossfade blended linearly in position as the version 1 assembly does (a slerp of
-  // un-aligned roots would swing the figure round during the blend).
-  SkeletonMotion front = m, front_other = m;
-  std::vector<float> w_other(static_cast<size_t>(m.frames), 0.f);
   size_t si = 0;
-  Pose a, b, fa, fb;
+  Pose a, b;
   for (int f = 0; f < m.frames; ++f) {
     const double t = f / static_cast<double>(opt.fps);
     const Playing pl = playing_at(segs, win, t, si);
-    sample_segment(lib.phrase(segs[pl.cur].dance), segs[pl.cur], t, J, fa);
-    a = fa;
+    sample_segment(lib.phrase(segs[pl.cur].dance), segs[pl.cur], t, J, a);
     apply_align(align[pl.cur], a);
     if (pl.other) {
-      sample_segment(lib.phrase(pl.other->dance), *pl.other, t, J, fb);
-      b = fb;
+      sample_segment(lib.phrase(pl.other->dance), *pl.other, t, J, b);
       apply_align(align[pl.other_index], b);
       blend_into(a, b, pl.w_other);
-      w_other[f] = static_cast<float>(pl.w_other);
-    } else {
-      fb = fa;
     }
-    std::copy(fb.root.begin(), fb.root.end(), front_other.root_translation.begin() + size_t(f) * 3);
-    std::copy(fb.rot.begin(), fb.rot.end(), front_other.rotations.begin() + size_t(f) * J * 4);
     if (opt.in_place) a.root[0] = a.root[2] = 0;
     std::copy(a.root.begin(), a.root.end(), m.root_translation.begin() + size_t(f) * 3);
     std::copy(a.rot.begin(), a.rot.end(), m.rotations.begin() + size_t(f) * J * 4);
-    std::copy(fa.root.begin(), fa.root.end(), front.root_translation.begin() + size_t(f) * 3);
-    std::copy(fa.rot.begin(), fa.rot.end(), front.rotations.begin() + size_t(f) * J * 4);
   }
   out.positions.fps = opt.fps;
   out.positions.frames = m.frames;
   out.positions.joints = kCoco13Joints;
-  out.positions.positions = coco13_positions(sk, coco, forward_kinematics(sk, front), m.frames);
-  const std::vector<float> other = coco13_positions(sk, coco, forward_kinematics(sk, front_other), m.frames);
-  for (int f = 0; f < m.frames; ++f) {
-    const float w = w_other[f];
-    if (w <= 0) continue;
-    float* dst = &out.positions.positions[size_t(f) * kCoco13Joints * 3];
-    const float* o = &other[size_t(f) * kCoco13Joints * 3];
-    for (int k = 0; k < kCoco13Joints * 3; ++k) dst[k] = (1 - w) * dst[k] + w * o[k];
-  }
+  out.positions.positions = front_view(sk, coco, lib, segs, win, 0, m.frames, opt.fps);
   return out;
 }
 

@@ -29,6 +29,12 @@ struct AssemblyOptions {
   // window's middle, at 60 fps) takes the longest of 0.8 and 0.6 x blend_seconds that does not;
   // where neither does, it keeps blend_seconds. false: every crossfade is blend_seconds long.
   bool blend_fit = true;
+  // Skeletal motion only. true: each boundary's crossfade is 1, 0.8, 0.6 or 0.4 x blend_seconds,
+  // whichever makes the dance's stops (the SPEC §7 detector on the front view of the stretch
+  // around the boundary) match the music beats best (on-beat stops minus off-beat ones), among
+  // those within the clips' root-step p99 (as blend_fit); ties go to the longest. Where none is
+  // within the p99, blend_fit (or blend_seconds) decides.
+  bool blend_by_beats = true;
   // true: clip beat i lands on the phrase's music beat i (piecewise linear). false (a
   // baseline): the clip plays at its own speed from the phrase's start, looping its beat span.
   bool time_warp = true;
