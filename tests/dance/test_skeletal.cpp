@@ -16,6 +16,7 @@
 #include "common/error.h"
 #include "common/npy.h"
 #include "dance/library.h"
+#include "dance/beat_detect.h"
 #include "dance/library_build.h"
 #include "dance/motion.h"
 #include "dance/motion_metrics.h"
@@ -260,6 +261,7 @@ TEST_CASE("assembly: slerp crossfades, no root jump or turn at the boundaries, i
   // keeps every crossfade 0.25 s long: the same motion as without it.
   AssemblyOptions full = o;
   full.blend_fit = false;
+  full.blend_by_beats = false;
   const SkeletalAssembly fa = assemble_skeleton_motion(ph, duration, lib, full);
   CHECK(fa.crossfade_middles == a.crossfade_middles);
   CHECK(fa.motion.root_translation == a.motion.root_translation);
@@ -282,6 +284,45 @@ TEST_CASE("assembly: slerp crossfades, no root jump or turn at the boundaries, i
     REQUIRE(p.motion.root_translation[f * 3 + 1] == a.motion.root_translation[f * 3 + 1]);
   }
   CHECK(p.motion.rotations == a.motion.rotations);
+}
+
+TEST_CASE("assembly: blend_by_beats picks the crossfade that keeps the stops on the music beats") {
+  const DanceLibrary lib = DanceLibrary::load(make_library("bybeats"));
+  // Phrases two beats shorter than their dances: the outgoing clip plays on past each hand-over,
+  // so the crossfade (which the incoming clip's short padding pushes after it) can be long.
+  std::vector<PhraseChoice> ph = alternate(lib, 6, 0.48);
+  double t0 = ph.front().beats.front();
+  for (PhraseChoice& p : ph) {
+    p.beats.resize(p.beats.size() - 2);
+    const double shift = p.beats.front() - t0;
+    for (double& b : p.beats) b -= shift;
+    p.end = p.beats.back() + 0.48;
+    t0 = p.end;
+  }
+  const double duration = ph.back().end + 0.5;
+  std::vector<double> music;
+  for (const PhraseChoice& p : ph) music.insert(music.end(), p.beats.begin(), p.beats.end());
+  AssemblyOptions off;
+  off.fps = 60;
+  off.blend_seconds = 1;  // a crossfade over two beats smears the outgoing clip's stops
+  off.blend_fit = false;
+  off.blend_by_beats = false;
+  AssemblyOptions on = off;
+  on.blend_by_beats = true;
+  const SkeletalAssembly a = assemble_skeleton_motion(ph, duration, lib, off);
+  const SkeletalAssembly b = assemble_skeleton_motion(ph, duration, lib, on);
+  auto hits = [&](const SkeletalAssembly& s) {
+    const std::vector<float> p2 = project_2d(s.positions);
+    return beat_metrics(detect_dance_beats(p2.data(), s.positions.frames, kCoco13Joints, 60, DanceBeatConfig{}), music);
+  };
+  const BeatMetrics ma = hits(a), mb = hits(b);
+  REQUIRE(b.crossfade_middles.size() == a.crossfade_middles.size());
+  int moved = 0;
+  for (size_t i = 0; i < b.crossfade_middles.size(); ++i) moved += b.crossfade_middles[i] != a.crossfade_middles[i];
+  // The full 1 s window smears stops at every boundary here: a shorter one is chosen, and the
+  // assembly as a whole has more stops on the music beats.
+  CHECK(moved > 0);
+  CHECK(std::lround(mb.beat_hit_rate * mb.dance_beats) > std::lround(ma.beat_hit_rate * ma.dance_beats));
 }
 
 TEST_CASE("assembly: a pickup dances the dance's last beats into its first one") {
