@@ -317,8 +317,10 @@ int main(int argc, char** argv) {
   app.add_option("--blend", o.assembly.blend_seconds, "crossfade length at clip boundaries, s")->capture_default_str();
   app.add_option("--blend-after", o.assembly.blend_after, "share of the crossfade after the boundary (0: ends there, 0.5: centred)")
       ->capture_default_str();
-  app.add_flag("--fixed-blend", [&](int64_t) { o.assembly.blend_fit = false; },
-               "every crossfade --blend long (default: a boundary whose root step would exceed the clips' p99 takes 0.8 or 0.6 x --blend)");
+  app.add_flag("--fixed-blend", [&](int64_t) { o.assembly.blend_fit = o.assembly.blend_by_beats = false; },
+               "every crossfade --blend long (default: each boundary's is chosen by the music beats and the root step)");
+  app.add_flag("--no-beat-blend", [&](int64_t) { o.assembly.blend_by_beats = false; },
+               "choose the crossfade by the root step alone (a boundary whose step would exceed the clips' p99 takes 0.8 or 0.6 x --blend)");
   app.add_flag("--in-place", o.in_place, "assemble with the root's floor-plane travel removed (m2d-infer --in-place)");
   app.add_option("--random-trials", o.random_trials, "draws of the random baseline")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--seed", o.seed, "seed of the random baseline")->capture_default_str();
