@@ -1,4 +1,4 @@
-// fp16 conversions of common/half.h.
+// fp16 and bf16 conversions of common/half.h.
 #include "common/half.h"
 
 #include <cmath>
@@ -54,5 +54,14 @@ float f16_to_f32(uint16_t h) {
   }
   return bits_float(sign | ((exp + 127 - 15) << 23) | (mant << 13));
 }
+
+uint16_t f32_to_bf16(float x) {
+  const uint32_t u = float_bits(x);
+  if ((u & 0x7fffffffu) > 0x7f800000u) return uint16_t((u >> 16) | 0x40u);  // quiet NaN
+  const uint32_t rounding = 0x7fffu + ((u >> 16) & 1u);
+  return uint16_t((u + rounding) >> 16);
+}
+
+float bf16_to_f32(uint16_t h) { return bits_float(uint32_t(h) << 16); }
 
 }  // namespace m2d

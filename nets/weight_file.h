@@ -32,10 +32,7 @@ struct Int8Weight {
   int input_zero_point = 0;
 };
 
-// Scalar conversions used by the reader and the writer: round to nearest even, NaN stays NaN;
-// fp16's (f32_to_f16, f16_to_f32) are common/half.h's.
-uint16_t f32_to_bf16(float x);
-float bf16_to_f32(uint16_t h);
+// The reader's and the writer's scalar fp16/bf16 conversions are common/half.h's.
 
 // One metadata value as stored (weights_format.md, "Metadata"). Arrays hold one element type.
 enum class MetaType : uint32_t { i64 = 0, f64 = 1, boolean = 2, string = 3, array = 4 };

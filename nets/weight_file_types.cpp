@@ -22,27 +22,6 @@ const char* dtype_name(DType d) {
 
 size_t dtype_bytes(DType d) { return d == DType::f32 ? 4 : d == DType::i8 ? 1 : 2; }
 
-namespace {
-uint32_t float_bits(float x) {
-  uint32_t u;
-  std::memcpy(&u, &x, 4);
-  return u;
-}
-float bits_float(uint32_t u) {
-  float x;
-  std::memcpy(&x, &u, 4);
-  return x;
-}
-}  // namespace
-
-uint16_t f32_to_bf16(float x) {
-  const uint32_t u = float_bits(x);
-  if ((u & 0x7fffffffu) > 0x7f800000u) return uint16_t((u >> 16) | 0x40u);  // quiet NaN
-  const uint32_t rounding = 0x7fffu + ((u >> 16) & 1u);
-  return uint16_t((u + rounding) >> 16);
-}
-
-float bf16_to_f32(uint16_t h) { return bits_float(uint32_t(h) << 16); }
 
 const char* meta_type_name(MetaType t) {
   switch (t) {
