@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <string>
 
+#include "audio/beat_net.h"
 #include "common/error.h"
 #include "common/version.h"
 
@@ -212,11 +213,16 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
     mc.hop_length = c.mel.hop_length;
     mc.n_fft = c.mel.n_fft;
     mc.librosa_centered = c.onset.center;
-    r.beats = track_beats_m2d(r.onset, mc);
+    if (mc.network && r.mel.rows == kBeatNetMels) {
+      r.activation = beat_activation(r.mel);
+      r.beats = track_beats_activation(r.activation.beat, mc, &r.tempo_candidates);
+    } else {
+      r.beats = track_beats_m2d(r.onset, mc);
+    }
     MeterConfig tc = c.meter;
     tc.sample_rate = c.sample_rate;
     tc.hop_length = c.mel.hop_length;
-    r.bars = track_bars(r.mel, align_librosa_onset(r.onset, mc), r.beats.frames, r.beats.times, tc);
+    r.bars = track_bars(r.mel, align_librosa_onset(r.onset, mc), r.beats.frames, r.beats.times, tc, r.activation.downbeat);
   }
   r.seconds.beats = seconds_since(t0);
   r.cpu_seconds.beats = cpu_now() - c0;

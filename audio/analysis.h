@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 
 #include "audio/beat.h"
+#include "audio/beat_net.h"
 #include "audio/beat_tracker.h"
 #include "audio/db.h"
 #include "audio/decode.h"
@@ -66,6 +67,8 @@ struct AnalysisResult {
   BeatResult beats;                        // the chosen tracker's bpm, frames, times (intermediates: librosa only)
   BeatTracker beat_tracker = BeatTracker::librosa;
   BarResult bars;                          // meter, downbeats, beat positions (BeatTracker::m2d only; meter 0 else)
+  BeatActivation activation;               // the beat network's (BeatTracker::m2d with 128 mel bands; else empty)
+  std::vector<TempoCandidate> tempo_candidates;  // what the m2d tracker weighed (with the beat network)
   // Seconds per stage of this call (load = decode + downmix + resample, streamed together;
   // decode and resample are its two parts): wall clock, and the process CPU time (all threads),
   // which stays meaningful on a loaded machine.

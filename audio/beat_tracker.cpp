@@ -61,6 +61,8 @@ double class_ratio(const std::vector<double>& strength, int m) {
 constexpr double kMinSalienceKept = 0.7;
 // Floor of the comb in the candidate score (a negative one would flip it).
 constexpr double kMinPeriodicity = 1e-3;
+// A first or last beat whose interval is this far from the median interval is off the grid.
+constexpr double kEndSlack = 0.15;
 // Multiples of a candidate's lag in its comb.
 constexpr int kCombTeeth = 4;
 // Tie-break tempo prior: log-normal, centred here, this many octaves wide (a factor 2 costs 20 %).
@@ -94,11 +96,35 @@ std::vector<float> align_librosa_onset(const std::vector<float>& onset, const Mu
   return aligned;
 }
 
-BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& c) {
-  validate(c);
+namespace {
+
+// The tracker over an envelope whose frame t is the music at t * hop (aligned), beats shifted by
+// offset_seconds at the end.
+// How the tracker picks a metrical level among the candidates: over the onset envelope by the
+// hand-set score and the faster-level rule; over the network's activation by a linear score of
+// the candidate's features learned on the training set (tools/beat_net/train_tempo_choice.py).
+enum class LevelChoice { rules, learned };
+
+// Learned weights of the level choice, per feature of TempoCandidate (tempo_features order):
+// log2(bpm / 115), its square, log(salience / the best candidate's), log(comb), the class ratios
+// over 2 and over 3 beats, and whether the candidate has a x2 relative whose class ratio says its
+// beats are even (0/1).
+constexpr double kLevelWeights[] = {1.1438, -0.8360, 1.6391, 1.6826, 1.4692, 0.2545, -0.8643};
+
+}  // namespace
+
+std::vector<double> tempo_features(const TempoCandidate& k) {
+  const double oct = std::log2(k.bpm / kPriorBpm);
+  return {oct, oct * oct, std::log(std::max(1e-6, k.salience_share)), std::log(std::max(kMinPeriodicity, k.comb)),
+          k.ratio2, k.ratio3, k.even_double ? 1.0 : 0.0};
+}
+
+namespace {
+
+BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatConfig& c, double offset_seconds,
+                          LevelChoice choice, std::vector<TempoCandidate>* report) {
   BeatResult out;
-  const int n = static_cast<int>(onset.size());
-  const std::vector<float> aligned = align_librosa_onset(onset, c);
+  const int n = static_cast<int>(aligned.size());
   std::vector<double> o(aligned.begin(), aligned.end());
   if (std::all_of(o.begin(), o.end(), [](double v) { return v == 0; })) return out;
 
@@ -162,6 +188,15 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
       if (!seen) cands.push_back(track(bpm));
     }
     if (cands.empty()) cands.push_back(track(60.0 * fps / top_lag));
+    // Over the activation, also twice each candidate (a fast song whose strongest periodicity is
+    // 2.5 beats long has its tempo among no relative of it).
+    if (choice == LevelChoice::learned)
+      for (size_t i = 0, n0 = cands.size(); i < n0; ++i) {
+        const double want = 2 * cands[i].bpm;
+        bool seen = want > c.max_bpm || lag_of(want) < 2;
+        for (const Candidate& k : cands) seen = seen || std::abs(k.bpm / want - 1) < 0.03;
+        if (!seen) cands.push_back(track(want));  // not refined: at short lags a frame is 4-7 % of the lag
+      }
     const double ac_top = ac[top] > 0 ? ac[top] : 1.0;
     // Comb: the mean autocorrelation at 1, 2, 3 and 4 times a candidate's lag. A beat repeats at
     // the half bar and the bar; a 4:3 or 3:2 level (the dotted eighth of a 3-3-2 rhythm) repeats
@@ -184,9 +219,9 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
     int pick = 0;
     for (int i = 1; i < static_cast<int>(cands.size()); ++i)
       if (score(cands[i]) > score(cands[pick])) pick = i;
-    // Then faster, to a candidate x2 or x3, while the beats between are as strong as the beats and
-    // sit on onsets as well (a level between the onsets loses salience).
-    for (bool faster = true; faster;) {
+    // Then faster, to x2 or x3, while the beats between are as strong as the beats and sit on
+    // onsets as well (a level between the onsets loses salience).
+    for (bool faster = choice == LevelChoice::rules; faster;) {
       faster = false;
       for (int m : {2, 3})
         for (int i = 0; i < static_cast<int>(cands.size()) && !faster; ++i)
@@ -197,6 +232,38 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
             faster = true;
           }
     }
+    std::vector<TempoCandidate> described;
+    double top_salience = 0;
+    for (const Candidate& k : cands) top_salience = std::max(top_salience, k.salience);
+    for (const Candidate& k : cands) {
+      TempoCandidate d;
+      d.bpm = k.bpm;
+      d.salience_share = top_salience > 0 ? k.salience / top_salience : 0.0;
+      d.comb = comb(k);
+      d.ratio2 = class_ratio(k.strength, 2);
+      d.ratio3 = class_ratio(k.strength, 3);
+      described.push_back(d);
+    }
+    for (TempoCandidate& d : described)
+      for (const TempoCandidate& e : described)
+        d.even_double = d.even_double || (std::abs(e.bpm / (2 * d.bpm) - 1) < 0.03 && e.ratio2 >= c.subdivision_ratio);
+    if (choice == LevelChoice::learned) {
+      double best_score = -1e300;
+      for (size_t i = 0; i < described.size(); ++i) {
+        const std::vector<double> f = tempo_features(described[i]);
+        double sc = 0;
+        for (size_t q = 0; q < f.size(); ++q) sc += kLevelWeights[q] * f[q];
+        described[i].score = sc;
+        if (sc > best_score) {
+          best_score = sc;
+          pick = static_cast<int>(i);
+        }
+      }
+    } else {
+      for (size_t i = 0; i < described.size(); ++i) described[i].score = score(cands[i]);
+    }
+    described[static_cast<size_t>(pick)].chosen = true;
+    if (report) *report = std::move(described);
     best = std::move(cands[pick]);
   }
 
@@ -211,7 +278,7 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
       const double den = y0 - 2 * y1 + y2;
       if (den < 0) t += std::clamp(0.5 * (y0 - y2) / den, -0.5, 0.5);
     }
-    const double sec = std::max(0.0, t / fps + c.offset_seconds);
+    const double sec = std::max(0.0, t / fps + offset_seconds);
     if (!out.times.empty() && sec <= out.times.back()) continue;
     out.times.push_back(sec);
     out.frames.push_back(static_cast<int64_t>(std::lround(sec * fps)));
@@ -221,11 +288,36 @@ BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatCon
   if (!gaps.empty()) {
     std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
     out.bpm = 60.0 / gaps[gaps.size() / 2];
+    // The first and last beats have evidence on one side only: one off the grid (its interval
+    // more than kEndSlack away from the median) is dropped rather than danced on.
+    const double median = gaps[gaps.size() / 2];
+    const auto off_grid = [&](double gap) { return std::abs(gap / median - 1) > kEndSlack; };
+    while (out.times.size() > 2 && off_grid(out.times.back() - out.times[out.times.size() - 2])) {
+      out.times.pop_back();
+      out.frames.pop_back();
+    }
+    while (out.times.size() > 2 && off_grid(out.times[1] - out.times[0])) {
+      out.times.erase(out.times.begin());
+      out.frames.erase(out.frames.begin());
+    }
   } else {
     out.bpm = best.bpm;
   }
   out.period = static_cast<int>(std::lround(lag_of(best.bpm)));
   return out;
+}
+
+}  // namespace
+
+BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& c) {
+  validate(c);
+  return track_envelope(align_librosa_onset(onset, c), c, c.offset_seconds, LevelChoice::rules, nullptr);
+}
+
+BeatResult track_beats_activation(const std::vector<float>& activation, const MusicalBeatConfig& c,
+                                  std::vector<TempoCandidate>* candidates) {
+  validate(c);
+  return track_envelope(activation, c, c.activation_offset_seconds, LevelChoice::learned, candidates);
 }
 
 }  // namespace m2d

@@ -32,7 +32,10 @@ struct MusicalBeatConfig {
                                     // stronger one is a subdivision, in (0, 1]
   double offset_seconds = 0.010;  // added to every beat time: the flux peak comes before the
                                   // attack's perceived onset (measured on MIDI renders, docs/beats.md)
+  double activation_offset_seconds = 0.0;  // the same for the beat network's activation
   double bpm = 0;                 // > 0: use this tempo instead of choosing one
+  bool network = true;            // track the beat network's activation (audio/beat_net.h) where
+                                  // the analysis has a 128-band mel spectrogram; else the envelope
 };
 
 void validate(const MusicalBeatConfig& c);  // throws Error(bad_argument) naming the field
@@ -45,6 +48,27 @@ std::vector<float> align_librosa_onset(const std::vector<float>& onset, const Mu
 // intervals), frames (nearest frame of each beat) and times (sub-frame, seconds); the
 // intermediates of BeatResult are left empty. An all-zero envelope gives no beats.
 BeatResult track_beats_m2d(const std::vector<float>& onset, const MusicalBeatConfig& config = {});
+
+// A tempo the tracker considered: a metrical level, tracked at that fixed tempo.
+struct TempoCandidate {
+  double bpm = 0;
+  double salience_share = 0;  // mean activation at its beats / the most salient candidate's
+  double comb = 0;            // autocorrelation at 1..4 times its lag / the strongest (>= 1e-3)
+  double ratio2 = 0, ratio3 = 0;  // weakest / strongest beat class by index mod 2, mod 3
+  bool even_double = false;   // a x2 candidate's beats are even (its ratio2 >= subdivision_ratio)
+  double score = 0;           // the level choice's score
+  bool chosen = false;
+};
+
+// The level choice's features of a candidate (the order of its learned weights).
+std::vector<double> tempo_features(const TempoCandidate& candidate);
+
+// The same tracker over the beat network's activation [T] (audio/beat_net.h: frame t centred at
+// t * hop, no shift to undo), beats moved by activation_offset_seconds. The metrical level is
+// the candidate (the strongest periodicity's relatives x1/3..x3 and twice each) with the best
+// learned score; candidates, when given, receives them all.
+BeatResult track_beats_activation(const std::vector<float>& activation, const MusicalBeatConfig& config = {},
+                                  std::vector<TempoCandidate>* candidates = nullptr);
 
 
 }  // namespace m2d

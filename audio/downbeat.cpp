@@ -65,10 +65,12 @@ void validate(const MeterConfig& c) {
             c.weight_harmonic + c.weight_low + c.weight_accent > 0,
         "cue weights must be >= 0 and not all 0");
   check(c.prior_four >= 0, "prior_four must be >= 0");
+  check(c.weight_network >= 0, "weight_network must be >= 0");
 }
 
 BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const std::vector<int64_t>& beat_frames,
-                     const std::vector<double>& beat_times, const MeterConfig& c) {
+                     const std::vector<double>& beat_times, const MeterConfig& c,
+                     const std::vector<float>& downbeat_activation) {
   validate(c);
   check(beat_frames.size() == beat_times.size(), "beat frames and times differ in number");
   BarResult r;
@@ -100,14 +102,18 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
     if (norm > 0)
       for (double& v : spans[i]) v /= norm;
   }
-  std::vector<double> low(nb, 0.0), acc(nb, 0.0);
+  std::vector<double> low(nb, 0.0), acc(nb, 0.0), net(nb, 0.0);
+  const bool with_net = !downbeat_activation.empty();
   for (int i = 0; i < nb; ++i)
     for (int64_t t = std::max<int64_t>(0, f[i] - 1); t <= std::min<int64_t>(T - 1, f[i] + 1); ++t) {
       low[i] = std::max(low[i], static_cast<double>(low_flux[t]));
       if (t < static_cast<int64_t>(onset.size())) acc[i] = std::max(acc[i], static_cast<double>(onset[t]));
+      if (t < static_cast<int64_t>(downbeat_activation.size()))
+        net[i] = std::max(net[i], static_cast<double>(downbeat_activation[t]));
     }
   standardise(low);
   standardise(acc);
+  if (with_net) standardise(net);
   // Harmonic change at beat i for bars of m beats: 1 - cosine between the mean (centred) spectra
   // of the m beats after and the m beats before; a bar-long span averages the melody out.
   std::vector<std::vector<double>> prefix(nb + 1, std::vector<double>(nh, 0.0));
@@ -154,7 +160,8 @@ BarResult track_bars(const Matrix& mel, const std::vector<float>& onset, const s
   for (int m : kMeters) {
     const std::vector<double>& harm = harms[m - kMeters[0]];
     std::vector<double> cue(nb);
-    for (int i = 0; i < nb; ++i) cue[i] = c.weight_harmonic * harm[i] + c.weight_low * low[i] + c.weight_accent * acc[i];
+    for (int i = 0; i < nb; ++i)
+      cue[i] = c.weight_harmonic * harm[i] + c.weight_low * low[i] + c.weight_accent * acc[i] + c.weight_network * net[i];
     std::vector<double> sum(m, 0.0);
     std::vector<int> cnt(m, 0);
     for (int i = 1; i < nb; ++i) {  // beat 0 has no span before it

@@ -21,6 +21,7 @@ struct MeterConfig {
   double mid_hz = 2000;          // harmonic band: [low_hz, mid_hz], > low_hz
   double weight_harmonic = 1.0, weight_low = 0.6, weight_accent = 0.3;  // >= 0, not all 0
   double prior_four = 0.05;      // score bonus of 4 beats per bar (the common case), >= 0
+  double weight_network = 1.0;   // of the beat network's downbeat activation (audio/beat_net.h), >= 0
 };
 
 void validate(const MeterConfig& c);  // throws Error(bad_argument) naming the field
@@ -41,8 +42,10 @@ std::vector<float> low_band_onset(const Matrix& mel_power, int sample_rate, doub
 
 // mel_power: [n_mels, T] mel power spectrogram (Slaney, fmin 0, fmax sr/2) of the song;
 // onset: its onset envelope [T] aligned to the frames (the m2d tracker's); beat_frames/times: the
-// beats. Fewer than 8 beats give meter 0 and no downbeats.
+// beats; downbeat_activation: the beat network's downbeat activation [T] (a fourth cue, standardised
+// like the others; empty: none). Fewer than 8 beats give meter 0 and no downbeats.
 BarResult track_bars(const Matrix& mel_power, const std::vector<float>& onset, const std::vector<int64_t>& beat_frames,
-                     const std::vector<double>& beat_times, const MeterConfig& config = {});
+                     const std::vector<double>& beat_times, const MeterConfig& config = {},
+                     const std::vector<float>& downbeat_activation = {});
 
 }  // namespace m2d

@@ -1,4 +1,4 @@
-// m2d-analyze AUDIO --json OUT.json [--mel OUT.npy] [--mel-db OUT.npy] [--onset OUT.npy]
+// m2d-analyze AUDIO --json OUT.json [--mel OUT.npy] [--mel-db OUT.npy] [--onset OUT.npy] [--beat-activation OUT.npy]
 //             [--phrase-tensors OUT.npy] [phrase options]
 // The librosa-compatible front end on one file (audio/analysis.h); the settings are options with
 // SPEC §3's defaults. Outputs are written atomically.
@@ -8,6 +8,7 @@
 #include <string>
 
 #include "audio/analysis.h"
+#include "audio/beat_net.h"
 #include "common/atomic_file.h"
 #include "common/error.h"
 #include "common/npy.h"
@@ -18,7 +19,7 @@
 namespace {
 
 struct Options {
-  std::string audio, json, mel, mel_db, onset, resampler = "kaiser_best", beats = "m2d";
+  std::string audio, json, mel, mel_db, onset, beat_activation, tempo_candidates, resampler = "kaiser_best", beats = "m2d";
   m2d::AnalysisConfig config;
   std::string phrase_tensors, cap_rule = "cap_beat";
   m2d::SongConfig song;
@@ -31,6 +32,10 @@ void add_options(CLI::App& app, Options& o) {
   app.add_option("--mel", o.mel, "write the mel power spectrogram [n_mels, frames] float32 .npy");
   app.add_option("--mel-db", o.mel_db, "write power_to_db(mel, ref=max) [n_mels, frames] float32 .npy");
   app.add_option("--onset", o.onset, "write the onset envelope [frames] float32 .npy");
+  app.add_option("--beat-activation", o.beat_activation,
+                 "write the beat network's beat and downbeat activations [2, frames] float32 .npy (128 mel bands)");
+  app.add_option("--tempo-candidates", o.tempo_candidates,
+                 "write the tempi the m2d tracker weighed, with their features and scores, as JSON");
   app.add_option("--sr", o.config.sample_rate, "analysis sample rate, Hz")->capture_default_str();
   app.add_option("--resampler", o.resampler, "kaiser_best (librosa/resampy parity) or soxr (faster)")->capture_default_str();
   app.add_option("--n-fft", o.config.mel.n_fft, "FFT size, samples")->capture_default_str();
@@ -83,6 +88,18 @@ void run(Options& o) {
   if (!o.mel.empty()) m2d::npy_write_f32(o.mel, r.mel.data.data(), {r.mel.rows, r.mel.cols});
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
+  if (!o.beat_activation.empty()) {
+    const m2d::BeatActivation a = r.activation.beat.empty() ? m2d::beat_activation(r.mel) : r.activation;
+    std::vector<float> both = a.beat;
+    both.insert(both.end(), a.downbeat.begin(), a.downbeat.end());
+    m2d::npy_write_f32(o.beat_activation, both.data(), {2, static_cast<int64_t>(a.beat.size())});
+  }
+  if (!o.tempo_candidates.empty()) {
+    nlohmann::json cands = nlohmann::json::array();
+    for (const m2d::TempoCandidate& k : r.tempo_candidates)
+      cands.push_back({{"bpm", k.bpm}, {"features", m2d::tempo_features(k)}, {"score", k.score}, {"chosen", k.chosen}});
+    m2d::write_file_atomic(o.tempo_candidates, cands.dump(1) + "\n");
+  }
   m2d::write_file_atomic(o.json, sa.json.dump(2) + "\n");
   outputs_stage.stop();
   if (profile) std::fprintf(stderr, "m2d-analyze: profile of %s\n%s", o.audio.c_str(), profile->table(m2d::wall_seconds() - t0).c_str());

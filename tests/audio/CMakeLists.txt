@@ -8,3 +8,7 @@ m2d_test(test_audio_corpus SOURCES test_corpus.cpp npz.cpp DEPS ZLIB::ZLIB CORPU
 m2d_test(test_audio_truncated SOURCES test_truncated.cpp DEPS PkgConfig::SNDFILE)
 # m2d's beat tracker, downbeats, meter and phrases in bars on synthetic songs made in the test.
 m2d_test(test_musical_time SOURCES test_musical_time.cpp)
+# The beat network against its NumPy twin, on a synthetic drum song made in the test.
+add_test(NAME test_beat_net COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/test_beat_net.py ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}
+                                    ${PROJECT_SOURCE_DIR})
+set_tests_properties(test_beat_net PROPERTIES LABELS fast TIMEOUT 120)

@@ -228,6 +228,30 @@ def generate(spec):
             if b < 0 or (bi < 0 and b >= pickup):
                 continue
             in_bar = bi >= 0
+            if in_bar and "pattern" in spec:
+                # A groove of the training set (tools/beat_net): per part the positions in the bar
+                # (beats, fractions for syncopation); the song's beats stay the MIDI grid's.
+                pat = spec["pattern"]
+
+                def hits(part):
+                    return [int(round((p - j) * beat_ticks)) for p in pat.get(part, []) if j <= p < j + 1]
+                for d in hits("kick"):
+                    note(9, at(b) + d, 60, GM_KICK, 110 if d == 0 and j == 0 else 95)
+                for d in hits("snare"):
+                    note(9, at(b) + d, 60, GM_SNARE, 90)
+                for d in hits("hat"):
+                    note(9, at(b) + d, 30, pat.get("hat_note", GM_HAT), 60)
+                for d in hits("bass"):
+                    note(1, at(b) + d, sub_ticks - 20, chord_root - 12 + (7 if d and rng.random() < 0.3 else 0), 95)
+                for d in hits("comp"):
+                    for p in triad:
+                        note(0, at(b) + d, sub_ticks - 20, p + 12, 60)
+                if pat.get("pad") and j == 0:
+                    for p in triad:
+                        note(0, at(b), per_bar * beat_ticks - 20, p, 40)
+                for d in hits("lead"):
+                    note(2, at(b) + d, sub_ticks - 20, root + 24 + rng.choice(MAJOR), 80)
+                continue
             if spec.get("drums", True):
                 kick = (j == 0) or (per_bar == 4 and j == 2 and spec.get("kick3", True))
                 if in_bar and kick:

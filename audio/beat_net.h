@@ -1,0 +1,36 @@
+// The beat network (docs/beats.md): per frame of a song, how likely a beat and a downbeat fall
+// on it, from pooled mel-band onsets and levels. A temporal convolution network (an input
+// convolution, residual blocks of dilated convolutions 1..64 frames apart: +-2.9 s of context,
+// two 1x1 heads) trained by tools/beat_net/train_beat_net.py on MIDI renders whose beats are known
+// (generated songs and grooves, MMA arrangements; none of the development set), its 13 k weights
+// compiled in (audio/beat_net_weights.inc). The m2d tracker (audio/beat_tracker.h) tracks this activation
+// instead of the onset envelope: the envelope rises on every note, the activation on the notes
+// that carry the beat (kick and snare against hi-hat and off-beat comping).
+// Pure functions; deterministic, thread-safe.
+#pragma once
+
+#include <vector>
+
+#include "audio/mel.h"
+
+namespace m2d {
+
+// The network reads a 128-band mel spectrogram; other band counts have no activation.
+constexpr int kBeatNetMels = 128;
+
+// [T, 2 * bands] row-major: per frame and pooled band (8 mel bands each) the rise in dB from the
+// previous frame over the song's mean rise, then the level (0 at 80 dB below the song's loudest
+// pooled band-frame, 1 at it). mel_power: [128, T] mel power spectrogram. Throws
+// Error(bad_argument) for another band count.
+std::vector<float> beat_net_features(const Matrix& mel_power);
+
+struct BeatActivation {
+  std::vector<float> beat;      // [T] in (0, 1): a beat at frame t (centred at t * hop)
+  std::vector<float> downbeat;  // [T] in (0, 1): a downbeat at frame t
+};
+
+// The network over a [128, T] mel power spectrogram. Throws Error(bad_argument) for another band
+// count.
+BeatActivation beat_activation(const Matrix& mel_power);
+
+}  // namespace m2d

@@ -1,0 +1,115 @@
+#!/usr/bin/python3
+"""The beat network (audio/beat_net.h) against a NumPy twin written from its weight file
+(audio/beat_net_weights.inc) and docs/beats.md: m2d-analyze's --beat-activation on a synthetic
+drum-and-chord song equals the twin's activations (beat and downbeat), and the beat activation
+peaks on the song's beats and not on its off-beat hi-hats.
+
+    /usr/bin/python3 tests/audio/test_beat_net.py BIN_DIR SOURCE_DIR"""
+import os
+import re
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+import soundfile as sf
+
+bin_dir, src = sys.argv[1], sys.argv[2]
+SR, HOP = 22050, 512
+
+
+def weights(path):
+    text = open(path).read()
+    ints = {k: int(v) for k, v in re.findall(r"(kBeatNet\w+) = (\d+)", text)}
+    arrays = {}
+    for name, body in re.findall(r"constexpr (?:float|int) (kBeatNet\w+)\[\d+\] = \{([^}]*)\}", text):
+        arrays[name] = np.array([float(v.rstrip("f")) for v in body.split(",")])
+    return ints, arrays
+
+
+def conv(x, w, b, dilation):
+    """torch.nn.Conv1d over x [T, in] with weight [out, in, taps] (taps centred), zero padding."""
+    out_ch, in_ch, taps = w.shape
+    T = len(x)
+    y = np.tile(b, (T, 1))
+    for k in range(taps):
+        shift = (k - taps // 2) * dilation
+        src_t = np.arange(T) + shift
+        ok = (src_t >= 0) & (src_t < T)
+        y[ok] += x[src_t[ok]] @ w[:, :, k].T
+    return y
+
+
+def twin(mel, ints, a):
+    """[2, T]: beat and downbeat activation, from the weight file alone."""
+    bands, ch, blocks = ints["kBeatNetBands"], ints["kBeatNetChannels"], ints["kBeatNetBlocks"]
+    d = 10.0 * np.log10(np.maximum(mel.astype(np.float64), 1e-10))
+    p = d.reshape(bands, -1, d.shape[1]).mean(axis=1)
+    top = p.max()
+    p = np.maximum(p, top - 80.0)
+    flux = np.zeros_like(p)
+    flux[:, 1:] = np.maximum(0.0, p[:, 1:] - p[:, :-1])
+    flux /= flux.mean() + 1e-6
+    x = np.concatenate([flux, (p - top) / 80.0 + 1.0]).T            # [T, 2 bands]
+    h = np.maximum(0.0, conv(x, a["kBeatNetInW"].reshape(ch, 2 * bands, 3), a["kBeatNetInB"], 1))
+    dil_w, dil_b = a["kBeatNetDilW"].reshape(blocks, ch, ch, 3), a["kBeatNetDilB"].reshape(blocks, ch)
+    mix_w, mix_b = a["kBeatNetMixW"].reshape(blocks, ch, ch, 1), a["kBeatNetMixB"].reshape(blocks, ch)
+    for k, dil in enumerate(a["kBeatNetDilations"].astype(int)):
+        h = h + conv(np.maximum(0.0, conv(h, dil_w[k], dil_b[k], dil)), mix_w[k], mix_b[k], 1)
+    logits = conv(h, a["kBeatNetHeadW"].reshape(2, ch, 1), a["kBeatNetHeadB"], 1)
+    return (1.0 / (1.0 + np.exp(-logits))).T
+
+
+def song(bpm=112.0, seconds=16.0):
+    """Kick on 1 and 3, snare on 2 and 4, closed hi-hat on every eighth, a chord per bar."""
+    rng = np.random.default_rng(7)
+    n = int(seconds * SR)
+    y = np.zeros(n)
+    beat = 60.0 / bpm
+    t = np.arange(int(0.25 * SR)) / SR
+    kick = np.sin(2 * np.pi * (50 + 60 * np.exp(-t * 30)) * t) * np.exp(-t * 12)
+    snare = rng.standard_normal(len(t)) * np.exp(-t * 25) * 0.6
+    hat = rng.standard_normal(len(t)) * np.exp(-t * 80) * 0.15
+    hat = np.diff(hat, prepend=0.0)
+    beats = np.arange(0.5, seconds - 0.5, beat)
+    for i, b in enumerate(beats):
+        k = int(b * SR)
+        hit = kick if i % 2 == 0 else snare
+        y[k:k + len(hit)] += hit[:n - k]
+        for off in (0.0, 0.5):
+            j = int((b + off * beat) * SR)
+            y[j:j + len(hat)] += hat[:n - j]
+        if i % 4 == 0:
+            tt = np.arange(min(int(4 * beat * SR), n - k)) / SR
+            y[k:k + len(tt)] += 0.1 * sum(np.sin(2 * np.pi * f * tt) for f in (261.6, 329.6, 392.0)) * np.exp(-tt)
+    return (y / np.abs(y).max() * 0.8).astype(np.float32), beats
+
+
+def main():
+    ints, arrays = weights(os.path.join(src, "audio", "beat_net_weights.inc"))
+    with tempfile.TemporaryDirectory(prefix="m2d_beat_net_") as tmp:
+        y, beats = song()
+        wav = os.path.join(tmp, "song.wav")
+        sf.write(wav, y, SR)
+        mel_path, act_path = os.path.join(tmp, "mel.npy"), os.path.join(tmp, "act.npy")
+        subprocess.run([os.path.join(bin_dir, "m2d-analyze"), wav, "--json", os.path.join(tmp, "a.json"), "--mel", mel_path,
+                        "--beat-activation", act_path, "--threads", "1"], check=True, stdout=subprocess.DEVNULL)
+        mel, act = np.load(mel_path), np.load(act_path)
+    ref = twin(mel, ints, arrays)
+    act_beat, act_down = act
+    assert act.shape == ref.shape, (act.shape, ref.shape)
+    diff = np.max(np.abs(ref - act))
+    print("activation: %d frames, max |m2d - twin| = %.2e" % (act.shape[1], diff))
+    assert diff < 1e-4, "the C++ activation differs from the NumPy twin by %g" % diff
+    fps = SR / HOP
+    def at(curve, times):
+        return np.mean([curve[max(0, f - 1):f + 2].max() for f in np.round(times * fps).astype(int)])
+    beats = beats[1:-1]
+    on, off = at(act_beat, beats), at(act_beat, beats + 30 / 112)
+    print("beat activation: %.3f on the beats, %.3f on the off-beat hi-hats" % (on, off))
+    assert on > 0.3 and on > 4 * off, "the beat activation does not mark the beats"
+    print("ok")
+
+
+if __name__ == "__main__":
+    main()
