@@ -104,10 +104,14 @@ def main():
     fps = SR / HOP
     def at(curve, times):
         return np.mean([curve[max(0, f - 1):f + 2].max() for f in np.round(times * fps).astype(int)])
+    beats_index = np.arange(1, len(beats) - 1)
     beats = beats[1:-1]
     on, off = at(act_beat, beats), at(act_beat, beats + 30 / 112)
     print("beat activation: %.3f on the beats, %.3f on the off-beat hi-hats" % (on, off))
     assert on > 0.3 and on > 4 * off, "the beat activation does not mark the beats"
+    downs, others = at(act_down, beats[beats_index % 4 == 0]), at(act_down, beats[beats_index % 4 != 0])
+    print("downbeat activation: %.3f on the bar lines (a new chord), %.3f on the other beats" % (downs, others))
+    assert downs > 2 * others, "the downbeat activation does not mark the bar lines"
     print("ok")
 
 

@@ -65,9 +65,10 @@ Song make_song(int meter, int pickup, double period, double seconds, int sub = 1
   return s;
 }
 
-m2d::AnalysisResult analyze(const Song& s, int threads) {
+m2d::AnalysisResult analyze(const Song& s, int threads, bool network = true) {
   m2d::AnalysisConfig c;
   c.beat_tracker = m2d::BeatTracker::m2d;
+  c.m2d_beat.network = network;
   c.threads = threads;
   return m2d::analyze_samples(s.y, c);
 }
@@ -99,17 +100,32 @@ bool sanitized() { return std::getenv("M2D_SANITIZED") != nullptr; }
 
 TEST_SUITE("audio") {
 TEST_CASE("musical time: click-and-chord songs give their beats, meter and downbeats") {
-  // 24 s under the sanitizers too: on a 14 s excerpt of the 6/8 song with a pickup the tracker
-  // takes the 3/4 reading (two eighths a beat, docs/beats.md), so a shorter song tests another case.
-  const double seconds = 24;
+  // 14 s and 24 s: on the 14 s 6/8 song with a pickup the onset-envelope tracker took the 3/4
+  // reading (two eighths a beat, docs/beats.md); the beat network counts it right.
   struct Case { const char* name; int meter, pickup; double period; int sub; };
+  for (const double seconds : {14.0, 24.0})
   for (const Case& k : {Case{"2/4", 2, 0, 0.5, 1}, Case{"2/4 pickup", 2, 1, 0.45, 1}, Case{"3/4", 3, 0, 0.5, 1},
                         Case{"3/4 pickup", 3, 2, 0.42, 1}, Case{"4/4", 4, 0, 0.5, 1}, Case{"4/4 pickup", 4, 1, 0.55, 1},
                         Case{"6/8", 2, 0, 0.6, 3}, Case{"6/8 pickup", 2, 1, 0.66, 3}}) {
     const std::string name = k.name;
     CAPTURE(name);
+    CAPTURE(seconds);
     const Song s = make_song(k.meter, k.pickup, k.period, seconds, k.sub);
     const m2d::AnalysisResult r = analyze(s, 2);
+    CHECK(r.beats.bpm == doctest::Approx(60.0 / k.period).epsilon(0.03));
+    check_bars(s, r);
+  }
+}
+
+TEST_CASE("musical time: without the beat network the onset-envelope tracker gives the same on 24 s songs") {
+  struct Case { const char* name; int meter, pickup; double period; int sub; };
+  for (const Case& k : {Case{"2/4 pickup", 2, 1, 0.45, 1}, Case{"3/4", 3, 0, 0.5, 1}, Case{"4/4 pickup", 4, 1, 0.55, 1},
+                        Case{"6/8 pickup", 2, 1, 0.66, 3}}) {
+    const std::string name = k.name;
+    CAPTURE(name);
+    const Song s = make_song(k.meter, k.pickup, k.period, 24, k.sub);
+    const m2d::AnalysisResult r = analyze(s, 2, false);
+    CHECK(r.activation.beat.empty());
     CHECK(r.beats.bpm == doctest::Approx(60.0 / k.period).epsilon(0.03));
     check_bars(s, r);
   }

@@ -11,7 +11,8 @@ and downbeat. Targets: 1 at the frame nearest each true beat (downbeat) and 0.5 
 binary cross-entropy, Adam, random 12-second crops; deterministic for a seed.
 
 Usage: /usr/bin/python3 tools/beat_net/train_beat_net.py TRAIN_DIR [--bin build/bin] [--out audio/beat_net_weights.inc]
-       [--steps 3000] [--seed 1] [--cache FEATURES.npz] [--exclude NAME_PREFIX,...]"""
+       [--steps 3000] [--seed 1] [--pos-share 6] [--cache FEATURES.npz] [--exclude NAME_PREFIX,...]
+(the defaults are the shipped weights'; --pos-share S weights positives by 1/S of the class imbalance)"""
 import glob
 import json
 import os
@@ -23,7 +24,7 @@ import numpy as np
 import torch
 
 BANDS = 16          # pooled mel bands (8 of the 128 each)
-CHANNELS = int(os.environ.get("M2D_BEAT_NET_CHANNELS", "20"))
+CHANNELS = 20
 DILATIONS = [1, 2, 4, 8, 16, 32, 64]
 TOP_DB = 80.0
 SR, HOP = 22050, 512
@@ -121,7 +122,7 @@ def main():
     steps, seed = int(opt("--steps", "3000")), int(opt("--seed", "1"))
     cache = opt("--cache", "")
     exclude = [p for p in opt("--exclude", "").split(",") if p]
-    pos_share = float(opt("--pos-share", "2"))
+    pos_share = float(opt("--pos-share", "6"))
     if not argv:
         sys.exit(__doc__)
     if cache and os.path.exists(cache):  # the features and targets of an earlier run on the same folder
