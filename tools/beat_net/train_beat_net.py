@@ -13,11 +13,11 @@ binary cross-entropy, Adam, random 12-second crops; deterministic for a seed.
 Usage: /usr/bin/python3 tools/beat_net/train_beat_net.py TRAIN_DIR [--bin build/bin] [--out audio/beat_net_weights.inc]
        [--steps 3000] [--seed 1] [--pos-share 6] [--cache FEATURES.npz] [--exclude NAME_PREFIX,...]
 (the defaults are the shipped weights'; --pos-share S weights positives by 1/S of the class imbalance)"""
+import argparse
 import glob
 import json
 import os
 import subprocess
-import sys
 import tempfile
 
 import numpy as np
@@ -29,6 +29,7 @@ DILATIONS = [1, 2, 4, 8, 16, 32, 64]
 TOP_DB = 80.0
 SR, HOP = 22050, 512
 CROP = 512          # frames per training crop (11.9 s)
+
 
 
 def beat_net_features(mel):
@@ -108,29 +109,24 @@ def write_inc(net, path):
 
 
 def main():
-    argv = sys.argv[1:]
-
-    def opt(name, default):
-        if name in argv:
-            i = argv.index(name)
-            v = argv[i + 1]
-            del argv[i:i + 2]
-            return v
-        return default
-    binary = os.path.join(opt("--bin", "build/bin"), "m2d-analyze")
-    out = opt("--out", "audio/beat_net_weights.inc")
-    steps, seed = int(opt("--steps", "3000")), int(opt("--seed", "1"))
-    cache = opt("--cache", "")
-    exclude = [p for p in opt("--exclude", "").split(",") if p]
-    pos_share = float(opt("--pos-share", "6"))
-    if not argv:
-        sys.exit(__doc__)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("train_dir")
+    ap.add_argument("--bin", default="build/bin")
+    ap.add_argument("--out", default="audio/beat_net_weights.inc")
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--pos-share", type=float, default=6.0, help="positives weighted by 1/S of the class imbalance")
+    ap.add_argument("--cache", default="", help="features and targets of an earlier run on the same folder")
+    ap.add_argument("--exclude", default="", help="comma-separated song-name prefixes left out")
+    a = ap.parse_args()
+    binary, out, steps, seed, pos_share, cache = os.path.join(a.bin, "m2d-analyze"), a.out, a.steps, a.seed, a.pos_share, a.cache
+    exclude = [p for p in a.exclude.split(",") if p]
     if cache and os.path.exists(cache):  # the features and targets of an earlier run on the same folder
         z = np.load(cache)
         lengths = np.cumsum(z["lengths"])[:-1]
         names, feats, Ys = list(z["names"]), np.split(z["F"], lengths), np.split(z["Y"], lengths)
     else:
-        names, feats, Ys = load(argv[0], binary)
+        names, feats, Ys = load(a.train_dir, binary)
         if cache:
             np.savez(cache, names=names, F=np.concatenate(feats), Y=np.concatenate(Ys), lengths=[len(f) for f in feats])
     keep = [i for i, nm in enumerate(names) if not any(nm.startswith(p) for p in exclude)]

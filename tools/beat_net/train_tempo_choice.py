@@ -7,11 +7,11 @@ of a linear score) is fitted to pick the candidate within 4 % of the true tempo;
 are left out and counted. Prints the weights as C++ and the share of songs picked right.
 
 Usage: /usr/bin/python3 tools/beat_net/train_tempo_choice.py TRAIN_DIR [--bin build/bin] [--jobs 2] [--l2 0.01]"""
+import argparse
 import glob
 import json
 import os
 import subprocess
-import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
@@ -30,20 +30,14 @@ def candidates(binary, audio, tmp):
 
 
 def main():
-    argv = sys.argv[1:]
-
-    def opt(name, default):
-        if name in argv:
-            i = argv.index(name)
-            v = argv[i + 1]
-            del argv[i:i + 2]
-            return v
-        return default
-    binary = os.path.join(opt("--bin", "build/bin"), "m2d-analyze")
-    jobs, l2 = int(opt("--jobs", "2")), float(opt("--l2", "0.01"))
-    if not argv:
-        sys.exit(__doc__)
-    gts = sorted(glob.glob(os.path.join(argv[0], "*.gt.json")))
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("train_dir")
+    ap.add_argument("--bin", default="build/bin")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--l2", type=float, default=0.01)
+    a = ap.parse_args()
+    binary, jobs, l2 = os.path.join(a.bin, "m2d-analyze"), a.jobs, a.l2
+    gts = sorted(glob.glob(os.path.join(a.train_dir, "*.gt.json")))
     with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(jobs) as ex:
         all_cands = list(ex.map(lambda g: candidates(binary, g[:-len(".gt.json")] + ".flac", tmp), gts))
     songs, missing, ratios = [], 0, []
