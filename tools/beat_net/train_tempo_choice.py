@@ -35,11 +35,19 @@ def main():
     ap.add_argument("--bin", default="build/bin")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--l2", type=float, default=0.01)
+    ap.add_argument("--cache", default="", help="the candidates of an earlier run on the same folder and build (JSON)")
     a = ap.parse_args()
     binary, jobs, l2 = os.path.join(a.bin, "m2d-analyze"), a.jobs, a.l2
     gts = sorted(glob.glob(os.path.join(a.train_dir, "*.gt.json")))
-    with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(jobs) as ex:
-        all_cands = list(ex.map(lambda g: candidates(binary, g[:-len(".gt.json")] + ".flac", tmp), gts))
+    if a.cache and os.path.exists(a.cache):
+        with open(a.cache) as f:
+            all_cands = json.load(f)
+    else:
+        with tempfile.TemporaryDirectory() as tmp, ThreadPoolExecutor(jobs) as ex:
+            all_cands = list(ex.map(lambda g: candidates(binary, g[:-len(".gt.json")] + ".flac", tmp), gts))
+        if a.cache:
+            with open(a.cache, "w") as f:
+                json.dump(all_cands, f)
     songs, missing, ratios = [], 0, []
     for g, cands in zip(gts, all_cands):
         with open(g) as f:
