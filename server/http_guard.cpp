@@ -175,7 +175,7 @@ void ConnectionStream::begin_request() {
   request_bytes_in_ = buf_len_ - buf_off_;  // bytes of this request already buffered
   request_id.clear();
   error_status.clear();
-  close_after_response = logged = false;
+  close_after_response = counted = logged = false;
 }
 
 void ConnectionStream::begin_body() {

@@ -79,6 +79,7 @@ class ConnectionStream : public httplib::Stream {
   // The request's id (set when its headers are read) and its response's state.
   std::string request_id;
   bool close_after_response = false;  // the body was left unread: close (after a linger)
+  bool counted = false;               // the metrics have this request's answer
   bool logged = false;                // the access log has this request
   std::string error_status;           // the error body's "status", for the access log
 

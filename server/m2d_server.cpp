@@ -270,6 +270,11 @@ class Service {
     server_.set_exception_handler([this](const httplib::Request&, httplib::Response& res, std::exception_ptr) {
       error(res, 500, "internal", "internal error; the access log has this request id");
     });
+    // cpp-httplib calls the post-routing handler after the error handler, just before it writes
+    // the response, and the logger after the write.
+    server_.set_post_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+      count_answer(req.path, res.status);
+    });
     server_.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
       access(req.method, req.path, res.status);
     });
@@ -585,15 +590,25 @@ class Service {
     return g;
   }
 
-  // One answered request: metrics and the access log.
+  // A response about to be written: its count, latency and bytes in.
+  void count_answer(const std::string& path, int status) {
+    ConnectionStream* s = server_.current();
+    if (!s || s->counted) return;
+    s->counted = true;
+    const double seconds = std::chrono::duration<double>(Clock::now() - s->request_start()).count();
+    const RouteInfo* r = route_of(path);
+    metrics_.record(r ? r->path : "other", status, seconds, s->request_bytes_in());
+  }
+
+  // A response written: its bytes out and the access log (answers that skipped the post-routing
+  // handler, like the raw 408, are counted here).
   void access(const std::string& method, const std::string& path, int status) {
     ConnectionStream* s = server_.current();
     if (!s || s->logged) return;
+    count_answer(path, status);
     s->logged = true;
     const double seconds = std::chrono::duration<double>(Clock::now() - s->request_start()).count();
-    const RouteInfo* r = route_of(path);
-    const std::string route = r ? r->path : "other";
-    metrics_.record(route, status, seconds, s->request_bytes_in(), s->request_bytes_out());
+    metrics_.sent(s->request_bytes_out());
     if (!o_.access_log) return;
     json j{{"time", iso_time_now()},     {"request_id", s->request_id}, {"method", method},
            {"path", path.substr(0, 256)}, {"status", status},           {"bytes_in", s->request_bytes_in()},

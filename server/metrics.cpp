@@ -33,7 +33,7 @@ void sample(std::string& out, const std::string& name, const std::string& labels
 
 }  // namespace
 
-void Metrics::record(const std::string& route, int status, double seconds, uint64_t bytes_in, uint64_t bytes_out) {
+void Metrics::record(const std::string& route, int status, double seconds, uint64_t bytes_in) {
   std::lock_guard<std::mutex> lock(mutex_);
   ++requests_[{route, status}];
   Histogram& h = latency_[route];
@@ -45,6 +45,10 @@ void Metrics::record(const std::string& route, int status, double seconds, uint6
   ++h.count;
   h.sum += seconds;
   bytes_in_ += bytes_in;
+}
+
+void Metrics::sent(uint64_t bytes_out) {
+  std::lock_guard<std::mutex> lock(mutex_);
   bytes_out_ += bytes_out;
 }
 
@@ -61,7 +65,7 @@ std::string Metrics::render(const Gauges& g) const {
     sample(out, "m2d_http_requests_total", "route=\"" + key.first + "\",code=\"" + std::to_string(key.second) + "\"",
            std::to_string(n));
   header(out, "m2d_http_request_duration_seconds", "histogram",
-         "Time from a request's first byte to its response's last, by route.");
+         "Time from a request's first byte until its response is ready to send, by route.");
   for (const auto& [route, h] : latency_) {
     uint64_t cumulative = 0;
     for (size_t i = 0; i < kBuckets.size(); ++i) {

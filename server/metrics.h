@@ -24,8 +24,11 @@ class Metrics {
   // Upper bounds of the latency histogram's buckets, seconds (+Inf is implied).
   static constexpr std::array<double, 12> kBuckets{0.005, 0.025, 0.1, 0.25, 0.5, 1, 2.5, 5, 10, 30, 60, 120};
 
-  // One answered request.
-  void record(const std::string& route, int status, double seconds, uint64_t bytes_in, uint64_t bytes_out);
+  // One answered request, counted when its response is ready to send, before a byte of it is
+  // written: a client that has read a response and then scrapes /metrics finds it counted.
+  void record(const std::string& route, int status, double seconds, uint64_t bytes_in);
+  // The bytes a response took once written (lags record() by the write).
+  void sent(uint64_t bytes_out);
   void connection_refused();
   std::string render(const Gauges& g) const;
 
