@@ -2,7 +2,8 @@
 """m2d against PyTorch and ONNX Runtime on the same graph, shapes, weights and threads.
 
     bench/compare.py [--rounds 15] [--repeat 2] [--threads 2] [--build build] [--out results.json]
-                     [--precision bf16 | --precision int8 --calibration PHRASES.npy] [--no-ort] [--no-eager]
+                     [--precision bf16 | --precision int8 --calibration PHRASES.npy [--onednn-build DIR]]
+                     [--no-ort] [--no-eager]
 
 Cases (ms per phrase): EP/bs1, EP/bs8, EP/bs32 (encoder + predictor, x -> logits) and D1/bs8
 (the mel decoder, u -> mel). Systems: m2d (m2d-bench, fast backend), PyTorch 1.13 with 2
@@ -19,7 +20,10 @@ and PyTorch eager under torch.autocast("cpu", dtype=torch.bfloat16) (oneDNN's AV
 kernels), each case's blocks next to m2d's fp32 ones, and the ratios m2d-bf16/m2d and
 m2d-bf16/torch-bf16. --precision int8 adds m2d on an int8 copy of the model (m2d-convert
 quantize, calibrated on PHRASES.npy, e.g. a corpus song's m2d-analyze --phrase-tensors) and the
-ratio m2d-int8/m2d; it has no PyTorch peer. --no-ort leaves ONNX Runtime out (where
+ratio m2d-int8/m2d; with --onednn-build (a build configured with -DM2D_WITH_ONEDNN=ON) also
+the same int8 file through oneDNN's int8 convolutions (m2d-bench --backend onednn --precision
+int8: the convolutions m2d runs in int8 go to oneDNN's int8 primitives, the rest as m2d runs
+them) and the ratio m2d-int8/onednn-int8. --no-ort leaves ONNX Runtime out (where
 bench/setup.sh has not run).
 """
 import argparse
@@ -161,6 +165,7 @@ def main(argv):
     ap.add_argument("--precision", choices=["bf16", "int8"],
                     help="also m2d in this precision (bf16: and PyTorch under autocast)")
     ap.add_argument("--calibration", help="--precision int8: the phrases [N,1,128,128] .npy to quantise on")
+    ap.add_argument("--onednn-build", help="--precision int8: a build with -DM2D_WITH_ONEDNN=ON, for the oneDNN int8 peer")
     args = ap.parse_args(argv)
     if args.cases:
         wanted = args.cases.split(",")
@@ -170,6 +175,10 @@ def main(argv):
         CASES[:] = [(n, b) for n, b in CASES if f"{n}/bs{b}" in wanted]
     if args.precision == "int8" and not args.calibration:
         ap.error("--precision int8 needs --calibration PHRASES.npy")
+    if args.onednn_build and args.precision != "int8":
+        ap.error("--onednn-build goes with --precision int8")
+    if args.onednn_build and not os.path.exists(os.path.join(args.onednn_build, "bin", "m2d-bench")):
+        ap.error(f"--onednn-build: {args.onednn_build}/bin/m2d-bench not found")
     if args.rounds < 1 or args.repeat < 1 or args.warmup < 0 or args.settle < 1 or args.threads < 1:
         ap.error("--rounds, --repeat, --settle and --threads must be at least 1, --warmup at least 0")
 
@@ -221,6 +230,10 @@ def measure(args, bench, node_dir, tmp):
                             "--calibration", args.calibration], check=True, stdout=subprocess.DEVNULL)
         peers["m2d-" + args.precision] = Server("m2d-bench", [bench, "--serve", "--model", lp_model, "--threads",
                                                               str(args.threads), "--precision", args.precision])
+        if args.onednn_build:
+            peers["onednn-int8"] = Server("m2d-bench", [os.path.join(args.onednn_build, "bin", "m2d-bench"), "--serve",
+                                                        "--model", lp_model, "--threads", str(args.threads),
+                                                        "--precision", "int8", "--backend", "onednn"])
     if not args.no_ort:
         peers["onnxruntime"] = Server("ort_bench.js", ["node", os.path.join(node_dir, "ort_bench.js"), "--threads",
                                                        str(args.threads)] + onnx_cases, cwd=node_dir)
@@ -236,7 +249,7 @@ def measure(args, bench, node_dir, tmp):
     def run(system, case, repeat, warmup):
         time.sleep(max(args.gap_ms, 2.5 * SPIN_AFTER_MS.get(last[0], 0)) * 1e-3)
         last[0] = system
-        name = f"graph/{case}" if system.startswith("m2d") else case
+        name = f"graph/{case}" if system.startswith("m2d") else f"graph/{case}/onednn" if system == "onednn-int8" else case
         return peers[system].time(name, repeat, warmup)
 
     def fma_peak():
@@ -256,7 +269,7 @@ def measure(args, bench, node_dir, tmp):
         # next to each other, in turns first, then PyTorch's. A block is milliseconds to half a
         # second, so a noisy host's bursts (seconds) fall on the two sides of the ratio alike.
         for r in range(args.rounds):
-            pair = [s for s in ("m2d", "m2d-" + str(args.precision), "onnxruntime") if s in peers]
+            pair = [s for s in ("m2d", "m2d-" + str(args.precision), "onednn-int8", "onnxruntime") if s in peers]
             if r % 2:
                 pair.reverse()
             for net, batch in CASES:
@@ -277,8 +290,9 @@ def measure(args, bench, node_dir, tmp):
     torches = [s for s in systems if s.startswith("torch")]
     ort = "onnxruntime" in peers
     lp = "m2d-" + args.precision if args.precision else None
-    lp_torch = f"torch-{args.precision}" if f"torch-{args.precision}" in peers else None
-    extra = [f"{lp}/m2d (median)", f"{lp}/m2d per round (min-max)"] + ([f"{lp}/{lp_torch} (median)"] if lp_torch else []) \
+    lp_peer = f"torch-{args.precision}" if f"torch-{args.precision}" in peers else \
+        "onednn-int8" if "onednn-int8" in peers else None
+    extra = [f"{lp}/m2d (median)", f"{lp}/m2d per round (min-max)"] + ([f"{lp}/{lp_peer} (median)"] if lp_peer else []) \
         if lp else []
     print("| case | " + " | ".join(systems) + (" | m2d/ORT (median) | m2d/ORT per round (min-max)" if ort else "") +
           " | " + " | ".join([f"m2d/{s} (median)" for s in torches] + extra) + " |")
@@ -303,9 +317,9 @@ def measure(args, bench, node_dir, tmp):
             lp_round = [a / b for a, b in zip(blocks[(lp, case)], blocks[("m2d", case)])]
             summary[f"{lp}/m2d/{case}"] = {"median": m_lp / m, "per_round": lp_round}
             ratios += [f"{m_lp / m:.2f}", f"{min(lp_round):.2f}-{max(lp_round):.2f}"]
-            if lp_torch:
-                summary[f"{lp}/{lp_torch}/{case}"] = m_lp / summary[f"{lp_torch}/{case}"]["median"]
-                ratios.append(f"{summary[f'{lp}/{lp_torch}/{case}']:.2f}")
+            if lp_peer:
+                summary[f"{lp}/{lp_peer}/{case}"] = m_lp / summary[f"{lp_peer}/{case}"]["median"]
+                ratios.append(f"{summary[f'{lp}/{lp_peer}/{case}']:.2f}")
         print(f"| {case} | " + " | ".join(cells) + ort_cells + " | " + " | ".join(ratios) + " |")
     if args.out:
         partial = args.out + ".partial"  # renamed when complete: never a half-written file

@@ -2,7 +2,7 @@
 """How far bf16 or int8 inference is from fp32 on real songs (docs/precision.md).
 
     bench/precision_accuracy.py [--bin build/bin] [--precision bf16|int8] [--paper-seed 1] [--json OUT]
-                                [--percentile P] SONG [SONG...]
+                                [--percentile P] [--percentile-only] SONG [SONG...]
 
 For every song: its phrase tensors (m2d-analyze --phrase-tensors), then
   * the demo model (models/demo.m2dw) in fp32 and in the precision asked for
@@ -68,6 +68,7 @@ def main():
     ap.add_argument("--paper-seed", type=int, default=1, help="seed of the random paper-configuration model")
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--percentile", type=float, default=None, help="int8: m2d-convert quantize --percentile")
+    ap.add_argument("--percentile-only", action="store_true", help="int8: m2d-convert quantize --percentile-only")
     a = ap.parse_args()
     demo = os.path.join(REPO, "models", "demo.m2dw")
     th = THRESHOLDS[a.precision]
@@ -98,7 +99,8 @@ def main():
             for label, model in (("demo", demo), ("paper", paper)):
                 q = os.path.join(tmp, f"{label}.int8.{fold}.m2dw")
                 run([os.path.join(a.bin, "m2d-convert"), "quantize", model, q, "--calibration", cal]
-                    + (["--percentile", str(a.percentile)] if a.percentile else []))
+                    + (["--percentile", str(a.percentile)] if a.percentile else [])
+                    + (["--percentile-only"] if a.percentile_only else []))
                 lowp[fold, label] = q
         for i, song in enumerate(a.songs):
             name, x_path, fold = names[i], x_paths[i], i % 2

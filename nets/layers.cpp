@@ -205,7 +205,11 @@ Conv2dLayer load_conv2d(const TensorSource& src, const std::string& name, const 
   l.stored_16bit = src.stored_half && src.stored_half(name + ".weight", type);
   if (half_weight(src, name + ".weight", type)) l.pack_half(type, scale);  // from the unfolded weights
   Int8Stored q;
-  if (!int8_keeps_fp32(shape) && int8_weight(src, name + ".weight", q)) l.pack_int8(q, scale);
+  if (int8_weight(src, name + ".weight", q)) {
+    l.file_int8_input_scale = q.input_scale;
+    l.file_int8_zero_point = q.input_zero_point;
+    if (!int8_keeps_fp32(shape)) l.pack_int8(q, scale);
+  }
   if (!scale.empty()) scale_weights(l.weights, 1, shape.c_out, int64_t(shape.c_in) * shape.kh * shape.kw, scale);
   l.fn = conv2d_f32_nchw_ref;
   finish(l, src);

@@ -163,6 +163,10 @@ struct Conv2dLayer {
   // Precision::int8 and an int8 weight in the file: the int8 GEMM engine's panels, instead of all
   // of the above.
   Int8Panels int8;
+  // The file's int8 quantisation of this layer's input (scale 0: none, or not loaded for int8),
+  // kept also where m2d runs the layer in fp32: the oneDNN backend runs every such layer in int8.
+  float file_int8_input_scale = 0;
+  int file_int8_zero_point = 0;
   void pack_fast();
   void pack_bf16();
   void pack_int8(const Int8Stored& q, const std::vector<double>& bn_scale);

@@ -61,10 +61,10 @@ struct Model::Twin {
 };
 
 Model::Model(const ArchConfig& arch, const TensorReader& read)
-    : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}, nullptr}, LoadOptions{}) {}
+    : Model(nullptr, arch, TensorSource{read, nullptr, WeightStorage{}, nullptr, nullptr}, LoadOptions{}) {}
 
 Model::Model(const ArchConfig& arch, const TensorReader& read, const LoadOptions& options)
-    : Model(nullptr, arch, TensorSource{read, nullptr, options.storage, nullptr}, options) {}
+    : Model(nullptr, arch, TensorSource{read, nullptr, options.storage, nullptr, nullptr}, options) {}
 
 Model::Model(std::shared_ptr<const WeightFile> file, const ArchConfig& arch, const TensorSource& src,
              const LoadOptions& options)

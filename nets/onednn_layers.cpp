@@ -46,7 +46,11 @@ bool onednn_run_conv2d(const ExecContext& ctx, const Conv2dLayer& l, int n, cons
   c.c_in = s.c_in, c.h = s.h, c.w = s.w, c.c_out = s.c_out, c.kh = s.kh, c.kw = s.kw, c.stride = s.stride;
   c.pad_y = c.pad_x = s.pad;
   c.has_bias = !l.bias.empty(), c.has_residual = residual != nullptr, c.act = l.act;
-  ctx.dnnl->conv(l.name, c, n, fp32_weights(l), or_null(l.bias), src, residual, dst);
+  if (l.file_int8_input_scale > 0)  // an int8 layer of an int8 model (also one m2d runs in fp32): oneDNN's int8
+    ctx.dnnl->conv_int8(l.name, c, n, fp32_weights(l), or_null(l.bias), l.file_int8_input_scale,
+                        l.file_int8_zero_point, src, residual, dst);
+  else
+    ctx.dnnl->conv(l.name, c, n, fp32_weights(l), or_null(l.bias), src, residual, dst);
   return true;
 }
 

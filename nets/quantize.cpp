@@ -4,7 +4,10 @@
 //   2. a 4096-bin histogram of |x| on [0, max], for the percentile: the activation scale;
 //   3. per layer, its int8 output (the fp32 input quantised with that scale, the folded weights
 //      quantised per output channel, the int8 kernels) against its fp32 output: the cosine that
-//      decides whether the layer is stored int8.
+//      decides whether the layer is stored int8. With search_range, each layer's output is
+//      measured at several candidate ranges (percentiles, the maximum, the range of least expected
+//      squared error) and the one of the highest cosine is kept: which clipping suits a layer
+//      depends on its distribution's tail, and the output error is what the model feels.
 // The file then stores each chosen layer's unfolded weight as i8 with its scales
 // (weights_format.md, "int8 tensors"); BatchNorm stays in its tensors and folds into the
 // per-channel scale at load. Per-channel symmetric quantisation commutes with BatchNorm's
@@ -13,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <map>
 #include <memory>
@@ -36,15 +40,31 @@ std::unique_ptr<float[], FreeDeleter> aligned_floats(size_t n) {
   return std::unique_ptr<float[], FreeDeleter>(static_cast<float*>(std::aligned_alloc(64, (n * 4 + 63) / 64 * 64 + 64)));
 }
 
+// One candidate activation range of a layer, measured in pass 3.
+struct RangeCandidate {
+  std::string label;  // "p99.99", "max", "mse"
+  float scale = 0;
+  std::vector<float> dequant;               // the panels' dequant at this scale
+  double dot = 0, norm_q = 0, norm_f = 0;  // int8 output against fp32
+  double cosine() const {
+    return norm_q > 0 && norm_f > 0 ? dot / std::sqrt(norm_q * norm_f) : (norm_q == norm_f ? 1.0 : 0.0);
+  }
+};
+
 struct LayerStats {
   bool conv = true;
   double max_abs = 0;
   bool negative = false;
   std::vector<double> hist;  // pass 2
-  float scale = 0;
   int zero_point = 0;
-  double dot = 0, norm_q = 0, norm_f = 0;  // pass 3
-  Int8Panels panels;                       // pass 3: the folded weights in int8
+  std::vector<RangeCandidate> candidates;  // pass 3; the first is the percentile asked for
+  Int8Panels panels;                        // pass 3: the folded weights in int8, at the first candidate's scale
+  const RangeCandidate& best() const {
+    const RangeCandidate* b = &candidates.front();
+    for (const RangeCandidate& c : candidates)
+      if (c.cosine() > b->cosine()) b = &c;
+    return *b;
+  }
 };
 
 enum class Pass { range, histogram, error };
@@ -66,11 +86,13 @@ class Calibrator : public LayerObserver {
     const int64_t out = int64_t(n) * l.out_floats();
     auto q = aligned_floats(size_t(out));
     auto scratch = aligned_floats(gemm_int8_scratch_floats(g) + 16);
-    const GemmInt8Args a{src, s.panels.input_inv_scale, s.panels.input_zero_point, s.panels.packed.data(),
-                         s.panels.w_sum.data(), s.panels.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
-                         residual, q.get(), l.act};
-    gemm_conv_int8(g, a, ThreadSplit{0, 1}, scratch.get());
-    accumulate(s, q.get(), dst, out);
+    for (RangeCandidate& c : s.candidates) {
+      const GemmInt8Args a{src, 1.f / c.scale, s.panels.input_zero_point, s.panels.packed.data(),
+                           s.panels.w_sum.data(), c.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
+                           residual, q.get(), l.act};
+      gemm_conv_int8(g, a, ThreadSplit{0, 1}, scratch.get());
+      accumulate(c, q.get(), dst, out);
+    }
   }
 
   void linear(const LinearLayer& l, int n, const float* src, const float* residual, const float* dst) override {
@@ -81,11 +103,13 @@ class Calibrator : public LayerObserver {
     const int64_t out = int64_t(n) * l.shape.out;
     auto q = aligned_floats(size_t(out));
     auto scratch = aligned_floats(linear_int8_scratch_floats(l.shape.in) + 16);
-    const LinearInt8Args a{src, s.panels.input_inv_scale, s.panels.input_zero_point, s.panels.packed.data(),
-                           s.panels.w_sum.data(), s.panels.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
-                           residual, q.get(), l.act};
-    linear_int8_panels(LinearShape{n, l.shape.in, l.shape.out}, a, ThreadSplit{0, 1}, scratch.get());
-    accumulate(s, q.get(), dst, out);
+    for (RangeCandidate& c : s.candidates) {
+      const LinearInt8Args a{src, 1.f / c.scale, s.panels.input_zero_point, s.panels.packed.data(),
+                             s.panels.w_sum.data(), c.dequant.data(), l.bias.empty() ? nullptr : l.bias.data(),
+                             residual, q.get(), l.act};
+      linear_int8_panels(LinearShape{n, l.shape.in, l.shape.out}, a, ThreadSplit{0, 1}, scratch.get());
+      accumulate(c, q.get(), dst, out);
+    }
   }
 
  private:
@@ -103,18 +127,25 @@ class Calibrator : public LayerObserver {
       s.hist[size_t(std::min<double>(kBins - 1, std::fabs(x[i]) * per_bin))] += 1;
   }
 
+  // The panels at the first candidate's scale, and each candidate's dequant (the input scale
+  // is a factor of it).
   static Int8Panels panels(const std::string& name, int rows, int64_t k, const std::vector<float>& folded,
-                           const LayerStats& s, bool linear) {
+                           LayerStats& s, bool linear) {
     Int8Stored q;
     q.values.resize(folded.size());
     q.scale.resize(size_t(rows));
     int8_quantize_rows(rows, k, folded.data(), q.values.data(), q.scale.data());
-    q.input_scale = s.scale;
+    q.input_scale = s.candidates.front().scale;
     q.input_zero_point = s.zero_point;
-    return int8_panels(name, rows, k, q, {}, linear);
+    Int8Panels p = int8_panels(name, rows, k, q, {}, linear);
+    for (RangeCandidate& c : s.candidates) {
+      c.dequant = p.dequant;
+      for (float& d : c.dequant) d *= c.scale / q.input_scale;
+    }
+    return p;
   }
 
-  static void accumulate(LayerStats& s, const float* q, const float* f, int64_t count) {
+  static void accumulate(RangeCandidate& s, const float* q, const float* f, int64_t count) {
     for (int64_t i = 0; i < count; ++i) {
       s.dot += double(q[i]) * f[i];
       s.norm_q += double(q[i]) * q[i];
@@ -122,6 +153,35 @@ class Calibrator : public LayerObserver {
     }
   }
 };
+
+float scale_of_range(const LayerStats& s, double range) {
+  if (!(range > 0)) range = 1;  // an all-zero input: any scale
+  return float(range / (s.negative ? 127.0 : 255.0));
+}
+
+// The range (a bin's upper edge) of least expected squared error over the histogram: values
+// inside it cost the rounding's step^2 / 12, values beyond it their distance to it squared
+// (bins taken at their centres). Suffix sums make it one pass over the bins.
+double least_error_range(const LayerStats& s) {
+  if (s.hist.empty() || !(s.max_abs > 0)) return s.max_abs;
+  const double width = s.max_abs / kBins, levels = s.negative ? 127.0 : 255.0;
+  std::vector<double> n(kBins + 1, 0.0), x(kBins + 1, 0.0), xx(kBins + 1, 0.0);  // counts, sums beyond bin b
+  for (int b = kBins - 1; b >= 0; --b) {
+    const double c = s.hist[size_t(b)], v = (b + 0.5) * width;
+    n[size_t(b)] = n[size_t(b) + 1] + c;
+    x[size_t(b)] = x[size_t(b) + 1] + c * v;
+    xx[size_t(b)] = xx[size_t(b) + 1] + c * v * v;
+  }
+  double best = s.max_abs, best_error = -1;
+  for (int b = 0; b < kBins; ++b) {
+    const double range = (b + 1) * width, step = range / levels;
+    const size_t beyond = size_t(b) + 1;
+    const double clipped = xx[beyond] - 2 * range * x[beyond] + range * range * n[beyond];
+    const double error = (n[0] - n[beyond]) * step * step / 12 + clipped;
+    if (best_error < 0 || error < best_error) best_error = error, best = range;
+  }
+  return best;
+}
 
 // The scale from the histogram: the upper edge of the bin where the percentile falls.
 float activation_scale(const LayerStats& s, double percentile) {
@@ -139,8 +199,33 @@ float activation_scale(const LayerStats& s, double percentile) {
       }
     }
   }
-  if (!(range > 0)) range = 1;  // an all-zero input: any scale
-  return float(range / (s.negative ? 127.0 : 255.0));
+  return scale_of_range(s, range);
+}
+
+std::string percentile_label(double p) {
+  if (p >= 100) return "max";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "p%g", p);
+  return buf;
+}
+
+// Pass 3's candidates: the percentile asked for first, then (search_range) the others, each
+// scale once.
+std::vector<RangeCandidate> range_candidates(const LayerStats& s, const QuantizeOptions& o) {
+  std::vector<RangeCandidate> out;
+  const auto add = [&](const std::string& label, float scale) {
+    for (const RangeCandidate& c : out)
+      if (c.scale == scale) return;
+    RangeCandidate c;
+    c.label = label;
+    c.scale = scale;
+    out.push_back(std::move(c));
+  };
+  add(percentile_label(o.percentile), activation_scale(s, o.percentile));
+  if (!o.search_range) return out;
+  for (double p : {99.9, 99.999, 100.0}) add(percentile_label(p), activation_scale(s, p));
+  add("mse", scale_of_range(s, least_error_range(s)));
+  return out;
 }
 
 }  // namespace
@@ -176,7 +261,7 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
   run_all(Pass::range);
   run_all(Pass::histogram);
   for (auto& [name, s] : cal.layers) {
-    s.scale = activation_scale(s, options.percentile);
+    s.candidates = range_candidates(s, options);
     s.zero_point = s.negative ? kInt8SignedZeroPoint : 0;
   }
   run_all(Pass::error);
@@ -191,10 +276,12 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
   std::map<std::string, const LayerStats*> chosen;  // by weight tensor name
   for (const auto& [name, s] : cal.layers) {
     QuantizedLayer r;
+    const RangeCandidate& best = s.best();
     r.name = name;
-    r.input_scale = s.scale;
+    r.input_scale = best.scale;
     r.input_zero_point = s.zero_point;
-    r.cosine = s.norm_q > 0 && s.norm_f > 0 ? s.dot / std::sqrt(s.norm_q * s.norm_f) : (s.norm_q == s.norm_f ? 1.0 : 0.0);
+    r.range = best.label;
+    r.cosine = best.cosine();
     r.int8 = r.cosine >= options.min_cosine && !(keep && std::regex_search(name, *keep));
     if (r.cosine < options.min_cosine) r.why = "cosine " + std::to_string(r.cosine) + " < " + std::to_string(options.min_cosine);
     else if (!r.int8) r.why = "--keep";
@@ -205,7 +292,7 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
     const std::string suffix = ".weight";
     if (t.shape.size() != 4 || t.name.rfind("encoder.", 0) != 0) continue;
     const std::string layer = t.name.substr(0, t.name.size() - suffix.size());
-    if (!cal.layers.count(layer)) report.push_back({layer, false, "one input channel (the stem)", 0, 0, 0});
+    if (!cal.layers.count(layer)) report.push_back({layer, false, "one input channel (the stem)", 0, 0, 0, ""});
   }
 
   WeightWriter w(file->config());
@@ -222,7 +309,7 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
     std::vector<int8_t> w8(v.size());
     std::vector<float> scale(static_cast<size_t>(rows));
     int8_quantize_rows(rows, k, v.data(), w8.data(), scale.data());
-    w.add_int8(t.name, t.shape, w8.data(), scale, it->second->scale, it->second->zero_point);
+    w.add_int8(t.name, t.shape, w8.data(), scale, it->second->best().scale, it->second->zero_point);
   }
   w.write(out);
   return report;

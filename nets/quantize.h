@@ -12,6 +12,10 @@ struct QuantizeOptions {
   // The activation scale of a layer: this percentile of |x| over every element of the layer's
   // input on the calibration phrases, / 255 (inputs >= 0) or / 127 (signed); 100 = the maximum.
   double percentile = 99.99;
+  // search_range: pass 3 also measures each layer at the ranges of percentiles 99.9, 99.999 and
+  // 100 and at the range that minimises the histogram's expected squared quantisation error,
+  // and keeps the one whose int8 output is closest (cosine) to fp32; false: `percentile` only.
+  bool search_range = true;
   // A layer is stored int8 when its int8 output (fp32 input, int8 weights and input) has at least
   // this cosine with its fp32 output over the calibration phrases; else it keeps its dtype.
   double min_cosine = 0.999;
@@ -28,6 +32,7 @@ struct QuantizedLayer {
   double cosine = 0;         // the layer's int8 output against fp32 (0 where not measured)
   float input_scale = 0;
   int input_zero_point = 0;  // 0 or 128
+  std::string range;         // where input_scale came from: "p99.99", "max", "mse", ...
 };
 
 // Reads `in`, calibrates on `phrases` ([n][input_frames * input_bands] fp32, the encoder's input),

@@ -429,7 +429,6 @@ struct WeightFile::Impl {
                          uint64_t data_offset, uint64_t data_bytes) {
     const std::string& path = w.path_;
     const uint8_t* m = w.map_;
-    const uint64_t size = w.file_bytes_;
 
     // ---- metadata ----
     Cursor c(path, m, header_bytes, data_offset);

@@ -6,7 +6,8 @@
 //   m2d-convert strip-decoders IN OUT     a deploy file: E and P only
 //   m2d-convert set-transition IN M.npy OUT   store (or with --remove, drop) the matrix M
 //   m2d-convert compare A B               per-tensor max |a-b| and max |a-b|/max|a| (e.g. fp16 vs f32)
-//   m2d-convert quantize IN OUT --calibration PHRASES.npy [--percentile P] [--min-cosine C] [--keep REGEX]
+//   m2d-convert quantize IN OUT --calibration PHRASES.npy [--percentile P] [--percentile-only]
+//                      [--min-cosine C] [--keep REGEX]
 //                                         int8 layers from calibration phrases (docs/precision.md)
 // Errors: "m2d-convert: <message>" on stderr, exit code m2d::exit_code(status).
 #include <CLI/CLI.hpp>
@@ -196,15 +197,16 @@ void quantize(const std::string& in, const std::string& out, const std::string& 
   const std::vector<float> x = a.to_float();
   const auto layers = m2d::quantize_weight_file(in, out, x.data(), int(a.shape[0]), options);
   int chosen = 0;
-  std::printf("%-40s %-5s %10s %12s %4s  %s\n", "layer", "int8", "cosine", "input scale", "zp", "");
+  std::printf("%-40s %-5s %10s %12s %4s %-7s %s\n", "layer", "int8", "cosine", "input scale", "zp", "range", "");
   for (const m2d::QuantizedLayer& l : layers) {
     chosen += l.int8;
-    std::printf("%-40s %-5s %10.6f %12.6g %4d  %s\n", l.name.c_str(), l.int8 ? "yes" : "no", l.cosine, double(l.input_scale),
-                l.input_zero_point, l.why.c_str());
+    std::printf("%-40s %-5s %10.6f %12.6g %4d %-7s %s\n", l.name.c_str(), l.int8 ? "yes" : "no", l.cosine,
+                double(l.input_scale), l.input_zero_point, l.range.c_str(), l.why.c_str());
   }
   auto check = WeightFile::open(out);
   std::cout << out << ": " << chosen << " of " << layers.size() << " layers int8 (calibration: " << a.shape[0]
-            << " phrases, percentile " << options.percentile << "), " << with_commas(int64_t(check->file_bytes()))
+            << " phrases, " << (options.search_range ? "the best of percentile " : "percentile ") << options.percentile
+            << (options.search_range ? ", 99.9, 99.999, max and least error per layer" : "") << "), " << with_commas(int64_t(check->file_bytes()))
             << " bytes (" << in << ": " << with_commas(int64_t(f->file_bytes())) << ")\n";
 }
 
@@ -280,6 +282,10 @@ int main(int argc, char** argv) {
                         "phrases.npy [N,1,frames,bands]: encoder inputs (m2d-analyze --phrase-tensors)")->required();
   quant_cmd->add_option("--percentile", qopt.percentile, "of |x| at each layer's input: its activation range (100: max)")
       ->capture_default_str()->check(CLI::Range(1e-6, 100.0));
+  bool percentile_only = false;
+  quant_cmd->add_flag("--percentile-only", percentile_only,
+                      "every layer's range at --percentile (default: per layer the best output cosine of --percentile, "
+                      "99.9, 99.999, max and the range of least squared error)");
   quant_cmd->add_option("--min-cosine", qopt.min_cosine, "a layer's int8 output vs fp32 below this: the layer stays as stored")
       ->capture_default_str();
   quant_cmd->add_option("--keep", qopt.keep, "layers whose name matches this regex stay as stored (e.g. '^predictor')");
@@ -321,6 +327,7 @@ int main(int argc, char** argv) {
       }
       set_transition(trans_args[0], remove ? "" : trans_args[1], trans_args.back(), remove);
     } else if (*quant_cmd) {
+      qopt.search_range = !percentile_only;
       quantize(in, out, calibration, qopt);
     } else if (*strip_cmd) {
       auto f = WeightFile::open(in);

@@ -35,7 +35,7 @@ namespace {
 struct Key {
   const float* weights;
   std::string name;
-  std::array<int, 16> v;
+  std::array<int, 17> v;
   bool operator<(const Key& o) const {
     if (weights != o.weights) return weights < o.weights;
     if (v != o.v) return v < o.v;
@@ -43,9 +43,9 @@ struct Key {
   }
 };
 
-Key make_key(const std::string& name, const ConvSpec& s, int n, int threads, const float* weights) {
+Key make_key(const std::string& name, const ConvSpec& s, int n, int threads, const float* weights, bool int8 = false) {
   return Key{weights, name, {int(s.transposed), int(s.one_d), s.c_in, s.h, s.w, s.c_out, s.kh, s.kw, s.stride, s.pad_y,
-                             s.pad_x, int(s.has_bias), int(s.has_residual), int(s.act), n, threads}};
+                             s.pad_x, int(s.has_bias), int(s.has_residual), int(s.act), n, threads, int(int8)}};
 }
 
 struct Entry {
@@ -55,6 +55,14 @@ struct Entry {
   ResidualMode residual = ResidualMode::separate;
   size_t scratch_bytes = 0;
   std::string impl;
+  // conv_int8 only: the quantising reorder of the fp32 NCHW src into the primitive's int8 layout,
+  // the reorder of its fp32 dst back to NCHW (none when oneDNN keeps NCHW), their layouts, and
+  // the bias divided by the output scales (oneDNN 2.x adds the bias before scaling).
+  bool int8 = false;
+  dnnl::reorder quantize_src, restore_dst;
+  memory::desc q_src_md, conv_dst_md;
+  bool dst_in_place = true;
+  std::vector<float> bias_values;
 };
 
 memory::dims act_dims(const ConvSpec& s, int n, int c, int h, int w) {
@@ -94,6 +102,7 @@ struct Session::Impl {
   void* scratch = nullptr;
   size_t scratch_bytes = 0;
   std::vector<std::byte> own;  // when the caller's scratch is too small
+  std::vector<std::byte> q_src, conv_dst;  // conv_int8's quantised src and its dst before the reorder
 };
 
 namespace {
@@ -189,6 +198,85 @@ std::shared_ptr<const Entry> create(Engine::Impl& e, const std::string& name, co
   return entry;
 }
 
+// conv_int8's primitive: u8 (zero point 0) or s8 (128) src, s8 weights, fp32 dst, all in the
+// layouts oneDNN picks.
+std::shared_ptr<const Entry> create_int8(Engine::Impl& e, const std::string& label, const ConvSpec& s, int n,
+                                         const float* weights, const float* bias, float input_scale,
+                                         int input_zero_point) {
+  const int oh = s.out_h(), ow = s.out_w();
+  if (s.transposed || s.one_d || n < 1 || s.c_in < 1 || s.c_out < 1 || oh < 1 || ow < 1 || s.stride < 1)
+    throw Error(Status::bad_argument, "onednn: layer " + label + ": int8 is for 2-D convolutions");
+  if (!(input_scale > 0) || !std::isfinite(input_scale) || (input_zero_point != 0 && input_zero_point != 128))
+    throw Error(Status::bad_argument, "onednn: layer " + label + ": invalid input scale or zero point");
+  const memory::data_type src_type = input_zero_point == 0 ? memory::data_type::u8 : memory::data_type::s8;
+  const memory::dims src_dims{n, s.c_in, s.h, s.w}, dst_dims{n, s.c_out, oh, ow};
+  const memory::dims wdims{s.c_out, s.c_in, s.kh, s.kw};
+  const int64_t per_channel = int64_t(s.c_in) * s.kh * s.kw;
+
+  // Per output channel: the s8 weights and the scale that dequantises the accumulator.
+  std::vector<int8_t> w8(size_t(s.c_out) * size_t(per_channel));
+  std::vector<float> out_scale(size_t(s.c_out));
+  auto entry = std::make_shared<Entry>();
+  entry->int8 = true;
+  for (int o = 0; o < s.c_out; ++o) {
+    const float* w = weights + int64_t(o) * per_channel;
+    float most = 0;
+    for (int64_t i = 0; i < per_channel; ++i) most = std::max(most, std::fabs(w[i]));
+    const float ws = most > 0 ? most / 127.f : 1.f;
+    for (int64_t i = 0; i < per_channel; ++i)
+      w8[size_t(o * per_channel + i)] = int8_t(std::lrint(std::clamp(w[i] / ws, -127.f, 127.f)));
+    out_scale[size_t(o)] = input_scale * ws;
+  }
+  if (s.has_bias) {
+    entry->bias_values.resize(size_t(s.c_out));
+    for (int o = 0; o < s.c_out; ++o) entry->bias_values[size_t(o)] = bias[o] / out_scale[size_t(o)];
+  }
+  try {
+    const memory::desc src_any(src_dims, src_type, tag::any);
+    const memory::desc w_any(wdims, memory::data_type::s8, tag::any);
+    const memory::desc dst_any(dst_dims, memory::data_type::f32, tag::any);
+    const memory::desc bias_md = s.has_bias ? memory::desc({s.c_out}, memory::data_type::f32, tag::a) : memory::desc();
+    dnnl::primitive_attr attr;
+    attr.set_output_scales(1 << 1, out_scale);
+    dnnl::post_ops po;
+    if (!s.has_residual && s.act == Activation::relu) po.append_eltwise(1.f, algorithm::eltwise_relu, 0.f, 0.f);
+    if (!s.has_residual && s.act == Activation::sigmoid) po.append_eltwise(1.f, algorithm::eltwise_logistic, 0.f, 0.f);
+    attr.set_post_ops(po);
+    attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+    const dnnl::convolution_forward::desc d(dnnl::prop_kind::forward_inference, algorithm::convolution_direct, src_any,
+                                            w_any, bias_md, dst_any, {s.stride, s.stride}, {s.pad_y, s.pad_x},
+                                            {s.pad_y, s.pad_x});
+    const dnnl::convolution_forward::primitive_desc pd(d, attr, e.eng);
+    entry->prim = dnnl::convolution_forward(pd);
+    entry->scratch_md = pd.scratchpad_desc();
+    entry->scratch_bytes = entry->scratch_md.get_size();
+    entry->impl = pd.impl_info_str();
+    entry->q_src_md = pd.src_desc();
+    entry->conv_dst_md = pd.dst_desc();
+    entry->src_md = memory::desc(src_dims, memory::data_type::f32, tag::nchw);
+    entry->dst_md = memory::desc(dst_dims, memory::data_type::f32, tag::nchw);
+    entry->dst_in_place = entry->conv_dst_md == entry->dst_md;
+
+    dnnl::primitive_attr q_attr;
+    q_attr.set_output_scales(0, {1.f / input_scale});
+    entry->quantize_src = dnnl::reorder(dnnl::reorder::primitive_desc(e.eng, entry->src_md, e.eng, entry->q_src_md, q_attr));
+    if (!entry->dst_in_place)
+      entry->restore_dst = dnnl::reorder(dnnl::reorder::primitive_desc(e.eng, entry->conv_dst_md, e.eng, entry->dst_md));
+
+    // The weights into the chosen layout (with the compensation it may carry), once.
+    dnnl::stream stream(e.eng);
+    memory user_w(memory::desc(wdims, memory::data_type::s8, tag::oihw), e.eng, w8.data());
+    entry->weights = std::make_shared<memory>(pd.weights_desc(), e.eng);
+    dnnl::reorder(user_w, *entry->weights).execute(stream, user_w, *entry->weights);
+    stream.wait();
+    if (s.has_bias) entry->bias = std::make_shared<memory>(bias_md, e.eng, entry->bias_values.data());
+  } catch (const dnnl::error& err) {
+    throw Error(Status::unsupported, "onednn: layer " + label + " (batch " + std::to_string(n) +
+                                         ", int8): oneDNN rejected it: " + err.what());
+  }
+  return entry;
+}
+
 // dst = act(dst + residual), split across the run's threads.
 void add_residual(float* dst, const float* residual, size_t count, Activation act, int threads) {
   const int64_t total = int64_t(count);
@@ -254,6 +342,52 @@ void Session::conv(const std::string& name, const ConvSpec& s, int n, const floa
     if (s.has_residual && entry->residual == ResidualMode::separate) add_residual(dst, residual, entry->dst_md.get_size() / sizeof(float), s.act, threads_);
   } catch (const dnnl::error& err) {
     throw Error(Status::internal, "onednn: layer " + name + " (batch " + std::to_string(n) + "): " + err.what());
+  }
+}
+
+void Session::conv_int8(const std::string& name, const ConvSpec& s, int n, const float* weights, const float* bias,
+                        float input_scale, int input_zero_point, const float* src, const float* residual, float* dst) {
+  Engine::Impl& e = *engine_.impl_;
+  const Key key = make_key(name, s, n, threads_, weights, true);
+  std::shared_ptr<const Entry> entry;
+  {
+    std::lock_guard<std::mutex> lock(e.mu);
+    auto it = e.cache.find(key);
+    if (it != e.cache.end()) {
+      entry = it->second;
+    } else {
+      const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_) + " int8";
+      entry = create_int8(e, label, s, n, weights, bias, input_scale, input_zero_point);
+      e.cache.emplace(key, entry);
+      e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
+      e.impls[label] = entry->impl + (entry->dst_in_place ? "" : " +dst reorder") + (s.has_residual ? " +residual pass" : "");
+    }
+  }
+  void* scratch = impl_->scratch;
+  if (entry->scratch_bytes > impl_->scratch_bytes) {
+    if (impl_->own.size() < entry->scratch_bytes) impl_->own.resize(entry->scratch_bytes);
+    scratch = impl_->own.data();
+  }
+  const auto grow = [](std::vector<std::byte>& v, size_t bytes) {
+    if (v.size() < bytes) v.resize(bytes);
+    return v.data();
+  };
+  try {
+    memory src_m(entry->src_md, e.eng, const_cast<float*>(src));
+    memory q_src(entry->q_src_md, e.eng, grow(impl_->q_src, entry->q_src_md.get_size()));
+    entry->quantize_src.execute(impl_->stream, src_m, q_src);
+    memory dst_m(entry->dst_md, e.eng, dst);
+    memory conv_dst = entry->dst_in_place ? dst_m
+                                          : memory(entry->conv_dst_md, e.eng, grow(impl_->conv_dst, entry->conv_dst_md.get_size()));
+    std::unordered_map<int, memory> args{{DNNL_ARG_SRC, q_src}, {DNNL_ARG_WEIGHTS, *entry->weights}, {DNNL_ARG_DST, conv_dst}};
+    if (entry->scratch_bytes > 0) args.emplace(DNNL_ARG_SCRATCHPAD, memory(entry->scratch_md, e.eng, scratch));
+    if (entry->bias) args.emplace(DNNL_ARG_BIAS, *entry->bias);
+    entry->prim.execute(impl_->stream, args);
+    if (!entry->dst_in_place) entry->restore_dst.execute(impl_->stream, conv_dst, dst_m);
+    impl_->stream.wait();
+    if (s.has_residual) add_residual(dst, residual, entry->dst_md.get_size() / sizeof(float), s.act, threads_);
+  } catch (const dnnl::error& err) {
+    throw Error(Status::internal, "onednn: layer " + name + " (batch " + std::to_string(n) + ", int8): " + err.what());
   }
 }
 

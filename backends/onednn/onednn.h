@@ -81,6 +81,15 @@ class Session {
   // Throws Error(unsupported) naming the layer when oneDNN rejects the geometry.
   void conv(const std::string& name, const ConvSpec& spec, int n, const float* weights, const float* bias,
             const float* src, const float* residual, float* dst);
+  // The same in int8, as m2d's int8 layers run (docs/precision.md): src quantised with
+  // `input_scale` (zero point 0: u8; 128: s8, the same 256 levels), the weights per output
+  // channel symmetric s8 (max |w| / 127, requantised from the folded fp32 weights, which are
+  // the file's int8 values times their scales), s32 accumulation, dequantised to fp32 by the
+  // primitive's output scales. src reaches oneDNN's int8 layout through a quantising reorder and
+  // dst comes back to NCHW through another: m2d's graph hands every layer fp32 NCHW, as the
+  // fp32 entry point does.
+  void conv_int8(const std::string& name, const ConvSpec& spec, int n, const float* weights, const float* bias,
+                 float input_scale, int input_zero_point, const float* src, const float* residual, float* dst);
 
   struct Impl;
 

@@ -31,4 +31,21 @@ inline std::map<std::string, std::vector<float>> random_model_tensors(const m2d:
   return t;
 }
 
+// The small configuration without decoders, 16 dances, random_model_tensors(seed), written as an
+// fp32 weight file (the int8 tests quantise it); returns path.
+inline std::string write_small_random_model(const std::string& path, uint32_t seed = 41) {
+  m2d::ModelConfig cfg = m2d::small_model_config(16);
+  cfg.arch.has_decoder_mel = cfg.arch.has_decoder_melody = cfg.arch.has_decoder_rhythm = false;
+  for (int i = 0; i < 16; ++i) {
+    cfg.dance_ids.push_back("dance_" + std::to_string(i));
+    cfg.dance_names.push_back("Dance " + std::to_string(i));
+    cfg.dance_beats.push_back(8);
+  }
+  const auto tensors = random_model_tensors(cfg, seed);
+  m2d::WeightWriter w(cfg);
+  for (const m2d::TensorSpec& t : m2d::expected_tensors(cfg)) w.add(t.name, t.shape, tensors.at(t.name).data());
+  w.write(path);
+  return path;
+}
+
 }  // namespace m2d_test

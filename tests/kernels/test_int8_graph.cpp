@@ -1,5 +1,5 @@
 // int8 end to end on the small configuration with random weights: m2d-convert quantize's library
-// call (nets/quantize.h) on random calibration phrases, the quantised file (version 2, i8 weights
+// call (nets/quantize.h) on random calibration phrases (with and without the range search), the quantised file (version 2, i8 weights
 // with their scales) loaded for int8 against the fp32 source: u within int8's error, a phrase's
 // result independent of the batch and the thread count (bit for bit), the reference backend on
 // the dequantised weights, the errors for an unquantised file asked for int8 and for inconsistent
@@ -31,28 +31,12 @@ double cosine(const float* a, const float* b, size_t n) {
   return ab / std::sqrt(aa * bb);
 }
 
-// The small model with fan-in-scaled random weights, written as an fp32 file.
-std::string write_random_model(const std::string& path) {
-  ModelConfig cfg = small_model_config(16);
-  cfg.arch.has_decoder_mel = cfg.arch.has_decoder_melody = cfg.arch.has_decoder_rhythm = false;
-  for (int i = 0; i < 16; ++i) {
-    cfg.dance_ids.push_back("dance_" + std::to_string(i));
-    cfg.dance_names.push_back("Dance " + std::to_string(i));
-    cfg.dance_beats.push_back(8);
-  }
-  const auto tensors = random_model_tensors(cfg, 41);
-  WeightWriter w(cfg);
-  for (const TensorSpec& t : expected_tensors(cfg)) w.add(t.name, t.shape, tensors.at(t.name).data());
-  w.write(path);
-  return path;
-}
-
 }  // namespace
 
 TEST_SUITE("kernels") {
 TEST_CASE("int8 graph: quantise, load, close to fp32, independent of batch and threads") {
   const std::string dir = temp_dir("int8_graph");
-  const std::string src = write_random_model(dir + "/fp32.m2dw"), dst = dir + "/int8.m2dw";
+  const std::string src = write_small_random_model(dir + "/fp32.m2dw"), dst = dir + "/int8.m2dw";
   auto fp32_file = WeightFile::open(src);
   const ArchConfig& arch = fp32_file->config().arch;
   const int64_t in = int64_t(arch.input_frames) * arch.input_bands;
@@ -67,6 +51,22 @@ TEST_CASE("int8 graph: quantise, load, close to fp32, independent of batch and t
     int8_layers += l.int8;
   }
   CHECK(int8_layers >= int(layers.size()) - 3);
+  // The range search keeps, per layer, the candidate of the highest output cosine; the
+  // percentile asked for is one of them, so no layer does worse than with it alone.
+  QuantizeOptions fixed;
+  fixed.search_range = false;
+  const auto fixed_layers = quantize_weight_file(src, dir + "/int8_fixed.m2dw", phrases.data(), calib, fixed);
+  REQUIRE(fixed_layers.size() == layers.size());
+  int searched_elsewhere = 0;
+  for (size_t i = 0; i < layers.size(); ++i) {
+    CAPTURE(layers[i].name);
+    REQUIRE(fixed_layers[i].name == layers[i].name);
+    if (layers[i].name == "encoder.conv1") continue;
+    CHECK(fixed_layers[i].range == "p99.99");
+    CHECK(layers[i].cosine >= fixed_layers[i].cosine);
+    searched_elsewhere += layers[i].range != "p99.99";
+  }
+  MESSAGE(searched_elsewhere << " of " << layers.size() << " layers took another range than p99.99");
   auto q_file = WeightFile::open(dst);
   CHECK(q_file->has_int8());
   CHECK(q_file->version() == 2);
@@ -111,7 +111,7 @@ TEST_CASE("int8 graph: quantise, load, close to fp32, independent of batch and t
 
 TEST_CASE("int8 weight file: the writer and the reader refuse inconsistent int8 tensors") {
   const std::string dir = temp_dir("int8_file");
-  const std::string src = write_random_model(dir + "/fp32.m2dw");
+  const std::string src = write_small_random_model(dir + "/fp32.m2dw");
   auto f = WeightFile::open(src);
   const std::string name = "encoder.stages.0.0.conv1.weight";
   const TensorInfo* t = f->find(name);

@@ -1,7 +1,8 @@
 // The whole small-configuration graph through the oneDNN backend against the reference backend
 // (rel. error <= 1e-4 after ~60 layers), batch 1 and 3, 1 and 2 threads; a second run of the same
 // Model reuses the cached primitives and gives the same bits; two threads running one Model at
-// once (each its own session) both get the right answer.
+// once (each its own session) both get the right answer. An int8 model (m2d-convert quantize's
+// library call) through oneDNN's int8 convolutions agrees with m2d's own int8 engine.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -12,9 +13,11 @@
 
 #include "backends/onednn/onednn.h"
 #include "nets/model.h"
+#include "nets/quantize.h"
 #include "nets/weight_file.h"
 #include "tests/kernels/kernel_test_util.h"
 #include "tests/kernels/random_model.h"
+#include "tests/weights/weights_fixture.h"
 
 using namespace m2d;
 using namespace m2d_test;
@@ -36,6 +39,12 @@ void check_all(const Outputs& got, const Outputs& want) {
     REQUIRE(!w.data.empty());
     CHECK(max_rel_error(g.data.data(), w.data.data(), w.data.size()) <= kGraphRelTolerance);
   }
+}
+
+double cosine(const float* a, const float* b, size_t n) {
+  double ab = 0, aa = 0, bb = 0;
+  for (size_t i = 0; i < n; ++i) ab += double(a[i]) * b[i], aa += double(a[i]) * a[i], bb += double(b[i]) * b[i];
+  return ab / std::sqrt(aa * bb);
 }
 
 }  // namespace
@@ -94,5 +103,50 @@ TEST_CASE("onednn backend: two sessions on two threads share one Model") {
     });
   for (std::thread& th : threads) th.join();
   for (const Outputs& g : got) check_all(g, want);
+}
+
+TEST_CASE("onednn backend, int8 model: oneDNN's int8 convolutions agree with m2d's int8 engine") {
+  if (!precision_runs(Precision::int8)) {
+    MESSAGE("skipped: " << precision_fallback_message(Precision::int8));
+    return;
+  }
+  const std::string dir = temp_dir("onednn_int8");
+  const std::string src = write_small_random_model(dir + "/fp32.m2dw"), dst = dir + "/int8.m2dw";
+  auto fp32_file = WeightFile::open(src);
+  const ArchConfig& arch = fp32_file->config().arch;
+  const int64_t in = int64_t(arch.input_frames) * arch.input_bands;
+  const auto phrases = random_floats(size_t(6 * in), 77u, -1.f, 1.f);
+  quantize_weight_file(src, dst, phrases.data(), 6, QuantizeOptions{});
+  LoadOptions int8_load;
+  int8_load.storage.precision = Precision::int8;
+  const Model fp32(fp32_file), int8(WeightFile::open(dst), int8_load);
+  const int n = 3, e = fp32.embed_dim();
+  const auto x = random_floats(size_t(n * in), 123u, -1.f, 1.f);
+  RunOptions opt;
+  opt.mel = opt.melody = opt.rhythm = false;
+  Outputs want, m2d_int8;
+  fp32.run(x.data(), n, want, opt);
+  int8.run(x.data(), n, m2d_int8, opt);
+  for (int threads : {1, 2}) {
+    CAPTURE(threads);
+    RunOptions o = opt;
+    o.backend = Backend::onednn;
+    o.threads = threads;
+    Outputs got;
+    Workspace ws(int8.workspace_bytes(n));
+    int8.run(x.data(), n, got, o, ws);
+    double vs_m2d = 1, vs_fp32 = 1;
+    for (int i = 0; i < n; ++i) {
+      vs_m2d = std::min(vs_m2d, cosine(got.u.data.data() + i * e, m2d_int8.u.data.data() + i * e, size_t(e)));
+      vs_fp32 = std::min(vs_fp32, cosine(got.u.data.data() + i * e, want.u.data.data() + i * e, size_t(e)));
+    }
+    MESSAGE("oneDNN int8: min cosine of u against m2d int8 " << vs_m2d << ", against fp32 " << vs_fp32);
+    CHECK(vs_m2d >= 0.999);
+    CHECK(vs_fp32 >= 0.995);
+  }
+  int int8_primitives = 0;
+  for (const std::string& impl : int8.onednn_engine()->implementations()) int8_primitives += impl.find(" int8:") != std::string::npos;
+  CHECK(int8_primitives > 0);
+  MESSAGE(int8_primitives << " oneDNN int8 primitives");
 }
 }
