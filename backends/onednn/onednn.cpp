@@ -277,6 +277,28 @@ std::shared_ptr<const Entry> create_int8(Engine::Impl& e, const std::string& lab
   return entry;
 }
 
+// The cached entry for `key`; on a miss, make() creates it under the engine's lock and
+// implementations() lists it under `label` as describe(entry).
+template <class Make, class Describe>
+std::shared_ptr<const Entry> cached(Engine::Impl& e, const Key& key, const std::string& label, Make&& make,
+                                    Describe&& describe) {
+  std::lock_guard<std::mutex> lock(e.mu);
+  auto it = e.cache.find(key);
+  if (it != e.cache.end()) return it->second;
+  std::shared_ptr<const Entry> entry = make();
+  e.cache.emplace(key, entry);
+  e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
+  e.impls[label] = describe(*entry);
+  return entry;
+}
+
+// The scratchpad an entry runs with: the caller's memory when large enough, else the session's own.
+void* scratch_for(Session::Impl& session, const Entry& entry) {
+  if (entry.scratch_bytes <= session.scratch_bytes) return session.scratch;
+  if (session.own.size() < entry.scratch_bytes) session.own.resize(entry.scratch_bytes);
+  return session.own.data();
+}
+
 // dst = act(dst + residual), split across the run's threads.
 void add_residual(float* dst, const float* residual, size_t count, Activation act, int threads) {
   const int64_t total = int64_t(count);
@@ -305,27 +327,14 @@ Session::~Session() { omp_set_num_threads(saved_threads_); }
 void Session::conv(const std::string& name, const ConvSpec& s, int n, const float* weights, const float* bias,
                    const float* src, const float* residual, float* dst) {
   Engine::Impl& e = *engine_.impl_;
-  const Key key = make_key(name, s, n, threads_, weights);
-  std::shared_ptr<const Entry> entry;
-  {
-    std::lock_guard<std::mutex> lock(e.mu);
-    auto it = e.cache.find(key);
-    if (it != e.cache.end()) {
-      entry = it->second;
-    } else {
-      const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_);
-      entry = create(e, name, label, s, n, weights, bias);
-      e.cache.emplace(key, entry);
-      e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
-      const char* how[] = {" +residual pass", " +sum", " +binary_add"};
-      e.impls[label] = entry->impl + (s.has_residual ? how[int(entry->residual)] : "");
-    }
-  }
-  void* scratch = impl_->scratch;
-  if (entry->scratch_bytes > impl_->scratch_bytes) {
-    if (impl_->own.size() < entry->scratch_bytes) impl_->own.resize(entry->scratch_bytes);
-    scratch = impl_->own.data();
-  }
+  const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_);
+  const std::shared_ptr<const Entry> entry = cached(
+      e, make_key(name, s, n, threads_, weights), label, [&] { return create(e, name, label, s, n, weights, bias); },
+      [&](const Entry& made) {
+        const char* how[] = {" +residual pass", " +sum", " +binary_add"};
+        return made.impl + (s.has_residual ? how[int(made.residual)] : "");
+      });
+  void* scratch = scratch_for(*impl_, *entry);
   try {
     memory src_m(entry->src_md, e.eng, const_cast<float*>(src));
     memory dst_m(entry->dst_md, e.eng, dst);
@@ -348,26 +357,14 @@ void Session::conv(const std::string& name, const ConvSpec& s, int n, const floa
 void Session::conv_int8(const std::string& name, const ConvSpec& s, int n, const float* weights, const float* bias,
                         float input_scale, int input_zero_point, const float* src, const float* residual, float* dst) {
   Engine::Impl& e = *engine_.impl_;
-  const Key key = make_key(name, s, n, threads_, weights, true);
-  std::shared_ptr<const Entry> entry;
-  {
-    std::lock_guard<std::mutex> lock(e.mu);
-    auto it = e.cache.find(key);
-    if (it != e.cache.end()) {
-      entry = it->second;
-    } else {
-      const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_) + " int8";
-      entry = create_int8(e, label, s, n, weights, bias, input_scale, input_zero_point);
-      e.cache.emplace(key, entry);
-      e.most_scratch = std::max(e.most_scratch, entry->scratch_bytes);
-      e.impls[label] = entry->impl + (entry->dst_in_place ? "" : " +dst reorder") + (s.has_residual ? " +residual pass" : "");
-    }
-  }
-  void* scratch = impl_->scratch;
-  if (entry->scratch_bytes > impl_->scratch_bytes) {
-    if (impl_->own.size() < entry->scratch_bytes) impl_->own.resize(entry->scratch_bytes);
-    scratch = impl_->own.data();
-  }
+  const std::string label = name + " bs" + std::to_string(n) + " t" + std::to_string(threads_) + " int8";
+  const std::shared_ptr<const Entry> entry = cached(
+      e, make_key(name, s, n, threads_, weights, true), label,
+      [&] { return create_int8(e, label, s, n, weights, bias, input_scale, input_zero_point); },
+      [&](const Entry& made) {
+        return made.impl + (made.dst_in_place ? "" : " +dst reorder") + (s.has_residual ? " +residual pass" : "");
+      });
+  void* scratch = scratch_for(*impl_, *entry);
   const auto grow = [](std::vector<std::byte>& v, size_t bytes) {
     if (v.size() < bytes) v.resize(bytes);
     return v.data();
