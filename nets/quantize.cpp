@@ -243,6 +243,10 @@ std::vector<QuantizedLayer> quantize_weight_file(const std::string& in, const st
   lo.storage.half = false;  // the folded fp32 weights in `weights` for pass 3
   const Model model(file, lo);
   const int64_t input_floats = int64_t(model.arch().input_frames) * model.arch().input_bands;
+  for (int64_t i = 0; i < int64_t(n) * input_floats; ++i)
+    if (!std::isfinite(phrases[i]))
+      throw Error(Status::bad_argument, "quantize: calibration phrase " + std::to_string(i / input_floats) +
+                                            ", element " + std::to_string(i % input_floats) + " is not finite (NaN or Inf)");
   Calibrator cal;
   RunOptions ro;
   ro.threads = 1;

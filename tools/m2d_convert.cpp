@@ -195,6 +195,11 @@ void quantize(const std::string& in, const std::string& out, const std::string& 
                                                     std::to_string(arch.input_frames) + ", " + std::to_string(arch.input_bands) +
                                                     "] with N >= 1 (m2d-analyze --phrase-tensors writes it)");
   const std::vector<float> x = a.to_float();
+  for (size_t i = 0; i < x.size(); ++i)
+    if (!std::isfinite(x[i]))
+      throw m2d::Error(m2d::Status::bad_argument, calibration + ": phrase " + std::to_string(int64_t(i) / per) + ", element " +
+                                                      std::to_string(int64_t(i) % per) +
+                                                      " is not finite (NaN or Inf); calibration needs real phrases");
   const auto layers = m2d::quantize_weight_file(in, out, x.data(), int(a.shape[0]), options);
   int chosen = 0;
   std::printf("%-40s %-5s %10s %12s %4s %-7s %s\n", "layer", "int8", "cosine", "input scale", "zp", "range", "");

@@ -135,6 +135,17 @@ def _(ctx):
                   [r"calibration\.npy: shape \[2, 128, 128\], expected \[N, 1, 128, 128\]"], absent=[out])
 
 
+@case("quantize-calibration-nan", "NPY", "convert", "calibration phrases with a NaN")
+def _(ctx):
+    p = ctx.path("n", "calibration_nan.npy")
+    x = np.zeros((2, 1, 128, 128), dtype=np.float32)
+    x[1, 0, 3, 4] = np.nan
+    write_npy(p, x)
+    out = ctx.out("int8.m2dw")
+    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
+                  [r"calibration_nan\.npy: phrase 1, element 388 is not finite"], absent=[out])
+
+
 @case("weights-huge-counts", "weight file", "convert", "metadata_count 2^40 (huge header)")
 def _(ctx):
     b = model_bytes(ctx)

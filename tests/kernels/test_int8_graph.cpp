@@ -107,6 +107,10 @@ TEST_CASE("int8 graph: quantise, load, close to fp32, independent of batch and t
   CHECK_THROWS_WITH_AS(Model(fp32_file, int8_load), doctest::Contains("quantise it with m2d-convert quantize"), Error);
   CHECK_THROWS_WITH_AS(quantize_weight_file(dst, dir + "/again.m2dw", phrases.data(), calib, QuantizeOptions{}),
                        doctest::Contains("already quantised"), Error);
+  std::vector<float> with_nan = phrases;
+  with_nan[size_t(in + 7)] = std::nanf("");
+  CHECK_THROWS_WITH_AS(quantize_weight_file(src, dir + "/nan.m2dw", with_nan.data(), calib, QuantizeOptions{}),
+                       doctest::Contains("calibration phrase 1, element 7 is not finite"), Error);
 }
 
 TEST_CASE("int8 weight file: the writer and the reader refuse inconsistent int8 tensors") {
