@@ -2,7 +2,7 @@
 """How far bf16 or int8 inference is from fp32 on real songs (docs/precision.md).
 
     bench/precision_accuracy.py [--bin build/bin] [--precision bf16|int8] [--paper-seed 1] [--json OUT]
-                                [--percentile P] [--percentile-only] SONG [SONG...]
+                                [--percentile P] [--percentile-only] [--min-cosine C] SONG [SONG...]
 
 For every song: its phrase tensors (m2d-analyze --phrase-tensors), then
   * the demo model (models/demo.m2dw) in fp32 and in the precision asked for
@@ -69,6 +69,7 @@ def main():
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--percentile", type=float, default=None, help="int8: m2d-convert quantize --percentile")
     ap.add_argument("--percentile-only", action="store_true", help="int8: m2d-convert quantize --percentile-only")
+    ap.add_argument("--min-cosine", type=float, default=None, help="int8: m2d-convert quantize --min-cosine")
     a = ap.parse_args()
     demo = os.path.join(REPO, "models", "demo.m2dw")
     th = THRESHOLDS[a.precision]
@@ -100,7 +101,8 @@ def main():
                 q = os.path.join(tmp, f"{label}.int8.{fold}.m2dw")
                 run([os.path.join(a.bin, "m2d-convert"), "quantize", model, q, "--calibration", cal]
                     + (["--percentile", str(a.percentile)] if a.percentile else [])
-                    + (["--percentile-only"] if a.percentile_only else []))
+                    + (["--percentile-only"] if a.percentile_only else [])
+                    + (["--min-cosine", str(a.min_cosine)] if a.min_cosine else []))
                 lowp[fold, label] = q
         for i, song in enumerate(a.songs):
             name, x_path, fold = names[i], x_paths[i], i % 2
