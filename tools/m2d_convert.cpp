@@ -189,6 +189,9 @@ void quantize(const std::string& in, const std::string& out, const std::string& 
   auto f = WeightFile::open(in);
   const m2d::ArchConfig& arch = f->config().arch;
   const m2d::NpyArray a = m2d::npy_read(calibration);
+  if (a.dtype != m2d::NpyDtype::f32 && a.dtype != m2d::NpyDtype::f64)
+    throw m2d::Error(m2d::Status::bad_argument, calibration + ": the phrases must be float32 (or float64), as "
+                                                              "m2d-analyze --phrase-tensors writes them");
   const int64_t per = int64_t(arch.input_frames) * arch.input_bands;
   if (a.shape.size() != 4 || a.shape[1] != 1 || a.shape[2] * a.shape[3] != per || a.shape[0] < 1)
     throw m2d::Error(m2d::Status::bad_argument, calibration + ": shape " + shape_text(a.shape) + ", expected [N, 1, " +

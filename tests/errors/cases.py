@@ -135,6 +135,15 @@ def _(ctx):
                   [r"calibration\.npy: shape \[2, 128, 128\], expected \[N, 1, 128, 128\]"], absent=[out])
 
 
+@case("quantize-calibration-int", "NPY", "convert", "calibration phrases of dtype int32")
+def _(ctx):
+    p = ctx.path("n", "calibration_int.npy")
+    write_npy(p, np.zeros((2, 1, 128, 128), dtype=np.int32))
+    out = ctx.out("int8.m2dw")
+    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
+                  [r"calibration_int\.npy: the phrases must be float32 \(or float64\)"], absent=[out])
+
+
 @case("quantize-calibration-nan", "NPY", "convert", "calibration phrases with a NaN")
 def _(ctx):
     p = ctx.path("n", "calibration_nan.npy")
