@@ -126,33 +126,33 @@ def _(ctx):
                                        r"m2d-convert quantize"], absent=[out])
 
 
+def quantize_calibration(ctx, name, phrases, message):
+    """m2d-convert quantize on the calibration array `phrases`: refused with `message`, no output."""
+    p = ctx.path("n", name)
+    write_npy(p, phrases)
+    out = ctx.out("int8.m2dw")
+    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT, [message],
+                  absent=[out])
+
+
 @case("quantize-calibration-shape", "NPY", "convert", "calibration phrases of shape [2,128,128]")
 def _(ctx):
-    p = ctx.path("n", "calibration.npy")
-    write_npy(p, np.zeros((2, 128, 128), dtype=np.float32))
-    out = ctx.out("int8.m2dw")
-    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
-                  [r"calibration\.npy: shape \[2, 128, 128\], expected \[N, 1, 128, 128\]"], absent=[out])
+    return quantize_calibration(ctx, "calibration.npy", np.zeros((2, 128, 128), dtype=np.float32),
+                                r"calibration\.npy: shape \[2, 128, 128\], expected \[N, 1, 128, 128\]")
 
 
 @case("quantize-calibration-int", "NPY", "convert", "calibration phrases of dtype int32")
 def _(ctx):
-    p = ctx.path("n", "calibration_int.npy")
-    write_npy(p, np.zeros((2, 1, 128, 128), dtype=np.int32))
-    out = ctx.out("int8.m2dw")
-    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
-                  [r"calibration_int\.npy: the phrases must be float32 \(or float64\)"], absent=[out])
+    return quantize_calibration(ctx, "calibration_int.npy", np.zeros((2, 1, 128, 128), dtype=np.int32),
+                                r"calibration_int\.npy: the phrases must be float32 \(or float64\)")
 
 
 @case("quantize-calibration-nan", "NPY", "convert", "calibration phrases with a NaN")
 def _(ctx):
-    p = ctx.path("n", "calibration_nan.npy")
     x = np.zeros((2, 1, 128, 128), dtype=np.float32)
     x[1, 0, 3, 4] = np.nan
-    write_npy(p, x)
-    out = ctx.out("int8.m2dw")
-    return Expect([ctx.tool("convert"), "quantize", model(ctx), out, "--calibration", p], BAD_ARGUMENT,
-                  [r"calibration_nan\.npy: phrase 1, element 388 is not finite"], absent=[out])
+    return quantize_calibration(ctx, "calibration_nan.npy", x,
+                                r"calibration_nan\.npy: phrase 1, element 388 is not finite")
 
 
 @case("weights-huge-counts", "weight file", "convert", "metadata_count 2^40 (huge header)")
