@@ -29,6 +29,13 @@ inline double max_rel_error(const float* got, const float* want, size_t count) {
   return diff / std::max(scale, 1e-30);
 }
 
+// Cosine similarity of two vectors (double sums): how close a reduced-precision output is to fp32's.
+inline double cosine(const float* a, const float* b, size_t n) {
+  double ab = 0, aa = 0, bb = 0;
+  for (size_t i = 0; i < n; ++i) ab += double(a[i]) * b[i], aa += double(a[i]) * a[i], bb += double(b[i]) * b[i];
+  return ab / std::sqrt(aa * bb);
+}
+
 struct FreeDeleter {
   void operator()(float* p) const { std::free(p); }
 };

@@ -23,16 +23,6 @@
 using namespace m2d;
 using namespace m2d_test;
 
-namespace {
-
-double cosine(const float* a, const float* b, size_t n) {
-  double ab = 0, aa = 0, bb = 0;
-  for (size_t i = 0; i < n; ++i) ab += double(a[i]) * b[i], aa += double(a[i]) * a[i], bb += double(b[i]) * b[i];
-  return ab / std::sqrt(aa * bb);
-}
-
-}  // namespace
-
 TEST_SUITE("kernels") {
 TEST_CASE("int8 graph: quantise, load, close to fp32, independent of batch and threads") {
   const std::string dir = temp_dir("int8_graph");
