@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fstream>
 #include <sstream>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include "common/error.h"
@@ -16,6 +17,12 @@ std::atomic<unsigned> g_tmp_counter{0};  // unique temp names within one process
 }  // namespace
 
 AtomicFile::AtomicFile(const std::string& path) : path_(path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && !S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode)) {
+    file_ = std::fopen(path.c_str(), "wb");  // in place (in_place(): tmp_path_ stays empty)
+    if (!file_) throw Error(Status::io_error, path + ": cannot open for writing: " + errno_text());
+    return;
+  }
   tmp_path_ = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(g_tmp_counter++);
   file_ = std::fopen(tmp_path_.c_str(), "wb");
   if (!file_) throw Error(Status::io_error, path + ": cannot create output file: " + errno_text());
@@ -23,7 +30,7 @@ AtomicFile::AtomicFile(const std::string& path) : path_(path) {
 
 AtomicFile::~AtomicFile() {
   if (file_) std::fclose(file_);
-  if (!committed_) std::remove(tmp_path_.c_str());
+  if (!committed_ && !in_place()) std::remove(tmp_path_.c_str());
 }
 
 void AtomicFile::write(const void* data, size_t bytes) {
@@ -33,7 +40,8 @@ void AtomicFile::write(const void* data, size_t bytes) {
 }
 
 void AtomicFile::flush() {
-  if (std::fflush(file_) != 0 || ::fsync(::fileno(file_)) != 0) {
+  // A device or pipe has nothing to sync (fsync fails on them with EINVAL).
+  if (std::fflush(file_) != 0 || (!in_place() && ::fsync(::fileno(file_)) != 0)) {
     throw Error(Status::io_error, path_ + ": write failed: " + errno_text());
   }
 }
@@ -43,7 +51,7 @@ void AtomicFile::commit() {
   int rc = std::fclose(file_);
   file_ = nullptr;
   if (rc != 0) throw Error(Status::io_error, path_ + ": write failed: " + errno_text());
-  if (std::rename(tmp_path_.c_str(), path_.c_str()) != 0)
+  if (!in_place() && std::rename(tmp_path_.c_str(), path_.c_str()) != 0)
     throw Error(Status::io_error, path_ + ": cannot rename the finished output into place: " + errno_text());
   committed_ = true;
 }
@@ -67,7 +75,8 @@ void AtomicFileSet::commit() {
   try {
     for (; done < files.size(); ++done) files[done]->commit();
   } catch (...) {
-    for (size_t i = 0; i < done; ++i) std::remove(files[i]->path().c_str());
+    for (size_t i = 0; i < done; ++i)
+      if (!files[i]->in_place()) std::remove(files[i]->path().c_str());
     throw;  // `files` going out of scope removes the temporaries not yet renamed
   }
 }

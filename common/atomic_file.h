@@ -1,6 +1,9 @@
 // Output files that are either complete or absent. Write to "<path>.tmp.<pid>.<n>" in the same
 // folder, flush, fsync, then rename over <path>; a failure (full disk, killed process, an
 // exception) leaves the old file, or nothing, never half of a new one.
+// A path that exists and is not a regular file (/dev/null, /dev/stdout, a FIFO) is written in
+// place: renaming over it would replace the device or pipe with a regular file, and "complete
+// or absent" means nothing for a stream.
 #pragma once
 
 #include <cstddef>
@@ -29,6 +32,7 @@ class AtomicFile {
   void commit();
 
   const std::string& path() const { return path_; }
+  bool in_place() const { return tmp_path_.empty(); }  // a device or pipe, written directly
 
  private:
   std::string path_, tmp_path_;

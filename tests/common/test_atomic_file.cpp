@@ -2,7 +2,11 @@
 
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
+#include <thread>
+
+#include <sys/stat.h>
 
 #include "common/atomic_file.h"
 #include "common/error.h"
@@ -24,6 +28,31 @@ TEST_CASE("atomic file: content appears only on commit, and an abandoned write l
   CHECK(fs::is_empty(dir));
   m2d::write_file_atomic(path, std::string("whole"));
   CHECK(m2d::read_file(path) == "whole");
+  fs::remove_all(dir);
+}
+
+TEST_CASE("atomic file: a device or a FIFO is written in place, never replaced by a regular file") {
+  m2d::write_file_atomic("/dev/null", std::string("discarded"));
+  CHECK(fs::is_character_file("/dev/null"));
+  {
+    m2d::AtomicFileSet set;
+    set.add("/dev/null", std::string("discarded too"));
+    set.commit();
+  }
+  CHECK(fs::is_character_file("/dev/null"));
+
+  fs::path dir = fs::temp_directory_path() / "m2d_test_atomic_fifo";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string fifo = (dir / "pipe").string();
+  REQUIRE(::mkfifo(fifo.c_str(), 0600) == 0);
+  std::string got;
+  std::thread reader([&] { got = m2d::read_file(fifo); });
+  m2d::write_file_atomic(fifo, std::string("through the pipe"));
+  reader.join();
+  CHECK(got == "through the pipe");
+  CHECK(fs::is_fifo(fifo));
+  CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator()) == 1);  // no temporary beside it
   fs::remove_all(dir);
 }
 
@@ -80,7 +109,7 @@ TEST_CASE("atomic file set: a rename failing midway takes back the files already
   set.add((dir / "b.html").string(), std::string("B"));
   CHECK_THROWS_WITH_AS(set.commit(), doctest::Contains("b.html"), m2d::Error);
   CHECK_FALSE(fs::exists(dir / "a.json"));
-  CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator()) == 1);  // only the folder
+  CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator()) == 1);  // no temporary beside it  // only the folder
   fs::remove_all(dir);
 }
 }
