@@ -98,8 +98,6 @@ std::vector<float> align_librosa_onset(const std::vector<float>& onset, const Mu
 
 namespace {
 
-// The tracker over an envelope whose frame t is the music at t * hop (aligned), beats shifted by
-// offset_seconds at the end.
 // How the tracker picks a metrical level among the candidates: over the onset envelope by the
 // hand-set score and the faster-level rule; over the network's activation by a linear score of
 // the candidate's features learned on the training set (tools/beat_net/train_tempo_choice.py).
@@ -121,6 +119,8 @@ std::vector<double> tempo_features(const TempoCandidate& k) {
 
 namespace {
 
+// The tracker over an envelope whose frame t is the music at t * hop (aligned), beats shifted by
+// offset_seconds at the end.
 BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatConfig& c, double offset_seconds,
                           LevelChoice choice, std::vector<TempoCandidate>* report) {
   BeatResult out;
