@@ -77,9 +77,12 @@ def beat_grid(mid, t_end_ticks):
 
 def note_offset(mid):
     """Ticks by which the notes sit after the beat grid: the most common note-on residual on the
-    eighth grid (+-3 ticks) when at least half of the notes share it (some files play every note a
-    constant lead-in after the bar line; swung eighths leave the on-beat notes at 0); else 0."""
-    g = mid.ticks_per_beat // 2
+    sixteenth grid (+-3 ticks) when at least half of the notes share it (some files play every note
+    a constant lead-in after the bar line; swung eighths leave the on-beat notes at 0); else 0.
+    The sixteenth grid, not the eighth: a part written on the "e" and the "a" of the beat sits a
+    sixteenth off the eighth grid, and there splits the residuals in two (music008: 52 % at -28
+    ticks on the eighth grid, 100 % at +20 on the sixteenth, as its sibling files)."""
+    g = mid.ticks_per_beat // 4
     r = np.asarray([t % g if t % g < g / 2 else t % g - g for t, msg in timed(mid) if msg.type == "note_on" and msg.velocity > 0])
     if not len(r):
         return 0
@@ -138,7 +141,8 @@ def truncate(mid, seconds):
 def make_entry(name, mid, start, source, licence, notes, tmp, align_notes=False):
     """Renders mid, cuts [start, start + 30) s, writes <name>.flac and <name>.gt.json."""
     mid = truncate(mid, start + SECONDS)
-    mp, wp = os.path.join(tmp, name + ".mid"), os.path.join(tmp, name + ".wav")
+    base = os.path.basename(name)  # a name may carry a subfolder of the output (a held-out song)
+    mp, wp = os.path.join(tmp, base + ".mid"), os.path.join(tmp, base + ".wav")
     mid.save(mp)
     render(mp, wp)
     y, sr = sf.read(wp, dtype="float64", always_2d=True)
