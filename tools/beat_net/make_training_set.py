@@ -8,8 +8,21 @@ that the development set stays a test the network never saw:
   * syncopated grooves (CC0): the same generator playing drum, bass, comping and lead patterns
     drawn from GROOVES_4 / GROOVES_3 below;
   * MMA arrangements (Debian mma, GPL-2.0-or-later, Bob van der Poel) from every 4/4 and 3/4
-    groove of its standard library except the development set's, at random tempi.
-Usage: /usr/bin/python3 tools/beat_net/make_training_set.py OUT_DIR [--generated N] [--mma N] [--grooves N] [--batch K]
+    groove of its standard library except the development set's, at random tempi;
+  * game music (--game-midi N: up to N excerpts per file): the MIDI files of Debian's
+    simutrans-data (Artistic-1.0, the Simutrans team) and freedink-data (zlib and the licences
+    its copyright file lists per file), 30-second excerpts spread over each file, the grid moved
+    onto the notes' lead-in as the development set's Planet Blupi songs. Neither package is the
+    development set's or the blind evaluation's. Every third file's excerpts go to
+    OUT_DIR/heldout/ (not trained on: bench/beat_metrics.py OUT_DIR/heldout measures beats on game
+    music the network never saw; their bar lines are not reliable, see docs/beats.md);
+  * synthetic songs (--synthetic N, CC0, 22050 Hz): click-and-chord songs in 2/4, 3/4, 4/4 and 6/8
+    with random pickups, tempi and lengths (12-30 s), and a drum-kit song (kick, snare, hi-hat
+    eighths, a chord per bar) at random tempi: the plainest material there is, which the network
+    must count right as well (tests/audio/test_musical_time.cpp and test_beat_net.py build songs
+    of the same kind with their own seeds).
+Usage: /usr/bin/python3 tools/beat_net/make_training_set.py OUT_DIR [--generated N] [--mma N] [--grooves N] [--game-midi N]
+       [--synthetic N] [--batch K]
 (batch K > 0 adds other songs beside batch 0's: other seeds, tempi and charts)"""
 import glob
 import json
@@ -21,9 +34,13 @@ import tempfile
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "corpus"))
 import build_devset as dev  # noqa: E402
+import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
 
 MMA_LIB = "/usr/share/mma/lib/stdlib"
+GAME_MIDI = [("/usr/share/games/simutrans/music/*.mid", "Debian simutrans-data", "Artistic-1.0 (Simutrans team)"),
+             ("/usr/share/games/dink/dink/Sound/*.mid", "Debian freedink-data",
+              "zlib or as /usr/share/doc/freedink-data/copyright lists (Seth A. Robinson and others)")]
 
 
 def generated_spec(i, rng):
@@ -114,14 +131,116 @@ def mma_grooves():
     return out
 
 
+def game_midi_files():
+    """(path, source, licence, MidiFile) of every readable game MIDI file in 2, 3 or 4 beats per bar
+    (6/8 and 12/8 count dotted quarters); files mido cannot read or in other meters are skipped, said."""
+    out = []
+    for pattern, source, licence in GAME_MIDI:
+        for path in sorted(glob.glob(pattern)):
+            try:
+                mid = dev.mido.MidiFile(path)
+            except Exception as e:  # mido raises its own types for a malformed meta event
+                print("skipped %s: %s" % (path, e), file=sys.stderr)
+                continue
+            sigs = [(m.numerator, m.denominator) for _, m in dev.timed(mid) if m.type == "time_signature"]
+            if any(n not in (1, 2, 3, 4, 6, 12) or (d == 16) for n, d in sigs):
+                print("skipped %s: meter %s" % (path, sigs), file=sys.stderr)
+                continue
+            if mid.length < dev.SECONDS + 5:
+                continue
+            out.append((path, source, licence, mid))
+    return out
+
+
+SYNTH_SR = 22050
+
+
+def click_song(rng, meter, pickup, period, seconds, sub):
+    """Beats every period s, bar lines every meter beats after pickup beats: a low drum and a new
+    chord on each downbeat, a click on every beat, sub - 1 softer clicks between beats (6/8: 3)."""
+    n = int(seconds * SYNTH_SR)
+    y = np.zeros(n)
+
+    def add(t0, dur, f):
+        a, b = int(t0 * SYNTH_SR), min(n, int(t0 * SYNTH_SR) + int(dur * SYNTH_SR))
+        if b > a:
+            y[a:b] += f(np.arange(b - a) / SYNTH_SR)
+    roots = rng.choice([220.0, 174.61, 261.63, 196.0, 146.8, 246.9], 4, replace=False)
+    beats, pos = [], []
+    t0, k = rng.uniform(0.1, 0.6), 0
+    while t0 + k * period <= seconds - 0.5:
+        t = t0 + k * period
+        p = (k - pickup) % meter + 1
+        beats.append(t)
+        pos.append(p)
+        if p == 1:
+            add(t, 0.25, lambda u: 0.9 * np.sin(2 * np.pi * 55 * u) * np.exp(-u * 18))
+            r = roots[((k - pickup) // meter) % 4]
+            add(t, meter * period, lambda u: 0.08 * sum(np.sin(2 * np.pi * r * m * u) for m in (1, 1.26, 1.5)) * np.exp(-u * 0.8))
+        add(t, 0.03, lambda u: 0.5 * rng.standard_normal(len(u)) * np.exp(-u * 150))
+        for j in range(1, sub):
+            add(t + j * period / sub, 0.02, lambda u: 0.2 * rng.standard_normal(len(u)) * np.exp(-u * 200))
+        k += 1
+    return y, beats, pos, meter
+
+
+def drum_song(rng, bpm, seconds):
+    """Kick on 1 and 3, snare on 2 and 4, a closed hi-hat on every eighth, a chord per 4-beat bar."""
+    n, beat = int(seconds * SYNTH_SR), 60.0 / bpm
+    y = np.zeros(n)
+    t = np.arange(int(0.25 * SYNTH_SR)) / SYNTH_SR
+    kick = np.sin(2 * np.pi * (50 + 60 * np.exp(-t * 30)) * t) * np.exp(-t * 12)
+    snare = rng.standard_normal(len(t)) * np.exp(-t * 25) * 0.6
+    hat = np.diff(rng.standard_normal(len(t)) * np.exp(-t * 80) * 0.15, prepend=0.0)
+    beats = list(np.arange(rng.uniform(0.2, 0.8), seconds - 0.5, beat))
+    for i, b in enumerate(beats):
+        k = int(b * SYNTH_SR)
+        hit = kick if i % 2 == 0 else snare
+        y[k:k + len(hit)] += hit[:n - k]
+        for off in (0.0, 0.5):
+            j = int((b + off * beat) * SYNTH_SR)
+            y[j:j + len(hat)] += hat[:n - j]
+        if i % 4 == 0:
+            tt = np.arange(min(int(4 * beat * SYNTH_SR), n - k)) / SYNTH_SR
+            y[k:k + len(tt)] += 0.1 * sum(np.sin(2 * np.pi * f * tt) for f in (261.6, 329.6, 392.0)) * np.exp(-tt)
+    return y, beats, [i % 4 + 1 for i in range(len(beats))], 4
+
+
+def write_synthetic(out, n):
+    """n synthetic songs: the first 64 of every 90 click-and-chord songs cycling through 2/4, 3/4,
+    4/4 and 6/8, the other 26 drum-kit songs; deterministic."""
+    rng = np.random.default_rng(4242)
+    for i in range(n):
+        if i % 90 < 64:
+            meter, sub = [(2, 1), (3, 1), (4, 1), (2, 3)][i % 4]
+            period = rng.uniform(0.45, 1.0) if sub == 3 else rng.uniform(0.3, 1.0)
+            y, beats, pos, meter = click_song(rng, meter, int(rng.integers(0, meter)), period, rng.uniform(12, 30), sub)
+            name = "train_click_%03d" % i
+        else:
+            y, beats, pos, meter = drum_song(rng, rng.uniform(70, 180), rng.uniform(12, 30))
+            name = "train_drums_%03d" % i
+        sf.write(os.path.join(out, name + ".flac"), (y / np.abs(y).max() * 0.8).astype(np.float32), SYNTH_SR, subtype="PCM_16")
+        gt = {"source": "synthetic", "beats": [round(b, 6) for b in beats], "beat_positions": pos,
+              "downbeats": [round(b, 6) for b, p in zip(beats, pos) if p == 1], "meter": meter, "licence": "CC0-1.0"}
+        with open(os.path.join(out, name + ".gt.json"), "w") as f:
+            json.dump(gt, f)
+        print(name, "synthetic", flush=True)
+
+
 def main():
     args = sys.argv[1:]
     n_gen = int(args[args.index("--generated") + 1]) if "--generated" in args else 80
     n_mma = int(args[args.index("--mma") + 1]) if "--mma" in args else 160
     n_groove = int(args[args.index("--grooves") + 1]) if "--grooves" in args else 0
+    n_game = int(args[args.index("--game-midi") + 1]) if "--game-midi" in args else 0
+    n_synth = int(args[args.index("--synthetic") + 1]) if "--synthetic" in args else 0
     batch = int(args[args.index("--batch") + 1]) if "--batch" in args else 0
     out = [a for i, a in enumerate(args) if not a.startswith("--") and (i == 0 or not args[i - 1].startswith("--"))][0]
     os.makedirs(out, exist_ok=True)
+    if n_game:
+        os.makedirs(os.path.join(out, "heldout"), exist_ok=True)
+    if n_synth:
+        write_synthetic(out, n_synth)
     rng = random.Random(20261225 + batch)
     tag = "" if batch == 0 else "b%d_" % batch
     grooves = mma_grooves()
@@ -148,11 +267,22 @@ def main():
             def load(groove=groove, tempo=tempo, chart=chart, bars=bars, name=name, per_bar=per_bar):
                 return dev.mma_grid(dev.mma_song(groove, tempo, chart, bars, tmp, name), per_bar, 1)
             jobs.append((name, load, round(start, 3), "mma groove %s at %d" % (groove, tempo), "GPL-2.0-or-later"))
-        for name, load, start, source, licence in jobs:
+        for k, (path, source, licence, mid) in enumerate(game_midi_files() if n_game else []):
+            # Excerpts spread over the file (the intro, the middle, the end differ), each moved by a
+            # random few seconds; at most n_game, fewer for short files.
+            span = mid.length - dev.SECONDS - 2
+            n = max(1, min(n_game, int(span // 25) + 1))
+            for j in range(n):
+                start = max(0.0, min(span, span * (j + 0.5) / n + rng.uniform(-3, 3)))
+                # Every third file is held out (OUT_DIR/heldout/): game music the network never
+                # saw, to measure beats on (bench/beat_metrics.py OUT_DIR/heldout).
+                name = ("heldout/heldout_game_%s%03d_%d" if k % 3 == 0 else "train_game_%s%03d_%d") % (tag, k, j)
+                jobs.append((name, lambda p=path: dev.mido.MidiFile(p), round(start, 3), source + ": " + path, licence, True))
+        for name, load, start, source, licence, *align in jobs:
             if os.path.exists(os.path.join(out, name + ".gt.json")):
                 continue
             try:
-                y, gt = dev.make_entry(name, load(), start, source, licence, source, tmp)
+                y, gt = dev.make_entry(name, load(), start, source, licence, source, tmp, bool(align and align[0]))
             except Exception as e:  # a groove MMA cannot arrange is skipped, said
                 print("skipped %s: %s" % (name, e), file=sys.stderr)
                 continue

@@ -6,7 +6,8 @@ the median interval of the .gt.json beats. A conditional logit (softmax over a s
 of a linear score) is fitted to pick the candidate within 4 % of the true tempo; songs with none
 are left out and counted. Prints the weights as C++ and the share of songs picked right.
 
-Usage: /usr/bin/python3 tools/beat_net/train_tempo_choice.py TRAIN_DIR [--bin build/bin] [--jobs 2] [--l2 0.01]"""
+Usage: /usr/bin/python3 tools/beat_net/train_tempo_choice.py TRAIN_DIR [--bin build/bin] [--jobs 2] [--l2 0.01]
+       [--prior-bpm 130] [--prior-octaves 0.5] [--cache C.json]"""
 import argparse
 import glob
 import json
@@ -18,6 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 import torch
 
+PRIOR_BPM = 115.0  # kPriorBpm of audio/beat_tracker.cpp: the first feature is log2(bpm / 115)
 NAMES = ["log2(bpm/115)", "its square", "log salience share", "log comb", "ratio2", "ratio3", "even x2"]
 
 
@@ -35,6 +37,9 @@ def main():
     ap.add_argument("--bin", default="build/bin")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--l2", type=float, default=0.01)
+    ap.add_argument("--prior-bpm", type=float, default=130.0,
+                    help="centre of the fixed log-normal tempo prior (0: the prior's two weights are fitted too)")
+    ap.add_argument("--prior-octaves", type=float, default=0.5, help="its width (standard deviation) in octaves")
     ap.add_argument("--cache", default="", help="the candidates of an earlier run on the same folder and build (JSON)")
     a = ap.parse_args()
     binary, jobs, l2 = os.path.join(a.bin, "m2d-analyze"), a.jobs, a.l2
@@ -66,19 +71,29 @@ def main():
         len(gts), missing, sum(r == ch for _, r, ch in songs)))
     wrong = [r for r in ratios if abs(r - 1) >= 0.04]
     print("wrong choices, chosen / true tempo:", " ".join("x%.2f" % r for r in sorted(wrong)))
+    # The tempo prior: a fitted one follows the training set's tempi (even over 60-200 BPM, many
+    # fast MMA songs), peaks near 200 BPM and doubles 100 BPM songs with busy eighths; a fixed
+    # log-normal one (-0.5 ((log2(bpm / centre)) / width)^2, in the first two features) keeps to
+    # the tempi dance music is played at, and the other weights are fitted around it.
+    fixed = a.prior_bpm > 0
+    prior_w = np.zeros(2)
+    if fixed:
+        c = np.log2(a.prior_bpm / PRIOR_BPM)
+        prior_w = np.array([c / a.prior_octaves ** 2, -0.5 / a.prior_octaves ** 2])
     torch.manual_seed(0)
-    w = torch.zeros(len(NAMES), dtype=torch.float64, requires_grad=True)
+    w = torch.zeros(len(NAMES) - (2 if fixed else 0), dtype=torch.float64, requires_grad=True)
     optim = torch.optim.LBFGS([w], max_iter=500, line_search_fn="strong_wolfe")
-    X = [torch.from_numpy(f) for f, _, _ in songs]
+    X = [torch.from_numpy(f[:, 2:] if fixed else f) for f, _, _ in songs]
+    P = [torch.from_numpy(f[:, :2] @ prior_w) for f, _, _ in songs]
     y = [r for _, r, _ in songs]
 
     def closure():
         optim.zero_grad()
-        loss = sum(-torch.log_softmax(x @ w, 0)[r] for x, r in zip(X, y)) / len(X) + l2 * (w ** 2).sum()
+        loss = sum(-torch.log_softmax(x @ w + p, 0)[r] for x, p, r in zip(X, P, y)) / len(X) + l2 * (w ** 2).sum()
         loss.backward()
         return loss
     optim.step(closure)
-    wt = w.detach().numpy()
+    wt = np.concatenate([prior_w, w.detach().numpy()]) if fixed else w.detach().numpy()
     right = sum(int(np.argmax(f @ wt) == r) for f, r, _ in songs)
     print("fitted: right on %d of %d songs" % (right, len(songs)))
     print("constexpr double kLevelWeights[] = {%s};" % ", ".join("%.4f" % v for v in wt))
