@@ -1,9 +1,9 @@
 // The beat network (docs/beats.md): per frame of a song, how likely a beat and a downbeat fall
 // on it, from pooled mel-band onsets and levels. A temporal convolution network (an input
 // convolution, residual blocks of dilated convolutions 1..64 frames apart: +-2.9 s of context,
-// two 1x1 heads) trained by tools/beat_net/train_beat_net.py on MIDI renders whose beats are known
-// (generated songs and grooves, MMA arrangements; none of the development set), its 13 k weights
-// compiled in (audio/beat_net_weights.inc). The m2d tracker (audio/beat_tracker.h) tracks this activation
+// two 1x1 heads) trained by tools/beat_net/train_beat_net.py on songs whose beats are known
+// (MIDI renders of generated songs and grooves, MMA arrangements and game music; synthetic click
+// and drum songs; none of the development set), its 32 k weights compiled in (audio/beat_net_weights.inc). The m2d tracker (audio/beat_tracker.h) tracks this activation
 // instead of the onset envelope: the envelope rises on every note, the activation on the notes
 // that carry the beat (kick and snare against hi-hat and off-beat comping).
 // Pure functions; deterministic, thread-safe.

@@ -106,8 +106,10 @@ enum class LevelChoice { rules, learned };
 // Learned weights of the level choice, per feature of TempoCandidate (tempo_features order):
 // log2(bpm / 115), its square, log(salience / the best candidate's), log(comb), the class ratios
 // over 2 and over 3 beats, and whether the candidate has a x2 relative whose class ratio says its
-// beats are even (0/1).
-constexpr double kLevelWeights[] = {1.1438, -0.8360, 1.6391, 1.6826, 1.4692, 0.2545, -0.8643};
+// beats are even (0/1). The first two are not fitted: they are a log-normal tempo prior centred at
+// 130 BPM, 0.5 octave wide (a fitted one followed the training set's tempi and doubled 100 BPM
+// songs); the other five are fitted around it (train_tempo_choice.py --prior-bpm 130 --prior-octaves 0.5).
+constexpr double kLevelWeights[] = {0.7075, -2.0000, 1.5235, 1.7820, 1.4261, 0.3802, -1.3955};
 
 }  // namespace
 
