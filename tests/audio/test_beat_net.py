@@ -15,6 +15,8 @@ import numpy as np
 import soundfile as sf
 
 bin_dir, src = sys.argv[1], sys.argv[2]
+sys.path.insert(0, os.path.join(src, "tools", "beat_net"))
+from synthetic_songs import drum_song  # noqa: E402
 SR, HOP = 22050, 512
 
 
@@ -61,28 +63,10 @@ def twin(mel, ints, a):
 
 
 def song(bpm=112.0, seconds=16.0):
-    """Kick on 1 and 3, snare on 2 and 4, closed hi-hat on every eighth, a chord per bar."""
-    rng = np.random.default_rng(7)
-    n = int(seconds * SR)
-    y = np.zeros(n)
-    beat = 60.0 / bpm
-    t = np.arange(int(0.25 * SR)) / SR
-    kick = np.sin(2 * np.pi * (50 + 60 * np.exp(-t * 30)) * t) * np.exp(-t * 12)
-    snare = rng.standard_normal(len(t)) * np.exp(-t * 25) * 0.6
-    hat = rng.standard_normal(len(t)) * np.exp(-t * 80) * 0.15
-    hat = np.diff(hat, prepend=0.0)
-    beats = np.arange(0.5, seconds - 0.5, beat)
-    for i, b in enumerate(beats):
-        k = int(b * SR)
-        hit = kick if i % 2 == 0 else snare
-        y[k:k + len(hit)] += hit[:n - k]
-        for off in (0.0, 0.5):
-            j = int((b + off * beat) * SR)
-            y[j:j + len(hat)] += hat[:n - j]
-        if i % 4 == 0:
-            tt = np.arange(min(int(4 * beat * SR), n - k)) / SR
-            y[k:k + len(tt)] += 0.1 * sum(np.sin(2 * np.pi * f * tt) for f in (261.6, 329.6, 392.0)) * np.exp(-tt)
-    return (y / np.abs(y).max() * 0.8).astype(np.float32), beats
+    """Kick on 1 and 3, snare on 2 and 4, closed hi-hat on every eighth, a chord per bar
+    (tools/beat_net/synthetic_songs.py, the training set's drum-kit song, with its own seed)."""
+    y, beats, _, _ = drum_song(np.random.default_rng(7), bpm, seconds, first_beat=0.5)
+    return (y / np.abs(y).max() * 0.8).astype(np.float32), np.asarray(beats)
 
 
 def main():

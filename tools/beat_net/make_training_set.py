@@ -36,6 +36,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(
 import build_devset as dev  # noqa: E402
 import numpy as np  # noqa: E402
 import soundfile as sf  # noqa: E402
+from synthetic_songs import SYNTH_SR, click_song, drum_song  # noqa: E402
 
 MMA_LIB = "/usr/share/mma/lib/stdlib"
 GAME_MIDI = [("/usr/share/games/simutrans/music/*.mid", "Debian simutrans-data", "Artistic-1.0 (Simutrans team)"),
@@ -152,60 +153,6 @@ def game_midi_files():
     return out
 
 
-SYNTH_SR = 22050
-
-
-def click_song(rng, meter, pickup, period, seconds, sub):
-    """Beats every period s, bar lines every meter beats after pickup beats: a low drum and a new
-    chord on each downbeat, a click on every beat, sub - 1 softer clicks between beats (6/8: 3)."""
-    n = int(seconds * SYNTH_SR)
-    y = np.zeros(n)
-
-    def add(t0, dur, f):
-        a, b = int(t0 * SYNTH_SR), min(n, int(t0 * SYNTH_SR) + int(dur * SYNTH_SR))
-        if b > a:
-            y[a:b] += f(np.arange(b - a) / SYNTH_SR)
-    roots = rng.choice([220.0, 174.61, 261.63, 196.0, 146.8, 246.9], 4, replace=False)
-    beats, pos = [], []
-    t0, k = rng.uniform(0.1, 0.6), 0
-    while t0 + k * period <= seconds - 0.5:
-        t = t0 + k * period
-        p = (k - pickup) % meter + 1
-        beats.append(t)
-        pos.append(p)
-        if p == 1:
-            add(t, 0.25, lambda u: 0.9 * np.sin(2 * np.pi * 55 * u) * np.exp(-u * 18))
-            r = roots[((k - pickup) // meter) % 4]
-            add(t, meter * period, lambda u: 0.08 * sum(np.sin(2 * np.pi * r * m * u) for m in (1, 1.26, 1.5)) * np.exp(-u * 0.8))
-        add(t, 0.03, lambda u: 0.5 * rng.standard_normal(len(u)) * np.exp(-u * 150))
-        for j in range(1, sub):
-            add(t + j * period / sub, 0.02, lambda u: 0.2 * rng.standard_normal(len(u)) * np.exp(-u * 200))
-        k += 1
-    return y, beats, pos, meter
-
-
-def drum_song(rng, bpm, seconds):
-    """Kick on 1 and 3, snare on 2 and 4, a closed hi-hat on every eighth, a chord per 4-beat bar."""
-    n, beat = int(seconds * SYNTH_SR), 60.0 / bpm
-    y = np.zeros(n)
-    t = np.arange(int(0.25 * SYNTH_SR)) / SYNTH_SR
-    kick = np.sin(2 * np.pi * (50 + 60 * np.exp(-t * 30)) * t) * np.exp(-t * 12)
-    snare = rng.standard_normal(len(t)) * np.exp(-t * 25) * 0.6
-    hat = np.diff(rng.standard_normal(len(t)) * np.exp(-t * 80) * 0.15, prepend=0.0)
-    beats = list(np.arange(rng.uniform(0.2, 0.8), seconds - 0.5, beat))
-    for i, b in enumerate(beats):
-        k = int(b * SYNTH_SR)
-        hit = kick if i % 2 == 0 else snare
-        y[k:k + len(hit)] += hit[:n - k]
-        for off in (0.0, 0.5):
-            j = int((b + off * beat) * SYNTH_SR)
-            y[j:j + len(hat)] += hat[:n - j]
-        if i % 4 == 0:
-            tt = np.arange(min(int(4 * beat * SYNTH_SR), n - k)) / SYNTH_SR
-            y[k:k + len(tt)] += 0.1 * sum(np.sin(2 * np.pi * f * tt) for f in (261.6, 329.6, 392.0)) * np.exp(-tt)
-    return y, beats, [i % 4 + 1 for i in range(len(beats))], 4
-
-
 def write_synthetic(out, n):
     """n synthetic songs: the first 64 of every 90 click-and-chord songs cycling through 2/4, 3/4,
     4/4 and 6/8, the other 26 drum-kit songs; deterministic."""
@@ -250,11 +197,11 @@ def main():
         for i in range(n_gen):
             s = generated_spec(i + 1000 * batch, rng)
             s["name"] = "train_gen_%s%03d" % (tag, i)
-            jobs.append((s["name"], lambda s=s: dev.generate(s), s["start"], "generated", "CC0-1.0"))
+            jobs.append((s["name"], lambda s=s: dev.generate(s), s["start"], "generated", "CC0-1.0", False))
         for i in range(n_groove):
             s = groove_spec(i + 1000 * batch, rng)
             s["name"] = "train_groove_%s%03d" % (tag, i)
-            jobs.append((s["name"], lambda s=s: dev.generate(s), s["start"], "generated groove", "CC0-1.0"))
+            jobs.append((s["name"], lambda s=s: dev.generate(s), s["start"], "generated groove", "CC0-1.0", False))
         for i in range(n_mma):
             groove, per_bar = grooves[i % len(grooves)]
             tempo = rng.randrange(70, 181 + 20 * min(batch, 1)) if per_bar == 4 else rng.randrange(90, 191)
@@ -266,7 +213,7 @@ def main():
 
             def load(groove=groove, tempo=tempo, chart=chart, bars=bars, name=name, per_bar=per_bar):
                 return dev.mma_grid(dev.mma_song(groove, tempo, chart, bars, tmp, name), per_bar, 1)
-            jobs.append((name, load, round(start, 3), "mma groove %s at %d" % (groove, tempo), "GPL-2.0-or-later"))
+            jobs.append((name, load, round(start, 3), "mma groove %s at %d" % (groove, tempo), "GPL-2.0-or-later", False))
         for k, (path, source, licence, mid) in enumerate(game_midi_files() if n_game else []):
             # Excerpts spread over the file (the intro, the middle, the end differ), each moved by a
             # random few seconds; at most n_game, fewer for short files.
@@ -278,11 +225,11 @@ def main():
                 # saw, to measure beats on (bench/beat_metrics.py OUT_DIR/heldout).
                 name = ("heldout/heldout_game_%s%03d_%d" if k % 3 == 0 else "train_game_%s%03d_%d") % (tag, k, j)
                 jobs.append((name, lambda p=path: dev.mido.MidiFile(p), round(start, 3), source + ": " + path, licence, True))
-        for name, load, start, source, licence, *align in jobs:
+        for name, load, start, source, licence, align in jobs:
             if os.path.exists(os.path.join(out, name + ".gt.json")):
                 continue
             try:
-                y, gt = dev.make_entry(name, load(), start, source, licence, source, tmp, bool(align and align[0]))
+                y, gt = dev.make_entry(name, load(), start, source, licence, source, tmp, align)
             except Exception as e:  # a groove MMA cannot arrange is skipped, said
                 print("skipped %s: %s" % (name, e), file=sys.stderr)
                 continue
