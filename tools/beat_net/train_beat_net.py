@@ -12,7 +12,7 @@ binary cross-entropy, Adam, random 12-second crops; deterministic for a seed.
 
 Usage: /usr/bin/python3 tools/beat_net/train_beat_net.py TRAIN_DIR [--bin build/bin] [--out audio/beat_net_weights.inc]
        [--steps 4000] [--seed 3] [--pos-share 6] [--cache FEATURES.npz] [--exclude NAME_PREFIX,...]
-       [--channels 32] [--dilations 1,2,...,64] [--crop 512] [--gain-jitter 0] [--beats-only NAME_PREFIX,...]
+       [--channels 32] [--dilations 1,2,...,64] [--crop 512]
 (the defaults are the shipped weights'; --pos-share S weights positives by 1/S of the class imbalance)"""
 import argparse
 import glob
@@ -125,9 +125,6 @@ def main():
     ap.add_argument("--channels", type=int, default=CHANNELS, help="channels of every block")
     ap.add_argument("--dilations", default=",".join(map(str, DILATIONS)), help="one residual block per dilation")
     ap.add_argument("--crop", type=int, default=CROP, help="frames per training crop")
-    ap.add_argument("--gain-jitter", type=float, default=0.0, help="per-crop random level offset per band (level units)")
-    ap.add_argument("--beats-only", default="",
-                    help="comma-separated song-name prefixes whose downbeats are not trained (their MIDI does not settle the bar lines)")
     ap.add_argument("--exclude", default="", help="comma-separated song-name prefixes left out")
     a = ap.parse_args()
     binary, out, steps, seed, pos_share, cache = os.path.join(a.bin, "m2d-analyze"), a.out, a.steps, a.seed, a.pos_share, a.cache
@@ -148,12 +145,6 @@ def main():
         if cache:
             np.savez(cache, names=names, F=np.concatenate(feats), Y=np.concatenate(Ys), lengths=[len(f) for f in feats])
     keep = [i for i, nm in enumerate(names) if not any(nm.startswith(p) for p in exclude)]
-    # Songs named by --beats-only train the beat head only (their downbeat targets masked to -1 and
-    # left out of the loss): a MIDI file whose music starts a beat after tick 0, with no time
-    # signature saying so, has right beats and wrong bar lines.
-    beats_only = [p for p in a.beats_only.split(",") if p]
-    Ys = [y if not any(names[i].startswith(p) for p in beats_only) else np.stack([y[:, 0], -np.ones(len(y), np.float32)], 1)
-          for i, y in enumerate(Ys)]
     feats, Ys = [feats[i] for i in keep], [Ys[i] for i in keep]
     print("training on %d songs" % len(keep), flush=True)
     torch.manual_seed(seed)
@@ -163,15 +154,10 @@ def main():
     optim = torch.optim.Adam(net.parameters(), lr=2e-3)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(optim, steps)
     pos = np.concatenate(Ys)
-    pos = pos[pos[:, 1] >= 0]
     # Positives weighted up by a share of the class imbalance (beats are ~1 frame in 14).
     pos_weight = torch.tensor([(pos[:, 0] < 0.25).sum() / max(1, (pos[:, 0] >= 0.25).sum()) / pos_share,
                                (pos[:, 1] < 0.25).sum() / max(1, (pos[:, 1] >= 0.25).sum()) / pos_share]).float()
-    bce = torch.nn.BCEWithLogitsLoss(pos_weight=pos_weight[:, None], reduction="none")
-
-    def loss_fn(logits, y):
-        known = (y >= 0).float()
-        return (bce(logits, y.clamp(min=0)) * known).sum() / known.sum()
+    loss_fn = torch.nn.BCEWithLogitsLoss(pos_weight=pos_weight[:, None])
     net.train()
     total = 0.0
     for step in range(steps):
@@ -181,9 +167,6 @@ def main():
             T = len(feats[i])
             s = rng.integers(0, max(1, T - crop))
             x, y = feats[i][s:s + crop], Ys[i][s:s + crop]
-            if a.gain_jitter > 0:  # a random equaliser: each band's level moved, its rise unchanged
-                x = x.copy()
-                x[:, BANDS:] += rng.uniform(-a.gain_jitter, a.gain_jitter, BANDS).astype(np.float32)
             if len(x) < crop:
                 x = np.concatenate([x, np.zeros((crop - len(x), x.shape[1]), np.float32)])
                 y = np.concatenate([y, np.zeros((crop - len(y), 2), np.float32)])
