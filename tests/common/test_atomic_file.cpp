@@ -109,7 +109,7 @@ TEST_CASE("atomic file set: a rename failing midway takes back the files already
   set.add((dir / "b.html").string(), std::string("B"));
   CHECK_THROWS_WITH_AS(set.commit(), doctest::Contains("b.html"), m2d::Error);
   CHECK_FALSE(fs::exists(dir / "a.json"));
-  CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator()) == 1);  // no temporary beside it  // only the folder
+  CHECK(std::distance(fs::directory_iterator(dir), fs::directory_iterator()) == 1);  // only the folder
   fs::remove_all(dir);
 }
 }

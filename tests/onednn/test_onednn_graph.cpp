@@ -41,7 +41,6 @@ void check_all(const Outputs& got, const Outputs& want) {
   }
 }
 
-
 }  // namespace
 
 TEST_SUITE("onednn") {
