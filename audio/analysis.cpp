@@ -214,7 +214,7 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
     mc.n_fft = c.mel.n_fft;
     mc.librosa_centered = c.onset.center;
     if (mc.network && r.mel.rows == kBeatNetMels) {
-      r.activation = beat_activation(r.mel);
+      r.activation = beat_activation(r.mel, c.threads);
       r.beats = track_beats_activation(r.activation.beat, mc, &r.tempo_candidates);
     } else {
       r.beats = track_beats_m2d(r.onset, mc);

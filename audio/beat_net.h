@@ -1,11 +1,13 @@
 // The beat network (docs/beats.md): per frame of a song, how likely a beat and a downbeat fall
-// on it, from pooled mel-band onsets and levels. A temporal convolution network (an input
-// convolution, residual blocks of dilated convolutions 1..64 frames apart: +-2.9 s of context,
-// two 1x1 heads) trained by tools/beat_net/train_beat_net.py on songs whose beats are known
-// (MIDI renders of generated songs and grooves, MMA arrangements and game music; synthetic click
-// and drum songs; none of the development set), its 32 k weights compiled in (audio/beat_net_weights.inc). The m2d tracker (audio/beat_tracker.h) tracks this activation
-// instead of the onset envelope: the envelope rises on every note, the activation on the notes
-// that carry the beat (kick and snare against hi-hat and off-beat comping).
+// on it, from pooled mel-band onsets and levels. An ensemble of three temporal convolution
+// networks of one recipe, trained with different seeds (an input convolution, residual blocks of
+// dilated convolutions 1..64 frames apart: +-2.9 s of context, two 1x1 heads), by
+// tools/beat_net/train_beat_net.py on songs whose beats are known (MIDI renders of generated songs
+// and grooves, MMA arrangements and game music; synthetic click and drum songs; none of the
+// development set); their 3 x 32 k weights are compiled in (audio/beat_net_member_*.inc) and the
+// activation is their mean. The m2d tracker (audio/beat_tracker.h) tracks this activation instead
+// of the onset envelope: the envelope rises on every note, the activation on the notes that carry
+// the beat (kick and snare against hi-hat and off-beat comping).
 // Pure functions; deterministic, thread-safe.
 #pragma once
 
@@ -29,8 +31,9 @@ struct BeatActivation {
   std::vector<float> downbeat;  // [T] in (0, 1): a downbeat at frame t
 };
 
-// The network over a [128, T] mel power spectrogram. Throws Error(bad_argument) for another band
-// count.
-BeatActivation beat_activation(const Matrix& mel_power);
+// The network over a [128, T] mel power spectrogram: the mean of its members' activations, on up to
+// `threads` threads (one member each); the same on any thread count. Throws Error(bad_argument)
+// for another band count.
+BeatActivation beat_activation(const Matrix& mel_power, int threads = 1);
 
 }  // namespace m2d

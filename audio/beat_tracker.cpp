@@ -109,7 +109,7 @@ enum class LevelChoice { rules, learned };
 // beats are even (0/1). The first two are not fitted: they are a log-normal tempo prior centred at
 // 130 BPM, 0.5 octave wide (a fitted one followed the training set's tempi and doubled 100 BPM
 // songs); the other five are fitted around it (train_tempo_choice.py --prior-bpm 130 --prior-octaves 0.5).
-constexpr double kLevelWeights[] = {0.7075, -2.0000, 1.5235, 1.7820, 1.4261, 0.3802, -1.3955};
+constexpr double kLevelWeights[] = {0.7075, -2.0000, 1.4701, 1.8683, 1.3929, 0.3795, -1.4307};
 
 }  // namespace
 

@@ -1,10 +1,12 @@
 #!/usr/bin/python3
-"""The beat network (audio/beat_net.h) against a NumPy twin written from its weight file
-(audio/beat_net_weights.inc) and docs/beats.md: m2d-analyze's --beat-activation on a synthetic
-drum-and-chord song equals the twin's activations (beat and downbeat), and the beat activation
-peaks on the song's beats and not on its off-beat hi-hats.
+"""The beat network (audio/beat_net.h) against a NumPy twin written from its weight files
+(audio/beat_net_member_*.inc, the ensemble's members) and docs/beats.md: m2d-analyze's
+--beat-activation on a synthetic drum-and-chord song equals the twin's activations (beat and
+downbeat: the members' mean), and the beat activation peaks on the song's beats and not on its
+off-beat hi-hats.
 
     /usr/bin/python3 tests/audio/test_beat_net.py BIN_DIR SOURCE_DIR"""
+import glob
 import os
 import re
 import subprocess
@@ -70,7 +72,8 @@ def song(bpm=112.0, seconds=16.0):
 
 
 def main():
-    ints, arrays = weights(os.path.join(src, "audio", "beat_net_weights.inc"))
+    members = [weights(p) for p in sorted(glob.glob(os.path.join(src, "audio", "beat_net_member_*.inc")))]
+    assert len(members) >= 1, "no beat network member files in audio/"
     with tempfile.TemporaryDirectory(prefix="m2d_beat_net_") as tmp:
         y, beats = song()
         wav = os.path.join(tmp, "song.wav")
@@ -79,7 +82,7 @@ def main():
         subprocess.run([os.path.join(bin_dir, "m2d-analyze"), wav, "--json", os.path.join(tmp, "a.json"), "--mel", mel_path,
                         "--beat-activation", act_path, "--threads", "1"], check=True, stdout=subprocess.DEVNULL)
         mel, act = np.load(mel_path), np.load(act_path)
-    ref = twin(mel, ints, arrays)
+    ref = np.mean([twin(mel, ints, arrays) for ints, arrays in members], axis=0)
     act_beat, act_down = act
     assert act.shape == ref.shape, (act.shape, ref.shape)
     diff = np.max(np.abs(ref - act))
