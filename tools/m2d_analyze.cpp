@@ -89,7 +89,7 @@ void run(Options& o) {
   if (!o.mel_db.empty()) m2d::npy_write_f32(o.mel_db, r.mel_db.data.data(), {r.mel_db.rows, r.mel_db.cols});
   if (!o.onset.empty()) m2d::npy_write_f32(o.onset, r.onset.data(), {static_cast<int64_t>(r.onset.size())});
   if (!o.beat_activation.empty()) {
-    const m2d::BeatActivation a = r.activation.beat.empty() ? m2d::beat_activation(r.mel) : r.activation;
+    const m2d::BeatActivation a = r.activation.beat.empty() ? m2d::beat_activation(r.mel, o.config.threads) : r.activation;
     std::vector<float> both = a.beat;
     both.insert(both.end(), a.downbeat.begin(), a.downbeat.end());
     m2d::npy_write_f32(o.beat_activation, both.data(), {2, static_cast<int64_t>(a.beat.size())});
