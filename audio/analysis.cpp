@@ -295,6 +295,16 @@ nlohmann::json analysis_json(const AnalysisResult& r) {
     j["beat_positions"] = r.bars.positions;
     j["meter"] = r.bars.meter;
     j["meter_confidence"] = r.bars.confidence;
+    // The level choice's confidence, where the beat network's learned choice made it (null on the
+    // envelope path: its hand-set rules have no probability).
+    if (r.tempo_candidates.empty()) {
+      j["tempo_confidence"] = nullptr;
+      j["tempo_alternative"] = nullptr;
+    } else {
+      const TempoLevelConfidence level = tempo_level_confidence(r.tempo_candidates);
+      j["tempo_confidence"] = level.probability;
+      j["tempo_alternative"] = level.alternative_bpm > 0 ? nlohmann::json(level.alternative_bpm) : nlohmann::json(nullptr);
+    }
   }
   j["native"] = {{"sample_rate", r.native.sample_rate},
                  {"channels", r.native.channels},

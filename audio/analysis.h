@@ -92,6 +92,7 @@ AnalysisResult analyze_memory(const std::string& name, const void* data, size_t 
 
 // {"source", "sample_rate", "duration", "tempo", "beats" (s), "beat_frames", "n_frames",
 //  with BeatTracker::m2d also "beat_tracker", "downbeats" (s), "beat_positions", "meter", "meter_confidence",
+//  "tempo_confidence" and "tempo_alternative" (null without the beat network's level choice),
 //  "hop_length", "native": {...}, "resampled", "resampler", "seconds" and "cpu_seconds": {per stage}}.
 nlohmann::json analysis_json(const AnalysisResult& result);
 

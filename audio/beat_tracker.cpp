@@ -111,12 +111,37 @@ enum class LevelChoice { rules, learned };
 // songs); the other five are fitted around it (train_tempo_choice.py --prior-bpm 130 --prior-octaves 0.5).
 constexpr double kLevelWeights[] = {0.7075, -2.0000, 1.4701, 1.8683, 1.3929, 0.3795, -1.4307};
 
+// Candidates within this share of each other's tempo are one metrical level (the 4 % the level
+// choice was fitted with: train_tempo_choice.py counts a candidate that near the true tempo right).
+constexpr double kSameLevel = 0.04;
+
 }  // namespace
 
 std::vector<double> tempo_features(const TempoCandidate& k) {
   const double oct = std::log2(k.bpm / kPriorBpm);
   return {oct, oct * oct, std::log(std::max(1e-6, k.salience_share)), std::log(std::max(kMinPeriodicity, k.comb)),
           k.ratio2, k.ratio3, k.even_double ? 1.0 : 0.0};
+}
+
+TempoLevelConfidence tempo_level_confidence(const std::vector<TempoCandidate>& candidates) {
+  TempoLevelConfidence out;
+  const auto chosen = std::find_if(candidates.begin(), candidates.end(), [](const TempoCandidate& k) { return k.chosen; });
+  if (chosen == candidates.end()) return out;
+  double top = -1e300;
+  for (const TempoCandidate& k : candidates) top = std::max(top, k.score);
+  double total = 0, same_level = 0, best_other = -1e300;
+  for (const TempoCandidate& k : candidates) {
+    const double w = std::exp(k.score - top);
+    total += w;
+    if (std::abs(k.bpm / chosen->bpm - 1) < kSameLevel) {
+      same_level += w;
+    } else if (k.score > best_other) {
+      best_other = k.score;
+      out.alternative_bpm = k.bpm;
+    }
+  }
+  out.probability = total > 0 ? same_level / total : 0.0;
+  return out;
 }
 
 namespace {

@@ -70,5 +70,18 @@ std::vector<double> tempo_features(const TempoCandidate& candidate);
 BeatResult track_beats_activation(const std::vector<float>& activation, const MusicalBeatConfig& config = {},
                                   std::vector<TempoCandidate>* candidates = nullptr);
 
+// How sure the learned level choice is of the metrical level it chose. The scores of
+// track_beats_activation's candidates are a conditional logit's (fitted to pick the true tempo
+// among a song's candidates), so their softmax is the probability of each candidate: `probability`
+// sums it over the candidates within 4 % of the chosen tempo (one level, found twice), and
+// `alternative_bpm` is the tempo of the best candidate outside them (0 when there is none): most
+// often the chosen tempo x2 or x1/2, the reading to offer when the probability is low.
+struct TempoLevelConfidence {
+  double probability = 0;      // [0, 1]
+  double alternative_bpm = 0;  // beats per minute, or 0
+};
+// No candidates, or none chosen: probability 0, no alternative.
+TempoLevelConfidence tempo_level_confidence(const std::vector<TempoCandidate>& candidates);
+
 
 }  // namespace m2d

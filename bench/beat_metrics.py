@@ -6,7 +6,9 @@ tools/corpus/build_devset.py, the corpus's midi_*.flac), runs m2d-analyze --beat
 --beats librosa and prints, per tracker and per folder: beat F-measure, CMLt and AMLt (mir_eval,
 its default 5 s trim), downbeat F-measure (+-70 ms), meter accuracy (beats per bar; librosa's
 path has no meter tracker and assumes 4), and the share of phrase starts (after the first phrase,
-which starts at 0 s by construction) within 70 ms of a true downbeat.
+which starts at 0 s by construction) within 70 ms of a true downbeat. For the m2d tracker it also
+prints (to stderr) how well its tempo_confidence flags the songs tracked at a wrong metrical
+level (the tempo more than 4 % from 60 / the median true beat interval).
 
 Usage: /usr/bin/python3 bench/beat_metrics.py [--bin build/bin] [--per-song] [--jobs 2] [--trackers m2d,librosa] DIR_OR_GLOB...
   e.g. bench/beat_metrics.py devset 'CORPUS_DIR/midi_*.flac'"""
@@ -68,8 +70,10 @@ def score(gt, a):
     beats = a["beats"]
     starts = [beats[p["first_beat"]] for p in a["phrases"][1:] if p["first_beat"] < len(beats)]
     hits = within(starts, gt["downbeats"])
+    truth = 60.0 / np.median(np.diff(ref)) if len(ref) > 1 else 0.0
     return {"F": f, "CMLt": cmlt, "AMLt": amlt, "downbeat F": db_f, "meter": float(meter == true_meter(gt)),
-            "phrase@1": hits, "bpm": a["tempo"]}
+            "phrase@1": hits, "bpm": a["tempo"], "level right": truth > 0 and abs(a["tempo"] / truth - 1) < 0.04,
+            "tempo confidence": a.get("tempo_confidence")}
 
 
 def main():
@@ -112,6 +116,14 @@ def main():
                 vals = [np.mean([r[c] for r in rows]) for c in cols[:-1]] + [np.mean(hits) if hits else 0.0]
                 name = arg if len(arg) < 40 else "..." + arg[-37:]
                 print("| %s | %s | %d | " % (name, tracker, len(rows)) + " | ".join("%.3f" % v for v in vals) + " |")
+                rated = [r for r in rows if r["tempo confidence"] is not None]
+                if rated:
+                    wrong = sum(not r["level right"] for r in rated)
+                    for t in (0.6, 0.8):
+                        low = [r for r in rated if r["tempo confidence"] < t]
+                        print("  %s: %d of %d songs at a wrong level; tempo_confidence < %.1f on %d songs, %d of them wrong "
+                              "(%d wrong above)" % (name, wrong, len(rated), t, len(low), sum(not r["level right"] for r in low),
+                                                     wrong - sum(not r["level right"] for r in low)), file=sys.stderr)
 
 
 if __name__ == "__main__":

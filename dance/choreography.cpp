@@ -90,6 +90,8 @@ std::string choreography_to_json(const Choreography& c) {
     j["beat_tracker"] = c.beat_tracker;
     j["meter"] = c.meter;
     j["meter_confidence"] = round_prob(static_cast<float>(c.meter_confidence));
+    j["tempo_confidence"] = c.tempo_confidence ? ojson(round_prob(static_cast<float>(*c.tempo_confidence))) : ojson(nullptr);
+    j["tempo_alternative"] = c.tempo_alternative ? ojson(round_time(*c.tempo_alternative)) : ojson(nullptr);
     ojson downs = ojson::array();
     for (double b : c.downbeats) downs.push_back(round_time(b));
     j["downbeats"] = downs;
@@ -162,6 +164,8 @@ Choreography choreography_from_json(const std::string& text, const std::string& 
     c.meter = static_cast<int>(num(j, "meter", name));
     if (c.meter < 1 && c.meter != 0) bad(name, "field 'meter' must be >= 0");
     if (j.contains("meter_confidence") && j["meter_confidence"].is_number()) c.meter_confidence = j["meter_confidence"].get<double>();
+    if (j.contains("tempo_confidence") && j["tempo_confidence"].is_number()) c.tempo_confidence = j["tempo_confidence"].get<double>();
+    if (j.contains("tempo_alternative") && j["tempo_alternative"].is_number()) c.tempo_alternative = j["tempo_alternative"].get<double>();
     if (j.contains("downbeats")) c.downbeats = times(j, "downbeats", name);
   }
   if (j.contains("decoding") && j["decoding"].is_object()) {

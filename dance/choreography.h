@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -52,6 +53,9 @@ struct Choreography {
   std::string beat_tracker;  // "m2d" (with the three below) or "" (librosa's: the fields are not written)
   int meter = 0;             // beats per bar (2, 3, 4; 6/8 counts 2)
   double meter_confidence = 0;  // [0, 1]
+  // The level choice's probability of the tempo and the best other reading (BPM), where the beat
+  // network chose the level (audio/beat_tracker.h, tempo_level_confidence); empty otherwise.
+  std::optional<double> tempo_confidence, tempo_alternative;
   std::vector<double> downbeats;  // s
   std::string decoding = "viterbi";
   float lambda = 1;

@@ -114,7 +114,33 @@ TEST_CASE("musical time: click-and-chord songs give their beats, meter and downb
     const m2d::AnalysisResult r = analyze(s, 2);
     CHECK(r.beats.bpm == doctest::Approx(60.0 / k.period).epsilon(0.03));
     check_bars(s, r);
+    const nlohmann::json j = m2d::analysis_json(r);
+    REQUIRE(j["tempo_confidence"].is_number());
+    CHECK(j["tempo_confidence"].get<double>() > 0);
+    CHECK(j["tempo_confidence"].get<double>() <= 1);
+    if (j["tempo_alternative"].is_number())
+      CHECK(std::abs(j["tempo_alternative"].get<double>() / r.beats.bpm - 1) >= 0.04);  // another level
   }
+}
+
+TEST_CASE("musical time: the level choice's confidence is its softmax over one level's candidates") {
+  CHECK(m2d::tempo_level_confidence({}).probability == 0);
+  std::vector<m2d::TempoCandidate> k(4);
+  k[0].bpm = 60, k[0].score = 0.5;
+  k[1].bpm = 120, k[1].score = 2.0, k[1].chosen = true;
+  k[2].bpm = 122, k[2].score = 1.0;  // within 4 %: the same level found twice
+  k[3].bpm = 240, k[3].score = 1.5;
+  const m2d::TempoLevelConfidence c = m2d::tempo_level_confidence(k);
+  const double w0 = std::exp(0.5), w1 = std::exp(2.0), w2 = std::exp(1.0), w3 = std::exp(1.5);
+  CHECK(c.probability == doctest::Approx((w1 + w2) / (w0 + w1 + w2 + w3)));
+  CHECK(c.alternative_bpm == 240);
+  for (m2d::TempoCandidate& x : k) x.chosen = false;
+  CHECK(m2d::tempo_level_confidence(k).probability == 0);
+  k.resize(1);
+  k[0].chosen = true;
+  const m2d::TempoLevelConfidence alone = m2d::tempo_level_confidence(k);
+  CHECK(alone.probability == doctest::Approx(1.0));
+  CHECK(alone.alternative_bpm == 0);
 }
 
 TEST_CASE("musical time: without the beat network the onset-envelope tracker gives the same on 24 s songs") {
@@ -128,6 +154,8 @@ TEST_CASE("musical time: without the beat network the onset-envelope tracker giv
     CHECK(r.activation.beat.empty());
     CHECK(r.beats.bpm == doctest::Approx(60.0 / k.period).epsilon(0.03));
     check_bars(s, r);
+    const nlohmann::json j = m2d::analysis_json(r);
+    CHECK(j["tempo_confidence"].is_null());  // the envelope's hand-set rules have no probability
   }
 }
 
@@ -179,7 +207,9 @@ TEST_CASE("musical time: the librosa path is untouched (beats, fixed 4-beat grid
   CHECK(r.beats.bpm == direct.bpm);
   CHECK(r.bars.meter == 0);
   const nlohmann::json j = m2d::analysis_json(r);
-  for (const char* key : {"beat_tracker", "downbeats", "beat_positions", "meter", "meter_confidence"}) CHECK(!j.contains(key));
+  for (const char* key : {"beat_tracker", "downbeats", "beat_positions", "meter", "meter_confidence", "tempo_confidence",
+                          "tempo_alternative"})
+    CHECK(!j.contains(key));
   const m2d::SongPhrases sp = m2d::analyze_phrases(r, m2d::SongConfig{}, 1);
   CHECK(sp.beat_positions.empty());
   m2d::PhraseInput in;

@@ -45,6 +45,8 @@ Choreography sample_in_bars() {
   c.beat_tracker = "m2d";
   c.meter = 4;
   c.meter_confidence = 0.42;
+  c.tempo_confidence = 0.81;
+  c.tempo_alternative = 60.1;
   for (size_t i = 1; i < c.beats.size(); i += 4) c.downbeats.push_back(c.beats[i]);
   for (size_t p = 0; p < c.phrases.size(); ++p)
     for (size_t k = 0; k < c.phrases[p].beats.size(); ++k) {
@@ -63,13 +65,27 @@ TEST_CASE("choreography: bars round trip; without a beat tracker name none of th
   CHECK(d.beat_tracker == "m2d");
   CHECK(d.meter == 4);
   CHECK(d.meter_confidence == doctest::Approx(0.42));
+  REQUIRE(d.tempo_confidence.has_value());
+  CHECK(*d.tempo_confidence == doctest::Approx(0.81));
+  REQUIRE(d.tempo_alternative.has_value());
+  CHECK(*d.tempo_alternative == doctest::Approx(60.1));
   CHECK(d.downbeats.size() == 4);
   REQUIRE(d.phrases.size() == 2);
   CHECK(d.phrases[0].beat_positions == std::vector<int>{4, 1, 2, 3, 4, 1, 2, 3});
   CHECK(d.phrases[0].bars == 2);
   CHECK(choreography_to_json(d) == text);
   const std::string plain = choreography_to_json(sample());
-  for (const char* key : {"beat_tracker", "meter", "downbeats", "beat_positions", "\"bars\""}) CHECK(plain.find(key) == std::string::npos);
+  for (const char* key : {"beat_tracker", "meter", "tempo_confidence", "tempo_alternative", "downbeats", "beat_positions", "\"bars\""})
+    CHECK(plain.find(key) == std::string::npos);
+  // The level choice's fields are null where the tracker followed the onset envelope.
+  Choreography envelope = sample_in_bars();
+  envelope.tempo_confidence.reset();
+  envelope.tempo_alternative.reset();
+  const std::string envelope_text = choreography_to_json(envelope);
+  CHECK(envelope_text.find("\"tempo_confidence\": null") != std::string::npos);
+  const Choreography e = choreography_from_json(envelope_text, "x.json");
+  CHECK(!e.tempo_confidence.has_value());
+  CHECK(choreography_to_json(e) == envelope_text);
   std::string broken = text;
   broken.replace(broken.find("[\n    4,"), 8, "[\n    9,");
   CHECK_THROWS_WITH(choreography_from_json(broken, "x.json"), doctest::Contains("bar positions 1..meter"));
