@@ -216,6 +216,7 @@ AnalysisResult analyze_samples(std::vector<float> y, const AnalysisConfig& c) {
     if (mc.network && r.mel.rows == kBeatNetMels) {
       r.activation = beat_activation(r.mel, c.threads);
       r.beats = track_beats_activation(r.activation.beat, mc, &r.tempo_candidates);
+      r.tempo_level = tempo_level_confidence(r.tempo_candidates);
     } else {
       r.beats = track_beats_m2d(r.onset, mc);
     }
@@ -297,14 +298,9 @@ nlohmann::json analysis_json(const AnalysisResult& r) {
     j["meter_confidence"] = r.bars.confidence;
     // The level choice's confidence, where the beat network's learned choice made it (null on the
     // envelope path: its hand-set rules have no probability).
-    if (r.tempo_candidates.empty()) {
-      j["tempo_confidence"] = nullptr;
-      j["tempo_alternative"] = nullptr;
-    } else {
-      const TempoLevelConfidence level = tempo_level_confidence(r.tempo_candidates);
-      j["tempo_confidence"] = level.probability;
-      j["tempo_alternative"] = level.alternative_bpm > 0 ? nlohmann::json(level.alternative_bpm) : nlohmann::json(nullptr);
-    }
+    const auto& level = r.tempo_level;
+    j["tempo_confidence"] = level ? nlohmann::json(level->probability) : nlohmann::json(nullptr);
+    j["tempo_alternative"] = level && level->alternative_bpm > 0 ? nlohmann::json(level->alternative_bpm) : nlohmann::json(nullptr);
   }
   j["native"] = {{"sample_rate", r.native.sample_rate},
                  {"channels", r.native.channels},

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -69,6 +70,7 @@ struct AnalysisResult {
   BarResult bars;                          // meter, downbeats, beat positions (BeatTracker::m2d only; meter 0 else)
   BeatActivation activation;               // the beat network's (BeatTracker::m2d with 128 mel bands; else empty)
   std::vector<TempoCandidate> tempo_candidates;  // what the m2d tracker weighed (with the beat network)
+  std::optional<TempoLevelConfidence> tempo_level;  // how sure its level choice is (with the beat network)
   // Seconds per stage of this call (load = decode + downmix + resample, streamed together;
   // decode and resample are its two parts): wall clock, and the process CPU time (all threads),
   // which stays meaningful on a loaded machine.

@@ -121,9 +121,9 @@ def main():
                     wrong = sum(not r["level right"] for r in rated)
                     for t in (0.6, 0.8):
                         low = [r for r in rated if r["tempo confidence"] < t]
+                        caught = sum(not r["level right"] for r in low)
                         print("  %s: %d of %d songs at a wrong level; tempo_confidence < %.1f on %d songs, %d of them wrong "
-                              "(%d wrong above)" % (name, wrong, len(rated), t, len(low), sum(not r["level right"] for r in low),
-                                                     wrong - sum(not r["level right"] for r in low)), file=sys.stderr)
+                              "(%d wrong above)" % (name, wrong, len(rated), t, len(low), caught, wrong - caught), file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -201,10 +201,9 @@ Choreography Pipeline::choreograph(const AnalysisResult& a, const std::string& p
     c.beat_tracker = beat_tracker_name(a.beat_tracker);
     c.meter = a.bars.meter;
     c.meter_confidence = a.bars.confidence;
-    if (!a.tempo_candidates.empty()) {
-      const TempoLevelConfidence level = tempo_level_confidence(a.tempo_candidates);
-      c.tempo_confidence = level.probability;
-      if (level.alternative_bpm > 0) c.tempo_alternative = level.alternative_bpm;
+    if (a.tempo_level) {
+      c.tempo_confidence = a.tempo_level->probability;
+      if (a.tempo_level->alternative_bpm > 0) c.tempo_alternative = a.tempo_level->alternative_bpm;
     }
     c.downbeats = a.bars.downbeats;
   }
