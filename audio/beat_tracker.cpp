@@ -67,6 +67,14 @@ constexpr double kEndSlack = 0.15;
 constexpr int kCombTeeth = 4;
 // Tie-break tempo prior: log-normal, centred here, this many octaves wide (a factor 2 costs 20 %).
 constexpr double kPriorBpm = 115, kPriorOctaves = 1.5;
+// Extending the beats to the ends of the activation: a grid position is a beat where the
+// activation's peak within this share of a beat period reaches kExtendShare of the median
+// strength at the tracked beats; the step is the median of the kExtendIntervals intervals nearest
+// that end (a song that speeds up or slows down keeps its last tempo).
+constexpr double kExtendShare = 0.5, kExtendWindow = 0.1;
+constexpr int kExtendIntervals = 4;
+// Weak beats (below the share) the grid may cross to reach a strong one.
+constexpr int kExtendWeak = 2;
 
 struct Candidate {
   double bpm = 0;
@@ -145,6 +153,66 @@ TempoLevelConfidence tempo_level_confidence(const std::vector<TempoCandidate>& c
 }
 
 namespace {
+
+// The dynamic programme (librosa's beat_track) ends its beats early: its trim drops the last
+// strong beat as librosa does, and its local score, smoothed over a period, fades within a period
+// of either end. Over the beat network's activation, whose peaks are the beats and whose floor is
+// near 0, the tracked grid is continued to both ends while one of its next kExtendWeak + 1
+// positions holds a peak as strong as the song's beats (the weak positions before it are beats
+// too: a bar's weak beats between two strong ones).
+void extend_to_ends(const std::vector<double>& o, std::vector<int64_t>& frames) {
+  const int64_t n = static_cast<int64_t>(o.size());
+  if (frames.size() < 3) return;
+  std::vector<double> strength;
+  for (int64_t f : frames) strength.push_back(strength_at(o, f));
+  std::nth_element(strength.begin(), strength.begin() + strength.size() / 2, strength.end());
+  const double threshold = kExtendShare * strength[strength.size() / 2];
+  if (!(threshold > 0)) return;
+  // The step near one end: the median of the intervals nearest it, in frames.
+  auto step_at = [&](bool at_end) {
+    std::vector<double> gaps;
+    const size_t m = std::min<size_t>(kExtendIntervals, frames.size() - 1);
+    for (size_t i = 0; i < m; ++i) {
+      const size_t a = at_end ? frames.size() - 2 - i : i;
+      gaps.push_back(static_cast<double>(frames[a + 1] - frames[a]));
+    }
+    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+    return gaps[gaps.size() / 2];
+  };
+  // The activation's peak near `at` (frame), or -1 when `at` lies outside the signal.
+  auto peak_near = [&](double at, double step) -> int64_t {
+    const int64_t centre = std::llround(at);
+    if (centre < 0 || centre >= n) return -1;
+    const int64_t w = std::max<int64_t>(1, std::llround(kExtendWindow * step));
+    int64_t best = centre;
+    for (int64_t k = std::max<int64_t>(0, centre - w); k <= std::min<int64_t>(n - 1, centre + w); ++k)
+      if (o[static_cast<size_t>(k)] > o[static_cast<size_t>(best)]) best = k;
+    return best;
+  };
+  auto strong = [&](int64_t f) { return f >= 0 && o[static_cast<size_t>(f)] >= threshold; };
+  for (const bool at_end : {true, false}) {
+    const double step = step_at(at_end);
+    const double dir = at_end ? 1.0 : -1.0;
+    std::vector<int64_t> added;
+    int64_t edge = at_end ? frames.back() : frames.front();
+    for (bool more = true; more;) {
+      more = false;
+      for (int k = 1; k <= kExtendWeak + 1 && !more; ++k) {
+        const int64_t next = peak_near(edge + k * dir * step, step);
+        if (!strong(next) || (next - edge) * dir <= 0) continue;  // a peak back at the edge ends it
+        for (int j = 1; j < k; ++j)  // the weak beats between, evenly spaced
+          added.push_back(edge + std::llround(static_cast<double>(j) * static_cast<double>(next - edge) / k));
+        added.push_back(edge = next);
+        more = true;
+      }
+    }
+    if (at_end) {
+      frames.insert(frames.end(), added.begin(), added.end());
+    } else {
+      frames.insert(frames.begin(), added.rbegin(), added.rend());
+    }
+  }
+}
 
 // The tracker over an envelope whose frame t is the music at t * hop (aligned), beats shifted by
 // offset_seconds at the end.
@@ -293,6 +361,7 @@ BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatCo
     if (report) *report = std::move(described);
     best = std::move(cands[pick]);
   }
+  if (choice == LevelChoice::learned) extend_to_ends(o, best.beats.frames);
 
   // Sub-frame refinement: the envelope's peak within +-1 frame, parabolic.
   for (int64_t f : best.beats.frames) {

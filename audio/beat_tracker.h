@@ -12,6 +12,8 @@
 //    wide log-normal tempo prior around 115 BPM (a tie-break); from the best, the tracker
 //    moves to a candidate x2 or x3 faster while the beats in between are as strong as the beats
 //    (classes by index mod 2 or 3 within subdivision_ratio) and still on onsets.
+// 3. Over the beat network's activation, the tracked grid is continued to both ends of the song
+//    while the activation holds beats there (the dynamic programme stops a beat or two short).
 // Pure function of its input; no state, deterministic, thread-safe.
 #pragma once
 

@@ -123,6 +123,32 @@ TEST_CASE("musical time: click-and-chord songs give their beats, meter and downb
   }
 }
 
+TEST_CASE("musical time: the network tracker's beats reach the first and the last beat") {
+  // The dynamic programme alone stops a beat or two short of either end (its trim, as librosa's,
+  // drops the last strong beat); the tracker continues its grid while the activation holds beats.
+  struct Case { const char* name; int meter, pickup; double period; int sub; };
+  for (const Case& k : {Case{"3/4", 3, 0, 0.5, 1}, Case{"4/4 pickup", 4, 1, 0.55, 1}, Case{"6/8", 2, 0, 0.6, 3}}) {
+    const std::string name = k.name;
+    CAPTURE(name);
+    const Song s = make_song(k.meter, k.pickup, k.period, 24.0, k.sub);
+    const m2d::AnalysisResult r = analyze(s, 2);
+    REQUIRE(r.beats.times.size() >= 2);
+    CHECK(std::abs(r.beats.times.front() - s.beats.front()) < 0.035);
+    CHECK(std::abs(r.beats.times.back() - s.beats.back()) < 0.035);
+    CHECK(r.beats.times.size() == s.beats.size());
+  }
+  // ... and no further: silence before and after the music holds no beat.
+  Song s = make_song(4, 0, 0.5, 16.0);
+  const size_t lead = 3 * kRate;
+  s.y.insert(s.y.begin(), lead, 0.f);
+  s.y.resize(s.y.size() + 5 * kRate, 0.f);
+  for (double& t : s.beats) t += 3.0;
+  const m2d::AnalysisResult r = analyze(s, 2);
+  REQUIRE(r.beats.times.size() >= 2);
+  CHECK(std::abs(r.beats.times.front() - s.beats.front()) < 0.035);
+  CHECK(std::abs(r.beats.times.back() - s.beats.back()) < 0.035);
+}
+
 TEST_CASE("musical time: the level choice's confidence is its softmax over one level's candidates") {
   CHECK(m2d::tempo_level_confidence({}).probability == 0);
   std::vector<m2d::TempoCandidate> k(4);
