@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include "common/error.h"
 
@@ -75,6 +76,12 @@ constexpr double kExtendShare = 0.5, kExtendWindow = 0.1;
 constexpr int kExtendIntervals = 4;
 // Weak beats (below the share) the grid may cross to reach a strong one.
 constexpr int kExtendWeak = 2;
+// A half-beat switch: intervals at least kSwitchDeviation away from the median (with at most
+// kSwitchGap regular ones between, over at most kSwitchSpan) whose deviations sum to half a beat
+// (within kSwitchHalf), the kSwitchContext intervals before and after it at one tempo (within
+// kSwitchTempo): a beat grid shifted by half a beat, not a tempo change.
+constexpr double kSwitchDeviation = 0.15, kSwitchHalf = 0.15, kSwitchTempo = 0.06;
+constexpr int kSwitchGap = 2, kSwitchSpan = 6, kSwitchContext = 4;
 
 struct Candidate {
   double bpm = 0;
@@ -149,6 +156,99 @@ TempoLevelConfidence tempo_level_confidence(const std::vector<TempoCandidate>& c
     }
   }
   out.probability = total > 0 ? same_level / total : 0.0;
+  return out;
+}
+
+namespace {
+
+double median_of(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+}  // namespace
+
+std::vector<double> repair_half_beat_switches(const std::vector<double>& b) {
+  const size_t nb = b.size();
+  if (nb < 2 * kSwitchContext + 2) return b;
+  std::vector<double> d(nb - 1), e(nb - 1);
+  for (size_t i = 0; i + 1 < nb; ++i) d[i] = b[i + 1] - b[i];
+  const double m = median_of(d);
+  if (!(m > 0)) return b;
+  for (size_t i = 0; i < d.size(); ++i) e[i] = d[i] / m - 1;
+  const auto deviates = [&](size_t i) { return std::abs(e[i]) > kSwitchDeviation; };
+  // The switches, as runs of intervals [first, last].
+  std::vector<std::pair<size_t, size_t>> runs;
+  for (size_t i = 0; i < e.size();) {
+    if (!deviates(i)) {
+      ++i;
+      continue;
+    }
+    long last = -1;
+    double sum = 0;
+    for (size_t k = i; k < e.size() && k - i < static_cast<size_t>(kSwitchSpan); ++k) {
+      sum += e[k];
+      if (deviates(k) && std::abs(std::abs(sum) - 0.5) < kSwitchHalf) last = static_cast<long>(k);
+      bool regular_tail = k >= i + kSwitchGap;
+      for (size_t q = k >= static_cast<size_t>(kSwitchGap) ? k - kSwitchGap : 0; regular_tail && q <= k; ++q)
+        regular_tail = !deviates(q);
+      if (regular_tail) break;  // more than kSwitchGap regular intervals: the cluster ended
+    }
+    // The intervals around it at one tempo, each regular at that tempo, and the cluster half a beat
+    // of that tempo (a section at another tempo deviates from the song's median all along).
+    bool one_tempo = false;
+    if (last >= 0 && i >= static_cast<size_t>(kSwitchContext) &&
+        static_cast<size_t>(last) + kSwitchContext < d.size()) {
+      const std::vector<double> before(d.begin() + static_cast<long>(i) - kSwitchContext, d.begin() + static_cast<long>(i));
+      const std::vector<double> after(d.begin() + last + 1, d.begin() + last + 1 + kSwitchContext);
+      std::vector<double> around = before;
+      around.insert(around.end(), after.begin(), after.end());
+      const double local = median_of(around);
+      double shift = 0;
+      for (size_t k = i; k <= static_cast<size_t>(last); ++k) shift += d[k] / local - 1;
+      one_tempo = std::abs(median_of(after) / median_of(before) - 1) < kSwitchTempo &&
+                  std::all_of(around.begin(), around.end(),
+                              [&](double g) { return std::abs(g / local - 1) <= kSwitchDeviation; }) &&
+                  std::abs(std::abs(shift) - 0.5) < kSwitchHalf;
+    }
+    if (one_tempo) {
+      runs.emplace_back(i, static_cast<size_t>(last));
+      i = static_cast<size_t>(last) + 1;
+    } else {
+      ++i;
+    }
+  }
+  if (runs.empty()) return b;
+  // Segments of beats between the switches alternate between two phases; the one that lasts longer
+  // is kept and the other's span refilled on its grid.
+  std::vector<std::pair<size_t, size_t>> segments;
+  size_t start = 0;
+  for (const auto& [first, last] : runs) {
+    segments.emplace_back(start, first);
+    start = last + 1;
+  }
+  segments.emplace_back(start, nb - 1);
+  double duration[2] = {0, 0};
+  for (size_t k = 0; k < segments.size(); ++k) duration[k % 2] += b[segments[k].second] - b[segments[k].first];
+  const size_t kept = duration[0] >= duration[1] ? 0 : 1;
+  std::vector<double> out;
+  size_t last_kept = 0;
+  for (size_t k = kept; k < segments.size(); k += 2) {
+    const auto [s0, s1] = segments[k];
+    if (out.empty() && s0 > 0) {  // the other phase first: the grid stepped back over its span
+      std::vector<double> before;
+      for (double t = b[s0] - m; t >= b[0] - 0.25 * m && t >= 0; t -= m) before.push_back(t);
+      out.assign(before.rbegin(), before.rend());
+    }
+    if (!out.empty()) {  // between two kept segments (or the stepped-back start): evenly spaced
+      const double left = out.back(), right = b[s0];
+      const long steps = std::max(1L, std::lround((right - left) / m));
+      for (long q = 1; q < steps; ++q) out.push_back(left + static_cast<double>(q) * (right - left) / static_cast<double>(steps));
+    }
+    out.insert(out.end(), b.begin() + static_cast<long>(s0), b.begin() + static_cast<long>(s1) + 1);
+    last_kept = s1;
+  }
+  for (double t = b[last_kept] + m; last_kept + 1 < nb && t <= b.back() + 0.25 * m; t += m) out.push_back(t);
   return out;
 }
 
@@ -398,6 +498,23 @@ BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatCo
     }
   } else {
     out.bpm = best.bpm;
+  }
+  // Over the activation, a switch of the grid by half a beat within the song is the network's
+  // doubt between the beat and its off-beat (a song keeps its beat phase), not the music's.
+  if (choice == LevelChoice::learned && !out.times.empty()) {
+    const std::vector<double> repaired = repair_half_beat_switches(out.times);
+    if (repaired.size() != out.times.size() || !std::equal(repaired.begin(), repaired.end(), out.times.begin())) {
+      out.times.clear();
+      out.frames.clear();
+      for (double t : repaired)
+        if (t < n / fps) {
+          out.times.push_back(t);
+          out.frames.push_back(static_cast<int64_t>(std::lround(t * fps)));
+        }
+      std::vector<double> steps;
+      for (size_t i = 1; i < out.times.size(); ++i) steps.push_back(out.times[i] - out.times[i - 1]);
+      if (!steps.empty()) out.bpm = 60.0 / median_of(steps);
+    }
   }
   out.period = static_cast<int>(std::lround(lag_of(best.bpm)));
   return out;

@@ -14,6 +14,9 @@
 //    (classes by index mod 2 or 3 within subdivision_ratio) and still on onsets.
 // 3. Over the beat network's activation, the tracked grid is continued to both ends of the song
 //    while the activation holds beats there (the dynamic programme stops a beat or two short).
+// 4. Over the activation, a switch of the tracked grid by half a beat within the song (the network
+//    unsure between the beat and its off-beat for a section) is undone: the phase that lasts
+//    longer is kept (repair_half_beat_switches).
 // Pure function of its input; no state, deterministic, thread-safe.
 #pragma once
 
@@ -71,6 +74,16 @@ std::vector<double> tempo_features(const TempoCandidate& candidate);
 // learned score; candidates, when given, receives them all.
 BeatResult track_beats_activation(const std::vector<float>& activation, const MusicalBeatConfig& config = {},
                                   std::vector<TempoCandidate>* candidates = nullptr);
+
+// Beat times (s, increasing) with every half-beat switch undone. A switch is a cluster of
+// intervals each at least 15 % off the median interval (at most 2 regular ones between them, 6 in
+// all) whose deviations add up to half a beat (0.35-0.65), with the 4 intervals before and the 4
+// after at one tempo (medians within 6 %): the grid moved by half a beat, not a tempo change, a
+// ritardando or jitter. The segments between switches alternate between two phases; the phase
+// whose segments last longer is kept, and the other's spans are refilled on its grid (evenly
+// between kept beats, by the median interval before the first or after the last). Times with no
+// switch come back unchanged; fewer than 10 beats are never changed.
+std::vector<double> repair_half_beat_switches(const std::vector<double>& times);
 
 // How sure the learned level choice is of the metrical level it chose. The scores of
 // track_beats_activation's candidates are a conditional logit's (fitted to pick the true tempo

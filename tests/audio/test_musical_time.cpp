@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "audio/analysis.h"
+#include "audio/beat_tracker.h"
 #include "common/error.h"
 #include "phrase/song.h"
 
@@ -273,6 +274,66 @@ TEST_CASE("musical time: a 3-3-2 rhythm over a steady beat is tracked at the bea
   }
   const m2d::BeatResult r = m2d::track_beats_m2d(onset, c);
   CHECK(r.bpm == doctest::Approx(104).epsilon(0.03));
+}
+
+TEST_CASE("musical time: a switch of the beat grid by half a beat is undone, a tempo change is not") {
+  using m2d::repair_half_beat_switches;
+  // A grid of `n` beats `period` apart from `t0`, with beats [from, to) moved by `shift` beats.
+  auto grid = [](int n, double t0, double period) {
+    std::vector<double> t;
+    for (int i = 0; i < n; ++i) t.push_back(t0 + i * period);
+    return t;
+  };
+  auto shifted = [](std::vector<double> t, size_t from, size_t to, double by) {
+    for (size_t i = from; i < to && i < t.size(); ++i) t[i] += by;
+    return t;
+  };
+  auto same = [](const std::vector<double>& a, const std::vector<double>& b, double tol) {
+    if (a.size() != b.size()) return false;
+    for (size_t i = 0; i < a.size(); ++i)
+      if (std::abs(a[i] - b[i]) > tol) return false;
+    return true;
+  };
+  const std::vector<double> steady = grid(60, 0.2, 0.5);
+  // The network on the off-beat for the last 20 beats (the switch spread over two intervals, as
+  // tracked: 0.6 and 0.65 s): the first 40 beats' grid is kept and continued.
+  std::vector<double> late = shifted(steady, 40, 60, 0.25);
+  late[40] = late[39] + 0.6;
+  {
+    const std::vector<double> r = repair_half_beat_switches(late);
+    CAPTURE(r.size());
+    CHECK(same(r, steady, 1e-9));
+  }
+  // ... for the first 15 beats: the later grid is kept and stepped back over them.
+  {
+    const std::vector<double> early = shifted(steady, 0, 15, -0.25);
+    const std::vector<double> r = repair_half_beat_switches(early);
+    CHECK(same(r, steady, 1e-9));
+  }
+  // ... for 12 beats in the middle, moved a quarter beat at a time (two switches).
+  {
+    std::vector<double> mid = steady;
+    mid[20] += 0.125;
+    for (size_t i = 21; i < 33; ++i) mid[i] += 0.25;
+    mid[33] += 0.125;
+    const std::vector<double> r = repair_half_beat_switches(mid);
+    CHECK(same(r, steady, 1e-9));
+  }
+  // Not switches: a steady grid, a step from 120 to 100 BPM, a ritardando, jitter, a short song.
+  CHECK(repair_half_beat_switches(steady) == steady);
+  std::vector<double> step = grid(30, 0.2, 0.5);
+  for (int i = 0; i < 30; ++i) step.push_back(step.back() + 0.6);
+  CHECK(repair_half_beat_switches(step) == step);
+  std::vector<double> ritardando = grid(40, 0.2, 0.5);
+  for (double gap = 0.55; gap < 1.2; gap *= 1.12) ritardando.push_back(ritardando.back() + gap);
+  CHECK(repair_half_beat_switches(ritardando) == ritardando);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> wobble(-0.05, 0.05);
+  std::vector<double> jitter = steady;
+  for (double& t : jitter) t += wobble(rng);
+  CHECK(repair_half_beat_switches(jitter) == jitter);
+  const std::vector<double> short_song = shifted(grid(9, 0.2, 0.5), 5, 9, 0.25);
+  CHECK(repair_half_beat_switches(short_song) == short_song);
 }
 
 TEST_CASE("musical time: bad settings are named") {
