@@ -263,6 +263,17 @@ namespace {
 void extend_to_ends(const std::vector<double>& o, std::vector<int64_t>& frames) {
   const int64_t n = static_cast<int64_t>(o.size());
   if (frames.size() < 3) return;
+  // From the grid, not from an end beat off it (kEndSlack): continued from an irregular tail, the
+  // grid would keep the tail.
+  {
+    std::vector<double> gaps;
+    for (size_t i = 1; i < frames.size(); ++i) gaps.push_back(static_cast<double>(frames[i] - frames[i - 1]));
+    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
+    const double median = gaps[gaps.size() / 2];
+    const auto off_grid = [&](int64_t gap) { return std::abs(static_cast<double>(gap) / median - 1) > kEndSlack; };
+    while (frames.size() > 3 && off_grid(frames.back() - frames[frames.size() - 2])) frames.pop_back();
+    while (frames.size() > 3 && off_grid(frames[1] - frames[0])) frames.erase(frames.begin());
+  }
   std::vector<double> strength;
   for (int64_t f : frames) strength.push_back(strength_at(o, f));
   std::nth_element(strength.begin(), strength.begin() + strength.size() / 2, strength.end());
