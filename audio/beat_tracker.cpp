@@ -268,16 +268,14 @@ void extend_to_ends(const std::vector<double>& o, std::vector<int64_t>& frames) 
   {
     std::vector<double> gaps;
     for (size_t i = 1; i < frames.size(); ++i) gaps.push_back(static_cast<double>(frames[i] - frames[i - 1]));
-    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
-    const double median = gaps[gaps.size() / 2];
+    const double median = median_of(gaps);
     const auto off_grid = [&](int64_t gap) { return std::abs(static_cast<double>(gap) / median - 1) > kEndSlack; };
     while (frames.size() > 3 && off_grid(frames.back() - frames[frames.size() - 2])) frames.pop_back();
     while (frames.size() > 3 && off_grid(frames[1] - frames[0])) frames.erase(frames.begin());
   }
   std::vector<double> strength;
   for (int64_t f : frames) strength.push_back(strength_at(o, f));
-  std::nth_element(strength.begin(), strength.begin() + strength.size() / 2, strength.end());
-  const double threshold = kExtendShare * strength[strength.size() / 2];
+  const double threshold = kExtendShare * median_of(strength);
   if (!(threshold > 0)) return;
   // The step near one end: the median of the intervals nearest it, in frames.
   auto step_at = [&](bool at_end) {
@@ -287,8 +285,7 @@ void extend_to_ends(const std::vector<double>& o, std::vector<int64_t>& frames) 
       const size_t a = at_end ? frames.size() - 2 - i : i;
       gaps.push_back(static_cast<double>(frames[a + 1] - frames[a]));
     }
-    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
-    return gaps[gaps.size() / 2];
+    return median_of(gaps);
   };
   // The activation's peak near `at` (frame), or -1 when `at` lies outside the signal.
   auto peak_near = [&](double at, double step) -> int64_t {
