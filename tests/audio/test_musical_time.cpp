@@ -278,12 +278,13 @@ TEST_CASE("musical time: a 3-3-2 rhythm over a steady beat is tracked at the bea
 
 TEST_CASE("musical time: a switch of the beat grid by half a beat is undone, a tempo change is not") {
   using m2d::repair_half_beat_switches;
-  // A grid of `n` beats `period` apart from `t0`, with beats [from, to) moved by `shift` beats.
+  // `n` beats `period` s apart from `t0` s.
   auto grid = [](int n, double t0, double period) {
     std::vector<double> t;
     for (int i = 0; i < n; ++i) t.push_back(t0 + i * period);
     return t;
   };
+  // Beats [from, to) moved by `by` s.
   auto shifted = [](std::vector<double> t, size_t from, size_t to, double by) {
     for (size_t i = from; i < to && i < t.size(); ++i) t[i] += by;
     return t;
