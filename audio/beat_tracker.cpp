@@ -166,13 +166,37 @@ double median_of(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// The intervals between consecutive positions (beat frames or times).
+template <class T>
+std::vector<double> intervals(const std::vector<T>& p) {
+  std::vector<double> gaps;
+  for (size_t i = 1; i < p.size(); ++i) gaps.push_back(static_cast<double>(p[i] - p[i - 1]));
+  return gaps;
+}
+
+// [first, last) of the positions without their off-grid ends: the first and last beats have
+// evidence on one side only, and one whose interval is more than kEndSlack away from the median
+// interval is dropped (at the end, then at the start), keeping at least min_keep.
+template <class T>
+std::pair<size_t, size_t> regular_span(const std::vector<T>& p, size_t min_keep) {
+  size_t lo = 0, hi = p.size();
+  if (p.size() < 2) return {lo, hi};
+  const double median = median_of(intervals(p));
+  const auto off_grid = [&](size_t i) {  // the interval ending at position i
+    return std::abs(static_cast<double>(p[i] - p[i - 1]) / median - 1) > kEndSlack;
+  };
+  while (hi - lo > min_keep && off_grid(hi - 1)) --hi;
+  while (hi - lo > min_keep && off_grid(lo + 1)) ++lo;
+  return {lo, hi};
+}
+
 }  // namespace
 
 std::vector<double> repair_half_beat_switches(const std::vector<double>& b) {
   const size_t nb = b.size();
   if (nb < 2 * kSwitchContext + 2) return b;
-  std::vector<double> d(nb - 1), e(nb - 1);
-  for (size_t i = 0; i + 1 < nb; ++i) d[i] = b[i + 1] - b[i];
+  const std::vector<double> d = intervals(b);
+  std::vector<double> e(d.size());
   const double m = median_of(d);
   if (!(m > 0)) return b;
   for (size_t i = 0; i < d.size(); ++i) e[i] = d[i] / m - 1;
@@ -263,16 +287,10 @@ namespace {
 void extend_to_ends(const std::vector<double>& o, std::vector<int64_t>& frames) {
   const int64_t n = static_cast<int64_t>(o.size());
   if (frames.size() < 3) return;
-  // From the grid, not from an end beat off it (kEndSlack): continued from an irregular tail, the
-  // grid would keep the tail.
-  {
-    std::vector<double> gaps;
-    for (size_t i = 1; i < frames.size(); ++i) gaps.push_back(static_cast<double>(frames[i] - frames[i - 1]));
-    const double median = median_of(gaps);
-    const auto off_grid = [&](int64_t gap) { return std::abs(static_cast<double>(gap) / median - 1) > kEndSlack; };
-    while (frames.size() > 3 && off_grid(frames.back() - frames[frames.size() - 2])) frames.pop_back();
-    while (frames.size() > 3 && off_grid(frames[1] - frames[0])) frames.erase(frames.begin());
-  }
+  // From the grid, not from an end beat off it: continued from an irregular tail, the grid would
+  // keep the tail.
+  const auto [first, last] = regular_span(frames, 3);
+  frames = std::vector<int64_t>(frames.begin() + static_cast<long>(first), frames.begin() + static_cast<long>(last));
   std::vector<double> strength;
   for (int64_t f : frames) strength.push_back(strength_at(o, f));
   const double threshold = kExtendShare * median_of(strength);
@@ -487,23 +505,12 @@ BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatCo
     out.times.push_back(sec);
     out.frames.push_back(static_cast<int64_t>(std::lround(sec * fps)));
   }
-  std::vector<double> gaps;
-  for (size_t i = 1; i < out.times.size(); ++i) gaps.push_back(out.times[i] - out.times[i - 1]);
-  if (!gaps.empty()) {
-    std::nth_element(gaps.begin(), gaps.begin() + gaps.size() / 2, gaps.end());
-    out.bpm = 60.0 / gaps[gaps.size() / 2];
-    // The first and last beats have evidence on one side only: one off the grid (its interval
-    // more than kEndSlack away from the median) is dropped rather than danced on.
-    const double median = gaps[gaps.size() / 2];
-    const auto off_grid = [&](double gap) { return std::abs(gap / median - 1) > kEndSlack; };
-    while (out.times.size() > 2 && off_grid(out.times.back() - out.times[out.times.size() - 2])) {
-      out.times.pop_back();
-      out.frames.pop_back();
-    }
-    while (out.times.size() > 2 && off_grid(out.times[1] - out.times[0])) {
-      out.times.erase(out.times.begin());
-      out.frames.erase(out.frames.begin());
-    }
+  if (out.times.size() > 1) {
+    out.bpm = 60.0 / median_of(intervals(out.times));
+    // Off-grid first and last beats are dropped rather than danced on.
+    const auto [first, last] = regular_span(out.times, 2);
+    out.times = std::vector<double>(out.times.begin() + static_cast<long>(first), out.times.begin() + static_cast<long>(last));
+    out.frames = std::vector<int64_t>(out.frames.begin() + static_cast<long>(first), out.frames.begin() + static_cast<long>(last));
   } else {
     out.bpm = best.bpm;
   }
@@ -511,7 +518,7 @@ BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatCo
   // doubt between the beat and its off-beat (a song keeps its beat phase), not the music's.
   if (choice == LevelChoice::learned && !out.times.empty()) {
     const std::vector<double> repaired = repair_half_beat_switches(out.times);
-    if (repaired.size() != out.times.size() || !std::equal(repaired.begin(), repaired.end(), out.times.begin())) {
+    if (repaired != out.times) {
       out.times.clear();
       out.frames.clear();
       for (double t : repaired)
@@ -519,9 +526,7 @@ BeatResult track_envelope(const std::vector<float>& aligned, const MusicalBeatCo
           out.times.push_back(t);
           out.frames.push_back(static_cast<int64_t>(std::lround(t * fps)));
         }
-      std::vector<double> steps;
-      for (size_t i = 1; i < out.times.size(); ++i) steps.push_back(out.times[i] - out.times[i - 1]);
-      if (!steps.empty()) out.bpm = 60.0 / median_of(steps);
+      if (out.times.size() > 1) out.bpm = 60.0 / median_of(intervals(out.times));
     }
   }
   out.period = static_cast<int>(std::lround(lag_of(best.bpm)));
